@@ -1,0 +1,118 @@
+"""Derive stage: Model -> Derivation, exact in sympy (paper section 3, DESIGN.md section 1).
+
+Brackets in the paper's convention, grad_x P, F in basis order, and the coefficients
+a = -gamma F^{-1} grad_x P (eq. (5)) with the controls u^eps (eqs. (4), (6)). F^{-1} is
+formed symbolically only while it stays small (n <= 4 and few operations); otherwise the
+derivation keeps F and the generated code solves F a = -gamma grad P at evaluation time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy
+
+from .basis import Basis, resolve_basis
+from .model import Model
+
+#: Largest n for which a symbolic inverse (and determinant) is attempted.
+MAX_SYMBOLIC_INVERSE_N = 4
+#: Largest operation count of a symbolic inverse (or determinant) that is kept.
+MAX_SYMBOLIC_OPS = 400
+MAX_SYMBOLIC_DET_N = 6
+
+GAMMA = sympy.Symbol("_gamma", positive=True)
+EPSILON = sympy.Symbol("_epsilon", positive=True)
+
+
+@dataclass(frozen=True)
+class Derivation:
+    """Everything the later stages need, as exact sympy matrices."""
+
+    model: Model
+    basis: Basis
+    x: sympy.Matrix                       # (n, 1) state symbols
+    t: sympy.Symbol
+    p: sympy.Matrix                       # (number of parameters, 1)
+    fields: sympy.Matrix                  # (n, m), column k is f_k
+    brackets: sympy.Matrix                # (n, |S2|) in S2 order
+    F: sympy.Matrix                       # (n, n)
+    gradient: sympy.Matrix                # (n, 1)
+    determinant: sympy.Expr | None        # simplified det F, when small enough
+    F_inverse: sympy.Matrix | None        # simplified F^-1, when small enough
+    coefficients: sympy.Matrix | None     # a(x, t) = -gamma F^-1 grad P, when F^-1 is kept
+    a: sympy.Matrix                       # (n, 1) symbols standing for a in the control law
+    control_law: sympy.Matrix             # (m, 1) u^eps(a, t) in terms of the symbols ``a``
+    feedforward: sympy.Matrix             # (m, 1)
+
+    def potential_matrix(self) -> sympy.Matrix:
+        """P as a 1 x 1 matrix (the shape the build stage translates)."""
+        return sympy.Matrix([[self.model.potential]])
+
+    @property
+    def fully_actuated(self) -> bool:
+        return not self.basis.brackets
+
+    def controls(self) -> sympy.Matrix | None:
+        """The classical feedback u^eps(a(x, t), t), when a is kept symbolically."""
+        if self.coefficients is None:
+            return None
+        return self.control_law.subs(dict(zip(self.a, self.coefficients)))
+
+
+def derive(model: Model) -> Derivation:
+    """The exact derivation of a model's controller."""
+    x = sympy.Matrix(model.state_symbols)
+    t = model.time_symbol
+    p = sympy.Matrix(model.parameter_symbols) if model.parameters else sympy.zeros(0, 1)
+    fields = sympy.Matrix.hstack(*[sympy.Matrix(column) for column in model.vector_fields])
+    basis, brackets = resolve_basis(model, fields, x)
+    F = sympy.Matrix.hstack(*[fields[:, i] for i in basis.fields], brackets)
+    gradient = sympy.Matrix([sympy.diff(model.potential, xi) for xi in x])
+    determinant = _small_determinant(F)
+    F_inverse = _small_inverse(F, determinant)
+    coefficients = None if F_inverse is None else -GAMMA * F_inverse * gradient
+    a = sympy.Matrix(sympy.symbols(f"_a0:{model.n}", real=True))
+    return Derivation(
+        model=model, basis=basis, x=x, t=t, p=p, fields=fields, brackets=brackets, F=F,
+        gradient=gradient, determinant=determinant, F_inverse=F_inverse,
+        coefficients=coefficients, a=a, control_law=control_law(model, basis, a, t),
+        feedforward=sympy.Matrix(model.feedforward))
+
+
+def control_law(model: Model, basis: Basis, a: sympy.Matrix, t: sympy.Symbol) -> sympy.Matrix:
+    """u^eps_k(a, t) of eq. (4) with the dithers (6), plus the feedforward.
+
+    ``a`` holds one entry per column of F, in F's order (S1 then S2); ``t`` is absolute time.
+    """
+    u = [sympy.Integer(0)] * model.m
+    for position, field in enumerate(basis.fields):
+        u[field] += a[position]
+    offset = len(basis.fields)
+    for position, ((j1, j2), kappa) in enumerate(zip(basis.brackets, basis.kappa)):
+        coefficient = a[offset + position]
+        amplitude = sympy.sqrt(sympy.Abs(coefficient)) / sympy.sqrt(EPSILON) \
+            * 2 * sympy.sqrt(sympy.pi * kappa)
+        phase = 2 * sympy.pi * kappa * t / EPSILON
+        u[j1] += amplitude * sympy.sign(coefficient) * sympy.cos(phase)
+        u[j2] += amplitude * sympy.sin(phase)
+    return sympy.Matrix(u) + sympy.Matrix(model.feedforward)
+
+
+def _small_determinant(F: sympy.Matrix) -> sympy.Expr | None:
+    if F.shape[0] > MAX_SYMBOLIC_DET_N or sympy.count_ops(F) > 4 * MAX_SYMBOLIC_OPS:
+        return None
+    determinant = F.det(method="berkowitz")
+    if sympy.count_ops(determinant) > 4 * MAX_SYMBOLIC_OPS:
+        return None
+    simplified = sympy.simplify(determinant)
+    return simplified if sympy.count_ops(simplified) <= MAX_SYMBOLIC_OPS else determinant
+
+
+def _small_inverse(F: sympy.Matrix, determinant: sympy.Expr | None) -> sympy.Matrix | None:
+    if determinant is None or F.shape[0] > MAX_SYMBOLIC_INVERSE_N or determinant == 0:
+        return None
+    inverse = (F.adjugate() / determinant).applyfunc(sympy.simplify)
+    if sympy.count_ops(inverse) > MAX_SYMBOLIC_OPS or inverse.has(sympy.zoo, sympy.nan):
+        return None
+    return inverse

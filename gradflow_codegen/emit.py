@@ -1,0 +1,272 @@
+"""Emit stage: CasADi functions -> the generated package on disk (DESIGN.md section 4).
+
+The only stage that touches the disk. The package is rendered and compiled in a private
+temporary folder next to the target and then swapped in atomically (``renameat2`` with
+``RENAME_EXCHANGE`` where the kernel has it), under a lock, so that a failure, a kill or a
+concurrent run never leaves a half-written package where a finished one was. A package
+whose stored model hash matches is reused without recompiling.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import errno
+import fcntl
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import casadi
+import jinja2
+
+from . import __version__
+from .derive import Derivation
+from .errors import UsageError
+from .functions import FUNCTION_NAMES, Functions
+
+HASH_FILE = "model.sha256"
+MODEL_FILE = "model.json"
+COMPILE_FLAGS = ("-O3", "-fPIC", "-shared", "-std=c99", "-pthread")
+
+
+@dataclass(frozen=True)
+class EmitResult:
+    """What :func:`emit_package` made (or found already made)."""
+
+    path: Path
+    files: tuple[str, ...]
+    cached: bool
+    compiled: bool
+    seconds: float
+    note: str = ""
+
+
+def template_folder():
+    """The templates: installed as ``gradflow_codegen.templates`` (pyproject maps the top-level
+    ``templates/`` there), or ``templates/`` beside the package in a source checkout."""
+    try:
+        return resources.files("gradflow_codegen.templates")
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parent.parent / "templates"
+
+
+def template_environment() -> jinja2.Environment:
+    """Jinja2 over the packaged templates, strict about undefined values."""
+    folder = template_folder()
+    environment = jinja2.Environment(
+        loader=jinja2.FunctionLoader(lambda name: (folder / name).read_text(encoding="utf-8")),
+        undefined=jinja2.StrictUndefined, keep_trailing_newline=True, autoescape=False)
+    environment.filters["pyrepr"] = repr
+    return environment
+
+
+def package_is_current(outdir: str | os.PathLike, name: str, model_hash: str) -> bool:
+    """True when OUTDIR/<name> holds a finished package of this exact model (and tool)."""
+    target = Path(outdir) / name
+    try:
+        stored = (target / HASH_FILE).read_text().strip()
+    except OSError:
+        return False
+    return stored == model_hash and ((target / library_name(name)).exists()
+                                     or find_compiler() is None)
+
+
+def library_name(name: str) -> str:
+    return f"lib{name}.so"
+
+
+def find_compiler() -> str | None:
+    """The C compiler: $CC if set (and found), else cc or gcc on the PATH."""
+    chosen = os.environ.get("CC")
+    if chosen:
+        return shutil.which(chosen)
+    return shutil.which("cc") or shutil.which("gcc")
+
+
+def render_sources(derivation: Derivation, functions: Functions) -> dict[str, bytes]:
+    """Every source file of the package, by name (pure: nothing is written)."""
+    model, basis = derivation.model, derivation.basis
+    name = model.name
+    with tempfile.TemporaryDirectory(prefix="gradflow-casadi-") as scratch:
+        generator = casadi.CodeGenerator(f"{name}.c", {"with_header": True})
+        for short in FUNCTION_NAMES:
+            generator.add(functions[short])
+        generator.generate(scratch + os.sep)
+        casadi_c = Path(scratch, f"{name}.c").read_text()
+        casadi_h = Path(scratch, f"{name}.h").read_text()
+        serialized = {}
+        for short in FUNCTION_NAMES:
+            path = Path(scratch, f"{short}.casadi")
+            functions[short].save(str(path))
+            serialized[f"functions/{short}.casadi"] = path.read_bytes()
+
+    environment = template_environment()
+    used = [functions[short] for short in FUNCTION_NAMES]
+    values = {
+        "prefix": name, "PREFIX": name.upper(), "name": name, "version": __version__,
+        "n": model.n, "m": model.m, "nb": len(basis.brackets),
+        "n_params": len(model.parameters),
+        "parameter_names": [key for key, _ in model.parameters],
+        "s1": list(basis.fields), "j1": [j1 for j1, _ in basis.brackets],
+        "j2": [j2 for _, j2 in basis.brackets], "kappa": list(basis.kappa),
+        "kappa_max": max(basis.kappa, default=0),
+        "has_feedforward": any(expr != 0 for expr in model.feedforward),
+        "sz_arg": max(f.sz_arg() for f in used), "sz_res": max(f.sz_res() for f in used),
+        "sz_iw": max(f.sz_iw() for f in used) + 1, "sz_w": max(f.sz_w() for f in used) + 1,
+    }
+    loop_header = environment.get_template("loop.h.j2").render(values)
+    loop_c = environment.get_template("loop.c.j2").render(values)
+    init = environment.get_template("package_init.py.j2").render(
+        values, description=_docstring_safe(model.description or ""), states=list(model.states),
+        controls=list(model.controls), time=model.time, parameters=dict(model.parameters),
+        basis=basis.names(model.controls), gamma=model.gamma, epsilon=model.epsilon,
+        simulation={"x0": list(model.x0), "t0": model.t0, "t_final": model.t_final,
+                    "substeps": model.substeps},
+        model_hash=model.hash, library=library_name(name), function_names=list(FUNCTION_NAMES))
+    normalized = {"tool": f"gradflow-codegen {__version__}", "hash": model.hash,
+                  "basis": basis.names(model.controls), "model": json.loads(model.normalized)}
+    files = {
+        "__init__.py": init.encode(),
+        f"{name}.c": (casadi_c + loop_header + loop_c).encode(),
+        f"{name}.h": (casadi_h + loop_header).encode(),
+        MODEL_FILE: (json.dumps(normalized, indent=2, sort_keys=False) + "\n").encode(),
+        HASH_FILE: (model.hash + "\n").encode(),
+    }
+    files.update(serialized)
+    return files
+
+
+def _docstring_safe(text: str) -> str:
+    return text.strip().replace("\\", "\\\\").replace('"""', "'''")
+
+
+def emit_package(derivation: Derivation, functions: Functions,
+                 outdir: str | os.PathLike = "build") -> EmitResult:
+    """Write, compile and atomically install OUTDIR/<name>/."""
+    start = time.perf_counter()
+    model = derivation.model
+    outdir = Path(outdir)
+    target = outdir / model.name
+    if package_is_current(outdir, model.name, model.hash):
+        return EmitResult(target, tuple(sorted(p.name for p in target.iterdir())), cached=True,
+                          compiled=(target / library_name(model.name)).exists(),
+                          seconds=time.perf_counter() - start)
+    sources = render_sources(derivation, functions)
+    _prepare_outdir(outdir)
+    _refuse_foreign(target)
+    scratch = Path(tempfile.mkdtemp(prefix=f".{model.name}.tmp-{os.getpid()}-", dir=outdir))
+    try:
+        for relative, content in sources.items():
+            path = scratch / relative
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(content)
+        compiled, note = _compile(scratch, model.name)
+        _install(scratch, target)
+    finally:
+        if scratch.exists():
+            shutil.rmtree(scratch, ignore_errors=True)
+    files = tuple(sorted(p.name for p in target.iterdir()))
+    return EmitResult(target, files, cached=False, compiled=compiled,
+                      seconds=time.perf_counter() - start, note=note)
+
+
+def _prepare_outdir(outdir: Path) -> None:
+    if outdir.is_dir():
+        if not os.access(outdir, os.W_OK | os.X_OK):
+            raise UsageError(f"the output folder {outdir} is not writable", field="-o")
+        return
+    if outdir.exists():
+        raise UsageError(f"the output path {outdir} exists and is not a folder", field="-o")
+    parent = outdir.parent
+    if not parent.is_dir():
+        raise UsageError(f"the parent folder {parent} of the output folder does not exist",
+                         field="-o")
+    try:
+        outdir.mkdir(exist_ok=True)
+    except OSError as error:
+        raise UsageError(f"cannot create the output folder {outdir}: {error.strerror}",
+                         field="-o") from None
+
+
+def _refuse_foreign(target: Path) -> None:
+    if target.exists() and not (target / HASH_FILE).exists():
+        raise UsageError(f"{target} exists and is not a package made by gradflow-codegen; "
+                         "move it away or choose another -o", field="-o")
+
+
+def _compile(folder: Path, name: str) -> tuple[bool, str]:
+    compiler = find_compiler()
+    if compiler is None:
+        return False, ("no C compiler found ($CC, cc, gcc): the package uses CasADi's "
+                       "serialized functions instead of compiled C")
+    command = [compiler, *COMPILE_FLAGS, "-o", library_name(name), f"{name}.c", "-lm"]
+    result = subprocess.run(command, cwd=folder, capture_output=True, text=True)
+    if result.returncode != 0:
+        detail = (result.stderr or result.stdout).strip().splitlines()[:3]
+        return False, ("the C compiler failed, the package uses CasADi's serialized "
+                       f"functions: {' / '.join(detail)}")
+    return True, ""
+
+
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _exchange(first: Path, second: Path) -> bool:
+    """Swap two folders atomically (Linux renameat2); False where the system cannot."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p,
+                          ctypes.c_uint]
+    if renameat2(_AT_FDCWD, os.fsencode(first), _AT_FDCWD, os.fsencode(second),
+                 _RENAME_EXCHANGE) == 0:
+        return True
+    code = ctypes.get_errno()
+    if code in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(code, os.strerror(code), str(second))
+
+
+def _install(scratch: Path, target: Path) -> None:
+    """Put ``scratch`` in place of ``target`` under a lock; the old package ends in scratch."""
+    lock_path = target.parent / f".{target.name}.lock"
+    with open(lock_path, "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        _remove_stale(target)
+        _refuse_foreign(target)
+        if not target.exists():
+            os.rename(scratch, target)
+        elif not _exchange(scratch, target):
+            # No atomic exchange here: move the old package aside first. A kill between the
+            # two renames leaves it complete under .<name>.old-*, never half-written.
+            aside = target.parent / f".{target.name}.old-{os.getpid()}"
+            os.rename(target, aside)
+            os.rename(scratch, target)
+            shutil.rmtree(aside, ignore_errors=True)
+
+
+def _remove_stale(target: Path) -> None:
+    """Remove temporary folders left by killed runs (their process is gone)."""
+    for leftover in target.parent.glob(f".{target.name}.tmp-*"):
+        pid = leftover.name[len(f".{target.name}.tmp-"):].split("-", 1)[0]
+        if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+            shutil.rmtree(leftover, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

@@ -1,0 +1,47 @@
+"""The tool's one exception family.
+
+Every error a user can act on is a :class:`ModelError` (or a subclass) carrying the file,
+the field path inside the model (``vector_fields.f1[2]``), the YAML line where known, and
+what was expected. The command line turns it into one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+
+class ModelError(ValueError):
+    """A model file is unusable: bad YAML, bad field, bad expression or a bad basis."""
+
+    def __init__(self, message: str, *, file: str | None = None, field: str | None = None,
+                 line: int | None = None) -> None:
+        self.message = message
+        self.file = file
+        self.field = field
+        self.line = line
+        super().__init__(self.render())
+
+    def render(self) -> str:
+        """``file:line: field: message``, leaving out what is unknown."""
+        where = self.file or "<model>"
+        if self.line is not None:
+            where += f":{self.line}"
+        if self.field:
+            where += f": {self.field}"
+        return f"{where}: {self.message}"
+
+    def located(self, *, file: str | None = None, field: str | None = None,
+                line: int | None = None) -> "ModelError":
+        """The same error with missing location parts filled in (raised by the caller)."""
+        return type(self)(self.message, file=self.file or file, field=self.field or field,
+                          line=self.line if self.line is not None else line)
+
+
+class ExpressionError(ModelError):
+    """An expression is outside the language (DESIGN.md section 2) or not finite."""
+
+
+class BasisError(ModelError):
+    """The basis is malformed, singular, or the system is not bracket-generating of degree 2."""
+
+
+class UsageError(ModelError):
+    """Bad command-line usage or an unusable output location."""

@@ -1,0 +1,290 @@
+"""The expression language of model files, parsed safely into sympy.
+
+Model files are untrusted text. An expression is parsed with :func:`ast.parse` (which only
+builds a syntax tree and runs nothing), every node is checked against a whitelist, and the
+sympy expression is built by a small recursive translator. ``eval``, ``exec``, ``sympify``
+and ``parse_expr`` are never applied to user text.
+
+Language (DESIGN.md section 2): numbers, declared names, ``+ - * / **``, parentheses,
+``pi``, ``E``, the functions in :data:`FUNCTIONS`, and ``where(cond, a, b)`` whose condition
+may use comparisons, ``and``, ``or`` and ``not``.
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+from collections.abc import Mapping
+from fractions import Fraction
+
+import sympy
+
+from .errors import ExpressionError
+
+#: Longest accepted expression text, in characters.
+MAX_CHARS = 20_000
+#: Most syntax-tree nodes in one expression.
+MAX_NODES = 5_000
+#: Deepest nesting of syntax-tree nodes in one expression.
+MAX_DEPTH = 100
+#: Largest |n| in ``base ** n`` when the base is not a constant.
+MAX_SYMBOLIC_EXPONENT = 100
+#: Largest magnitude a constant may reach (the largest finite double).
+MAX_MAGNITUDE = 1.7976931348623157e308
+
+#: Function name -> (sympy constructor, number of arguments; None: two or more).
+FUNCTIONS: dict[str, tuple[object, int | None]] = {
+    "sin": (sympy.sin, 1), "cos": (sympy.cos, 1), "tan": (sympy.tan, 1),
+    "asin": (sympy.asin, 1), "acos": (sympy.acos, 1), "atan": (sympy.atan, 1),
+    "atan2": (sympy.atan2, 2),
+    "sinh": (sympy.sinh, 1), "cosh": (sympy.cosh, 1), "tanh": (sympy.tanh, 1),
+    "exp": (sympy.exp, 1), "log": (sympy.log, 1), "sqrt": (sympy.sqrt, 1),
+    "Abs": (sympy.Abs, 1), "abs": (sympy.Abs, 1), "sign": (sympy.sign, 1),
+    "min": (sympy.Min, None), "max": (sympy.Max, None),
+}
+CONSTANTS: dict[str, sympy.Expr] = {"pi": sympy.pi, "E": sympy.E}
+#: Names a model may not declare: they already mean something in expressions.
+RESERVED_NAMES = frozenset(FUNCTIONS) | frozenset(CONSTANTS) | {"where"}
+
+_BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
+_COMPARE = {ast.Lt: sympy.StrictLessThan, ast.LtE: sympy.LessThan,
+            ast.Gt: sympy.StrictGreaterThan, ast.GtE: sympy.GreaterThan}
+_NOT_FINITE = (sympy.zoo, sympy.oo, -sympy.oo, sympy.nan)
+
+
+def parse_expression(text: object, names: Mapping[str, sympy.Expr], *,
+                     field: str | None = None) -> sympy.Expr:
+    """Parse one expression of the model language into sympy.
+
+    ``text`` may be a string, an int or a float (YAML gives numbers as numbers); ``names``
+    maps every declared name to what it stands for (a symbol, or a definition's expression).
+    Raises :class:`ExpressionError` for anything outside the language or not finite.
+    """
+    if isinstance(text, bool) or not isinstance(text, (str, int, float)):
+        raise ExpressionError(
+            f"expected an expression (text or a number), got {_describe(text)}", field=field)
+    if not isinstance(text, str):
+        text = repr(text)
+    if len(text) > MAX_CHARS:
+        raise ExpressionError(
+            f"expression is {len(text)} characters long; the limit is {MAX_CHARS}", field=field)
+    if not text.strip():
+        raise ExpressionError("expected an expression, got empty text", field=field)
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except (SyntaxError, ValueError) as error:
+        detail = getattr(error, "msg", None) or str(error)
+        raise ExpressionError(f"cannot parse {_quote(text)}: {detail}", field=field) from None
+    except (RecursionError, MemoryError):
+        # CPython's parser gives up on very deep nesting (e.g. thousands of unary minuses).
+        detail = f"nested deeper than the parser allows (the limit is {MAX_DEPTH} levels)"
+        raise ExpressionError(f"cannot parse {_quote(text)}: {detail}", field=field) from None
+    _check_size(tree, text, field)
+    expr = _Translator(text, names, field).build(tree.body)
+    if _is_condition(expr):
+        raise ExpressionError(f"{_quote(text)} is a condition, expected a number-valued "
+                              "expression", field=field)
+    if expr.has(*_NOT_FINITE):
+        raise ExpressionError(f"{_quote(text)} is not finite (it evaluates to {expr})",
+                              field=field)
+    return expr
+
+
+def _is_condition(value: sympy.Basic) -> bool:
+    """True for comparisons and their and/or/not (sympy symbols are Boolean too: not those)."""
+    return isinstance(value, sympy.logic.boolalg.Boolean) and not isinstance(value, sympy.Expr)
+
+
+def _check_size(tree: ast.AST, text: str, field: str | None) -> None:
+    """Refuse trees over the node or depth limit, without recursion."""
+    count = 0
+    stack = [(tree, 0)]
+    while stack:
+        node, depth = stack.pop()
+        count += 1
+        if count > MAX_NODES:
+            raise ExpressionError(f"{_quote(text)} has more than {MAX_NODES} syntax nodes",
+                                  field=field)
+        if depth > MAX_DEPTH:
+            raise ExpressionError(f"{_quote(text)} is nested deeper than {MAX_DEPTH} levels",
+                                  field=field)
+        stack.extend((child, depth + 1) for child in ast.iter_child_nodes(node))
+
+
+class _Translator:
+    """One recursive walk from a whitelisted ``ast`` tree to sympy."""
+
+    def __init__(self, text: str, names: Mapping[str, sympy.Expr], field: str | None) -> None:
+        self.text = text
+        self.names = names
+        self.field = field
+
+    def fail(self, node: ast.AST, why: str) -> ExpressionError:
+        segment = ast.get_source_segment(self.text.strip(), node) or self.text
+        return ExpressionError(f"{why} in {_quote(segment)}", field=self.field)
+
+    def build(self, node: ast.AST) -> sympy.Basic:
+        method = getattr(self, "_" + type(node).__name__, None)
+        if method is None:
+            raise self.fail(node, f"{_NODE_WORDS.get(type(node), type(node).__name__)} "
+                                  "is not allowed")
+        return method(node)
+
+    def _Constant(self, node: ast.Constant) -> sympy.Expr:
+        value = node.value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(node, f"the constant {value!r} is not a number")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise self.fail(node, "the number is too large to be a finite double")
+        if isinstance(value, int) and abs(value) > MAX_MAGNITUDE:
+            raise self.fail(node, "the integer is too large to be a finite double")
+        # Exact rationals from the literal's own digits: 0.1 means 1/10, not a binary float.
+        literal = ast.get_source_segment(self.text.strip(), node)
+        try:
+            exact = Fraction(literal.replace("_", "")) if literal else Fraction(value)
+        except (ValueError, ZeroDivisionError):
+            exact = Fraction(value)
+        return sympy.Rational(exact.numerator, exact.denominator)
+
+    def _Name(self, node: ast.Name) -> sympy.Expr:
+        if node.id in self.names:
+            return self.names[node.id]
+        if node.id in CONSTANTS:
+            return CONSTANTS[node.id]
+        if node.id in FUNCTIONS or node.id == "where":
+            raise self.fail(node, f"{node.id!r} is a function and must be called")
+        raise self.fail(node, f"undeclared name {node.id!r}")
+
+    def _UnaryOp(self, node: ast.UnaryOp) -> sympy.Basic:
+        operand = self.build(node.operand)
+        if isinstance(node.op, ast.USub):
+            return -self._number(node.operand, operand)
+        if isinstance(node.op, ast.UAdd):
+            return self._number(node.operand, operand)
+        if isinstance(node.op, ast.Not):
+            return sympy.Not(self._condition(node.operand, operand))
+        raise self.fail(node, "this unary operator is not allowed")
+
+    def _BinOp(self, node: ast.BinOp) -> sympy.Expr:
+        if type(node.op) not in _BINARY:
+            raise self.fail(node, f"the operator {type(node.op).__name__} is not allowed "
+                                  "(allowed: + - * / **)")
+        left = self._number(node.left, self.build(node.left))
+        right = self._number(node.right, self.build(node.right))
+        if isinstance(node.op, ast.Pow):
+            return self._power(node, left, right)
+        if isinstance(node.op, ast.Add):
+            result = left + right
+        elif isinstance(node.op, ast.Sub):
+            result = left - right
+        elif isinstance(node.op, ast.Mult):
+            result = left * right
+        else:
+            if right == 0:
+                raise self.fail(node, "division by zero")
+            result = left / right
+        return self._finite(node, result)
+
+    def _power(self, node: ast.BinOp, base: sympy.Expr, exponent: sympy.Expr) -> sympy.Expr:
+        if base.is_Number and exponent.is_Number:
+            if base == 0 and exponent.is_negative:
+                raise self.fail(node, "zero to a negative power is not finite")
+            if base != 0 and abs(float(exponent)) * math.log10(abs(float(base))) > 308:
+                raise self.fail(node, "the power's result cannot be a finite double")
+        elif exponent.is_Number and abs(exponent) > MAX_SYMBOLIC_EXPONENT:
+            raise self.fail(node, f"exponents are limited to |n| <= {MAX_SYMBOLIC_EXPONENT}")
+        return self._finite(node, base ** exponent)
+
+    def _Call(self, node: ast.Call) -> sympy.Basic:
+        if not isinstance(node.func, ast.Name):
+            raise self.fail(node, "only calls of the language's functions are allowed")
+        name = node.func.id
+        if node.keywords:
+            raise self.fail(node, f"{name}() takes no keyword arguments")
+        if any(isinstance(arg, ast.Starred) for arg in node.args):
+            raise self.fail(node, f"{name}() takes no starred arguments")
+        if name == "where":
+            if len(node.args) != 3:
+                raise self.fail(node, f"where(cond, a, b) takes 3 arguments, got {len(node.args)}")
+            condition = self._condition(node.args[0], self.build(node.args[0]))
+            then = self._number(node.args[1], self.build(node.args[1]))
+            otherwise = self._number(node.args[2], self.build(node.args[2]))
+            return sympy.Piecewise((then, condition), (otherwise, True))
+        if name not in FUNCTIONS:
+            allowed = ", ".join(sorted(FUNCTIONS)) + ", where"
+            raise self.fail(node, f"unknown function {name!r} (allowed: {allowed})")
+        constructor, arity = FUNCTIONS[name]
+        if arity is None and len(node.args) < 2:
+            raise self.fail(node, f"{name}() takes two or more arguments")
+        if arity is not None and len(node.args) != arity:
+            raise self.fail(node, f"{name}() takes {arity} argument{'s' * (arity > 1)}, "
+                                  f"got {len(node.args)}")
+        args = [self._number(arg, self.build(arg)) for arg in node.args]
+        return self._finite(node, constructor(*args))
+
+    def _Compare(self, node: ast.Compare) -> sympy.Basic:
+        operands = [node.left, *node.comparators]
+        values = [self._number(operand, self.build(operand)) for operand in operands]
+        parts = []
+        for op, left, right in zip(node.ops, values, values[1:]):
+            if type(op) not in _COMPARE:
+                raise self.fail(node, "only the comparisons < <= > >= are allowed")
+            parts.append(_COMPARE[type(op)](left, right))
+        return sympy.And(*parts)
+
+    def _BoolOp(self, node: ast.BoolOp) -> sympy.Basic:
+        values = [self._condition(value, self.build(value)) for value in node.values]
+        return sympy.And(*values) if isinstance(node.op, ast.And) else sympy.Or(*values)
+
+    def _number(self, node: ast.AST, value: sympy.Basic) -> sympy.Expr:
+        if _is_condition(value):
+            raise self.fail(node, "a condition is used where a number is expected")
+        return value
+
+    def _condition(self, node: ast.AST, value: sympy.Basic) -> sympy.Basic:
+        if not _is_condition(value):
+            raise self.fail(node, "expected a condition (a comparison) here")
+        return value
+
+    def _finite(self, node: ast.AST, value: sympy.Expr) -> sympy.Expr:
+        if value.has(*_NOT_FINITE):
+            raise self.fail(node, "the result is not finite")
+        if value.is_Number and abs(value) > MAX_MAGNITUDE:
+            raise self.fail(node, "the result is too large to be a finite double")
+        return value
+
+
+_NODE_WORDS = {
+    ast.Attribute: "attribute access", ast.Subscript: "subscripting", ast.Lambda: "a lambda",
+    ast.ListComp: "a comprehension", ast.SetComp: "a comprehension",
+    ast.DictComp: "a comprehension", ast.GeneratorExp: "a generator expression",
+    ast.JoinedStr: "an f-string", ast.List: "a list", ast.Tuple: "a tuple", ast.Dict: "a dict",
+    ast.Set: "a set", ast.IfExp: "a conditional expression (use where(cond, a, b))",
+    ast.NamedExpr: "an assignment expression", ast.Await: "await", ast.Starred: "unpacking",
+    ast.Slice: "a slice",
+}
+
+
+def _quote(text: str, limit: int = 60) -> str:
+    text = " ".join(str(text).split())
+    return repr(text if len(text) <= limit else text[:limit] + "...")
+
+
+def _describe(value: object) -> str:
+    """A short description of a YAML value for error messages."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return f"the boolean {str(value).lower()}"
+    if isinstance(value, (list, tuple)):
+        return f"a list of {len(value)} item{'s' * (len(value) != 1)}"
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, str):
+        return f"the text {_quote(value)}"
+    return f"{type(value).__name__} {value!r}"
+
+
+def describe(value: object) -> str:
+    """Public name of :func:`_describe`, for the loader's messages."""
+    return _describe(value)

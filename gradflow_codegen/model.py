@@ -1,0 +1,384 @@
+"""Load stage: a model file -> a validated, frozen :class:`Model` (DESIGN.md section 2).
+
+Every key is checked, unknown keys are refused, and every error names the file, the field
+path and the line. Expressions are parsed by :mod:`.expressions`; nothing in the file is
+ever evaluated as code.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import keyword
+import math
+import sys
+from dataclasses import dataclass
+
+import sympy
+
+from . import __version__
+from .errors import ExpressionError, ModelError
+from .expressions import RESERVED_NAMES, describe, parse_expression
+from .sugar import expand_potential_sugar
+from .yamlsafe import Document, Path, read_document
+
+#: Most states and most inputs a model may declare.
+MAX_STATES = 64
+MAX_CONTROLS = 32
+#: Most parameters and most definitions.
+MAX_NAMES = 256
+
+#: Modules the generated package imports (or that Python needs): a model may not be named so.
+RESERVED_PACKAGE_NAMES = frozenset(sys.stdlib_module_names) | {
+    "numpy", "casadi", "gradflow_codegen", "yaml", "sympy", "jinja2", "matplotlib", "scipy",
+    "pytest", "hypothesis", "numba", "setuptools", "pip",
+}
+
+_TOP_KEYS = {"name", "description", "states", "time", "parameters", "definitions",
+             "vector_fields", "potential", "basis", "controller", "simulation", "obstacles"}
+_REQUIRED_KEYS = ("name", "states", "vector_fields", "potential")
+_BASIS_KEYS = {"fields", "brackets", "kappa"}
+_CONTROLLER_KEYS = {"gamma", "epsilon", "feedforward"}
+_SIMULATION_KEYS = {"x0", "t0", "t_final", "substeps"}
+
+
+@dataclass(frozen=True)
+class BasisSpec:
+    """The basis as the model file gives it: S1 field names, S2 ordered pairs, kappa."""
+
+    fields: tuple[str, ...]
+    brackets: tuple[tuple[str, str], ...]
+    kappa: tuple[int, ...] | None
+
+
+@dataclass(frozen=True)
+class Model:
+    """A validated model. Expressions are sympy, over :attr:`state_symbols`, :attr:`time_symbol`
+    and :attr:`parameter_symbols` (definitions are already substituted)."""
+
+    file: str
+    name: str
+    description: str
+    states: tuple[str, ...]
+    time: str
+    parameters: tuple[tuple[str, float], ...]
+    controls: tuple[str, ...]
+    vector_fields: tuple[tuple[sympy.Expr, ...], ...]   # one tuple of n entries per control
+    potential: sympy.Expr
+    basis: BasisSpec | None
+    gamma: float
+    epsilon: float
+    feedforward: tuple[sympy.Expr, ...]                 # m expressions of time and parameters
+    x0: tuple[float, ...]
+    t0: float
+    t_final: float
+    substeps: int
+    normalized: str                                     # canonical JSON of the model
+    obstacles: object = None                            # see .sugar.Obstacles
+
+    @property
+    def n(self) -> int:
+        return len(self.states)
+
+    @property
+    def m(self) -> int:
+        return len(self.controls)
+
+    @property
+    def state_symbols(self) -> tuple[sympy.Symbol, ...]:
+        return tuple(sympy.Symbol(name, real=True) for name in self.states)
+
+    @property
+    def time_symbol(self) -> sympy.Symbol:
+        return sympy.Symbol(self.time, real=True)
+
+    @property
+    def parameter_symbols(self) -> tuple[sympy.Symbol, ...]:
+        return tuple(sympy.Symbol(name, real=True) for name, _ in self.parameters)
+
+    @property
+    def hash(self) -> str:
+        return model_hash(self.normalized)
+
+
+def model_hash(normalized: str) -> str:
+    """SHA-256 of the normalized model and the tool's version (what a generated package keys on)."""
+    return hashlib.sha256(f"gradflow-codegen {__version__}\n{normalized}".encode()).hexdigest()
+
+
+def load_model(path: str) -> Model:
+    """Read, validate and parse a model file."""
+    return build_model(read_document(path))
+
+
+def normalize_document(document: Document) -> str:
+    """Canonical JSON of a document's data (key order kept: it is meaningful in the model)."""
+    return json.dumps(document.data, separators=(",", ":"), ensure_ascii=True, default=str)
+
+
+def build_model(document: Document) -> Model:
+    """Validate a parsed document and build the :class:`Model`."""
+    return _Builder(document).build()
+
+
+class _Builder:
+    def __init__(self, document: Document) -> None:
+        self.doc = document
+        self.namespace: dict[str, sympy.Expr] = {}
+        self.state_names: set[str] = set()
+
+    def fail(self, path: Path, message: str) -> ModelError:
+        return self.doc.error(path, message)
+
+    # -- generic checks ---------------------------------------------------------------
+
+    def mapping(self, value: object, path: Path, allowed: set[str]) -> dict:
+        if not isinstance(value, dict):
+            raise self.fail(path, f"expected a mapping, got {describe(value)}")
+        unknown = [key for key in value if key not in allowed]
+        if unknown:
+            raise self.fail(path + (unknown[0],), f"unknown key {unknown[0]!r} (allowed: "
+                                                  f"{', '.join(sorted(allowed))})")
+        return value
+
+    def sequence(self, value: object, path: Path, length: int | None = None,
+                 what: str = "items") -> list:
+        if not isinstance(value, list):
+            raise self.fail(path, f"expected a list of {what}, got {describe(value)}")
+        if length is not None and len(value) != length:
+            raise self.fail(path, f"expected {length} {what}, got {len(value)}")
+        return value
+
+    def identifier(self, value: object, path: Path, what: str = "name") -> str:
+        if not isinstance(value, str):
+            raise self.fail(path, f"expected a {what} (an identifier), got {describe(value)}")
+        if not value.isidentifier() or not value.isascii():
+            raise self.fail(path, f"{value!r} is not a valid {what}: use letters, digits and "
+                                  "_, not starting with a digit")
+        if keyword.iskeyword(value) or keyword.issoftkeyword(value):
+            raise self.fail(path, f"{value!r} is a Python keyword and cannot be a {what}")
+        if value.startswith("_"):
+            raise self.fail(path, f"{value!r}: names starting with '_' are reserved")
+        return value
+
+    def declare(self, name: str, path: Path, meaning: sympy.Expr) -> None:
+        if name in RESERVED_NAMES:
+            raise self.fail(path, f"{name!r} is a function or constant of the expression "
+                                  "language and cannot be declared")
+        if name in self.namespace:
+            raise self.fail(path, f"{name!r} is declared twice (states, time, parameters "
+                                  "and definitions share one namespace)")
+        self.namespace[name] = meaning
+
+    def constant(self, value: object, path: Path, what: str = "a number") -> float:
+        """A number or a constant expression (``pi/2``), as a finite float."""
+        if isinstance(value, bool) or value is None or not isinstance(value, (int, float, str)):
+            raise self.fail(path, f"expected {what}, got {describe(value)}")
+        try:
+            expr = parse_expression(value, {})
+        except ExpressionError as error:
+            raise self.fail(path, error.message) from None
+        number = complex(expr.evalf())
+        if number.imag != 0 or not math.isfinite(number.real):
+            raise self.fail(path, f"expected {what}, got {value!r} = {expr.evalf(6)}")
+        return number.real
+
+    def expression(self, value: object, path: Path) -> sympy.Expr:
+        try:
+            return parse_expression(value, self.namespace)
+        except ExpressionError as error:
+            raise self.doc.error(path, error.message, ExpressionError) from None
+
+    # -- the model ----------------------------------------------------------------------
+
+    def build(self) -> Model:
+        data = self.mapping(self.doc.data, (), _TOP_KEYS)
+        for key in _REQUIRED_KEYS:
+            if key not in data:
+                raise self.fail((), f"missing required key {key!r}")
+
+        name = self.identifier(data["name"], ("name",), "model name")
+        if name in RESERVED_PACKAGE_NAMES:
+            raise self.fail(("name",), f"{name!r} is the name of a module the generated "
+                                       "package or Python needs; choose another name")
+        description = data.get("description", "")
+        if not isinstance(description, str):
+            raise self.fail(("description",), f"expected text, got {describe(description)}")
+
+        time = self.identifier(data.get("time", "t"), ("time",), "time name")
+        states = self.states(data["states"], time)
+        self.declare(time, ("time",), sympy.Symbol(time, real=True))
+        parameters = self.parameters(data.get("parameters", {}))
+        self.definitions(data.get("definitions", {}))
+
+        controls, fields = self.vector_fields(data["vector_fields"], len(states))
+        obstacles = None
+        potential_value = data["potential"]
+        if isinstance(potential_value, dict) or "obstacles" in data:
+            potential, obstacles = expand_potential_sugar(self, data, states)
+        else:
+            potential = self.expression(potential_value, ("potential",))
+        basis = self.basis(data["basis"], controls) if "basis" in data else None
+        gamma, epsilon, feedforward = self.controller(data.get("controller", {}), controls)
+        x0, t0, t_final, substeps = self.simulation(data.get("simulation", {}), len(states))
+
+        return Model(
+            file=self.doc.file, name=name, description=description, states=states, time=time,
+            parameters=parameters, controls=controls, vector_fields=fields,
+            potential=potential, basis=basis, gamma=gamma, epsilon=epsilon,
+            feedforward=feedforward, x0=x0, t0=t0, t_final=t_final, substeps=substeps,
+            normalized=normalize_document(self.doc), obstacles=obstacles)
+
+    def states(self, value: object, time: str) -> tuple[str, ...]:
+        items = self.sequence(value, ("states",), what="state names")
+        if not items:
+            raise self.fail(("states",), "expected at least one state")
+        if len(items) > MAX_STATES:
+            raise self.fail(("states",), f"{len(items)} states; the limit is {MAX_STATES}")
+        names = []
+        for index, item in enumerate(items):
+            path = ("states", index)
+            state = self.identifier(item, path, "state name")
+            if state == time:
+                raise self.fail(path, f"{state!r} is the time name and cannot be a state")
+            self.declare(state, path, sympy.Symbol(state, real=True))
+            names.append(state)
+        self.state_names = set(names)
+        return tuple(names)
+
+    def parameters(self, value: object) -> tuple[tuple[str, float], ...]:
+        if not isinstance(value, dict):
+            raise self.fail(("parameters",), f"expected a mapping of names to numbers, got "
+                                             f"{describe(value)}")
+        if len(value) > MAX_NAMES:
+            raise self.fail(("parameters",), f"more than {MAX_NAMES} parameters")
+        result = []
+        for key, default in value.items():
+            path = ("parameters", key)
+            self.identifier(key, path, "parameter name")
+            number = self.constant(default, path, "a number or a constant expression")
+            self.declare(key, path, sympy.Symbol(key, real=True))
+            result.append((key, number))
+        return tuple(result)
+
+    def definitions(self, value: object) -> None:
+        if not isinstance(value, dict):
+            raise self.fail(("definitions",), f"expected an ordered mapping of names to "
+                                              f"expressions, got {describe(value)}")
+        if len(value) > MAX_NAMES:
+            raise self.fail(("definitions",), f"more than {MAX_NAMES} definitions")
+        for key, text in value.items():
+            path = ("definitions", key)
+            self.identifier(key, path, "definition name")
+            expression = self.expression(text, path)
+            self.declare(key, path, expression)
+
+    def vector_fields(self, value: object, n: int) -> tuple[tuple[str, ...], tuple]:
+        if not isinstance(value, dict) or not value:
+            raise self.fail(("vector_fields",), "expected a mapping of control names to lists "
+                                                f"of {n} expressions, got {describe(value)}")
+        if len(value) > MAX_CONTROLS:
+            raise self.fail(("vector_fields",), f"{len(value)} inputs; the limit is "
+                                                f"{MAX_CONTROLS}")
+        controls, fields = [], []
+        for control, components in value.items():
+            path = ("vector_fields", control)
+            self.identifier(control, path, "control name")
+            items = self.sequence(components, path, n, "expressions (one per state)")
+            fields.append(tuple(self.expression(item, path + (index,))
+                                for index, item in enumerate(items)))
+            controls.append(control)
+        return tuple(controls), tuple(fields)
+
+    def basis(self, value: object, controls: tuple[str, ...]) -> BasisSpec:
+        data = self.mapping(value, ("basis",), _BASIS_KEYS)
+        for key in ("fields", "brackets"):
+            if key not in data:
+                raise self.fail(("basis",), f"missing key {key!r} (use [] for none)")
+
+        def control_name(item: object, path: Path) -> str:
+            if not isinstance(item, str) or item not in controls:
+                raise self.fail(path, f"expected one of the controls {list(controls)}, got "
+                                      f"{describe(item)}")
+            return item
+
+        fields = tuple(control_name(item, ("basis", "fields", index)) for index, item in
+                       enumerate(self.sequence(data["fields"], ("basis", "fields"),
+                                               what="control names")))
+        if len(set(fields)) != len(fields):
+            raise self.fail(("basis", "fields"), f"a field is listed twice: {list(fields)}")
+        brackets = []
+        for index, pair in enumerate(self.sequence(data["brackets"], ("basis", "brackets"),
+                                                   what="pairs [f_j1, f_j2]")):
+            path = ("basis", "brackets", index)
+            self.sequence(pair, path, 2, "control names (an ordered pair)")
+            first, second = (control_name(item, path + (k,)) for k, item in enumerate(pair))
+            if first == second:
+                raise self.fail(path, f"[{first}, {second}] is identically zero: a bracket "
+                                      "needs two different fields")
+            if (first, second) in brackets or (second, first) in brackets:
+                raise self.fail(path, f"the bracket [{first}, {second}] is listed twice")
+            brackets.append((first, second))
+        kappa = None
+        if "kappa" in data:
+            items = self.sequence(data["kappa"], ("basis", "kappa"), len(brackets),
+                                  "naturals (one per bracket)")
+            for index, item in enumerate(items):
+                if isinstance(item, bool) or not isinstance(item, int) or item < 1:
+                    raise self.fail(("basis", "kappa", index),
+                                    f"expected a natural number >= 1, got {describe(item)}")
+                if item > 10_000:
+                    raise self.fail(("basis", "kappa", index),
+                                    f"kappa = {item} is unreasonably large (limit 10000)")
+            if len(set(items)) != len(items):
+                raise self.fail(("basis", "kappa"), f"kappa must be pairwise distinct, got "
+                                                    f"{items}")
+            kappa = tuple(items)
+        return BasisSpec(fields, tuple(brackets), kappa)
+
+    def controller(self, value: object, controls: tuple[str, ...]):
+        data = self.mapping(value, ("controller",), _CONTROLLER_KEYS)
+        gamma = self.positive(data.get("gamma", 1.0), ("controller", "gamma"))
+        epsilon = self.positive(data.get("epsilon", 0.1), ("controller", "epsilon"))
+        feedforward = tuple(sympy.Integer(0) for _ in controls)
+        if "feedforward" in data:
+            path = ("controller", "feedforward")
+            items = self.sequence(data["feedforward"], path, len(controls),
+                                  "expressions (one per control)")
+            feedforward = tuple(self.expression(item, path + (index,))
+                                for index, item in enumerate(items))
+            for index, expr in enumerate(feedforward):
+                used = sorted(symbol.name for symbol in expr.free_symbols
+                              if symbol.name in self.state_names)
+                if used:
+                    raise self.fail(path + (index,), "the feedforward is a function of time "
+                                                     f"and parameters only; it uses {used}")
+        return gamma, epsilon, feedforward
+
+    def positive(self, value: object, path: Path) -> float:
+        number = self.constant(value, path, "a positive number")
+        if number <= 0:
+            raise self.fail(path, f"expected a positive number, got {value!r}")
+        return number
+
+    def simulation(self, value: object, n: int):
+        data = self.mapping(value, ("simulation",), _SIMULATION_KEYS)
+        x0 = tuple(0.0 for _ in range(n))
+        if "x0" in data:
+            items = self.sequence(data["x0"], ("simulation", "x0"), n,
+                                  "numbers (one per state)")
+            x0 = tuple(self.constant(item, ("simulation", "x0", index))
+                       for index, item in enumerate(items))
+        t0 = self.constant(data.get("t0", 0.0), ("simulation", "t0"))
+        t_final = self.constant(data.get("t_final", t0 + 10.0), ("simulation", "t_final"))
+        if t_final <= t0:
+            raise self.fail(("simulation", "t_final"), f"expected t_final > t0 = {t0:g}, got "
+                                                       f"{t_final:g}")
+        substeps = data.get("substeps", 50)
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise self.fail(("simulation", "substeps"), f"expected a whole number >= 1, got "
+                                                        f"{describe(substeps)}")
+        if substeps > 100_000:
+            raise self.fail(("simulation", "substeps"), f"{substeps} substeps per interval is "
+                                                        "more than the limit of 100000")
+        return x0, t0, t_final, substeps

@@ -1,0 +1,63 @@
+"""`gradflow-gen report`: the derived formulas as Markdown with LaTeX (like paper section 5)."""
+
+from __future__ import annotations
+
+import sympy
+
+from .derive import EPSILON, GAMMA, Derivation
+
+
+def _latex(expr: sympy.Basic) -> str:
+    """LaTeX with the gain and the small parameter shown as gamma and varepsilon."""
+    symbols = {GAMMA: sympy.Symbol("gamma"), EPSILON: sympy.Symbol("varepsilon")}
+    return sympy.latex(expr.subs(symbols))
+
+
+def report_markdown(derivation: Derivation) -> str:
+    """Brackets, F, F^-1 (when small), grad P, a and u as Markdown."""
+    model, basis = derivation.model, derivation.basis
+    names = basis.names(model.controls)
+    a_labels = ([f"a_{{{name}}}" for name in names["fields"]]
+                + [f"a_{{{j1}{j2}}}" for j1, j2 in names["brackets"]])
+    out = [f"# {model.name}", ""]
+    if model.description:
+        out += [model.description.strip(), ""]
+    out += [f"States $x = ({', '.join(model.states)})$, time ${model.time}$, "
+            f"inputs ${', '.join(model.controls)}$.", ""]
+    out += ["## Vector fields", ""]
+    for k, name in enumerate(model.controls):
+        out.append(f"$$ {name}(x, {model.time}) = {_latex(derivation.fields[:, k])} $$")
+    out += ["", "## Lie brackets $[f, g] = \\frac{\\partial g}{\\partial x} f - "
+            "\\frac{\\partial f}{\\partial x} g$", ""]
+    if not basis.brackets:
+        out.append("Fully actuated: no brackets are needed.")
+    for column, (j1, j2) in enumerate(names["brackets"]):
+        out.append(f"$$ [{j1}, {j2}] = {_latex(derivation.brackets[:, column])} $$")
+    out += ["", f"## Basis ({'chosen by the tool' if basis.chosen else 'from the model'})", "",
+            f"$S_1 = \\{{{', '.join(names['fields'])}\\}}$, "
+            f"$S_2 = \\{{{', '.join(f'({a}, {b})' for a, b in names['brackets'])}\\}}$, "
+            f"$\\kappa = ({', '.join(map(str, basis.kappa))})$.", "",
+            f"$$ \\mathcal F(x, {model.time}) = {_latex(derivation.F)} $$", ""]
+    if derivation.determinant is not None:
+        out.append(f"$$ \\det \\mathcal F = {_latex(derivation.determinant)} $$")
+    if derivation.F_inverse is not None:
+        out.append(f"$$ \\mathcal F^{{-1}} = {_latex(derivation.F_inverse)} $$")
+    else:
+        out.append("$\\mathcal F^{-1}$ is not formed symbolically: the generated code solves "
+                   "$\\mathcal F a = -\\gamma \\nabla_x P$ numerically.")
+    out += ["", "## Potential and gradient", "",
+            f"$$ P(x, {model.time}) = {_latex(model.potential)} $$",
+            f"$$ \\nabla_x P = {_latex(derivation.gradient)} $$", "",
+            "## Coefficients $a = -\\gamma \\mathcal F^{-1} \\nabla_x P$", ""]
+    if derivation.coefficients is not None:
+        for label, value in zip(a_labels, derivation.coefficients):
+            out.append(f"$$ {label} = {_latex(value)} $$")
+    else:
+        out.append("Solved numerically at each sampling instant.")
+    out += ["", "## Controls", "",
+            "With $a$ frozen at the sampling instants $t_j$ for $\\pi_\\varepsilon$-solutions, "
+            "or evaluated at $(x(t), t)$ for classical solutions:", ""]
+    symbols = dict(zip(derivation.a, [sympy.Symbol(label) for label in a_labels]))
+    for name, value in zip(model.controls, derivation.control_law):
+        out.append(f"$$ u_{{{name}}} = {_latex(value.subs(symbols))} $$")
+    return "\n".join(out) + "\n"
