@@ -12,6 +12,7 @@ from __future__ import annotations
 import ctypes
 import errno
 import fcntl
+import hashlib
 import json
 import os
 import shutil
@@ -32,6 +33,8 @@ from .functions import FUNCTION_NAMES, Functions
 
 HASH_FILE = "model.sha256"
 MODEL_FILE = "model.json"
+#: The cache key: the model hash plus what else shapes the package (templates, CasADi).
+BUILD_KEY_FILE = "build.key"
 COMPILE_FLAGS = ("-O3", "-fPIC", "-shared", "-std=c99", "-pthread")
 
 
@@ -66,15 +69,25 @@ def template_environment() -> jinja2.Environment:
     return environment
 
 
+def build_key(model_hash: str) -> str:
+    """What a package is reused on: the model hash, the templates and the CasADi version."""
+    digest = hashlib.sha256(f"{model_hash}\ncasadi {casadi.__version__}\n".encode())
+    folder = template_folder()
+    for name in sorted(entry.name for entry in folder.iterdir() if entry.name.endswith(".j2")):
+        digest.update(name.encode() + b"\0" + (folder / name).read_bytes())
+    return digest.hexdigest()
+
+
 def package_is_current(outdir: str | os.PathLike, name: str, model_hash: str) -> bool:
-    """True when OUTDIR/<name> holds a finished package of this exact model (and tool)."""
+    """True when OUTDIR/<name> holds a finished package of this exact model, tool and
+    templates (and its library, unless there is no compiler to make one)."""
     target = Path(outdir) / name
     try:
-        stored = (target / HASH_FILE).read_text().strip()
+        stored = (target / BUILD_KEY_FILE).read_text().strip()
     except OSError:
         return False
-    return stored == model_hash and ((target / library_name(name)).exists()
-                                     or find_compiler() is None)
+    return stored == build_key(model_hash) and ((target / library_name(name)).exists()
+                                                or find_compiler() is None)
 
 
 def library_name(name: str) -> str:
@@ -137,6 +150,7 @@ def render_sources(derivation: Derivation, functions: Functions) -> dict[str, by
         f"{name}.h": (casadi_h + loop_header).encode(),
         MODEL_FILE: (json.dumps(normalized, indent=2, sort_keys=False) + "\n").encode(),
         HASH_FILE: (model.hash + "\n").encode(),
+        BUILD_KEY_FILE: (build_key(model.hash) + "\n").encode(),
     }
     files.update(serialized)
     return files
@@ -146,17 +160,23 @@ def _docstring_safe(text: str) -> str:
     return text.strip().replace("\\", "\\\\").replace('"""', "'''")
 
 
-def emit_package(derivation: Derivation, functions: Functions,
-                 outdir: str | os.PathLike = "build") -> EmitResult:
-    """Write, compile and atomically install OUTDIR/<name>/."""
+def emit_package(derivation: Derivation | None, functions: Functions | None,
+                 outdir: str | os.PathLike = "build", *, model=None) -> EmitResult:
+    """Write, compile and atomically install OUTDIR/<name>/.
+
+    An installed package of the same model hash is reused as it is; pass only ``model``
+    (derivation and functions ``None``) when the caller already knows it is current.
+    """
     start = time.perf_counter()
-    model = derivation.model
+    model = derivation.model if derivation is not None else model
     outdir = Path(outdir)
     target = outdir / model.name
     if package_is_current(outdir, model.name, model.hash):
         return EmitResult(target, tuple(sorted(p.name for p in target.iterdir())), cached=True,
                           compiled=(target / library_name(model.name)).exists(),
                           seconds=time.perf_counter() - start)
+    if derivation is None or functions is None:
+        raise ValueError(f"{target} is not current: emit_package needs the derivation")
     sources = render_sources(derivation, functions)
     _prepare_outdir(outdir)
     _refuse_foreign(target)

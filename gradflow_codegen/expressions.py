@@ -77,7 +77,7 @@ def parse_expression(text: object, names: Mapping[str, sympy.Expr], *,
         raise ExpressionError(f"cannot parse {_quote(text)}: {detail}", field=field) from None
     except (RecursionError, MemoryError):
         # CPython's parser gives up on very deep nesting (e.g. thousands of unary minuses).
-        detail = f"nested deeper than the parser allows (the limit is {MAX_DEPTH} levels)"
+        detail = "too deeply nested or too long for Python's parser"
         raise ExpressionError(f"cannot parse {_quote(text)}: {detail}", field=field) from None
     _check_size(tree, text, field)
     expr = _Translator(text, names, field).build(tree.body)
@@ -96,7 +96,11 @@ def _is_condition(value: sympy.Basic) -> bool:
 
 
 def _check_size(tree: ast.AST, text: str, field: str | None) -> None:
-    """Refuse trees over the node or depth limit, without recursion."""
+    """Refuse trees over the node or depth limit, without recursion.
+
+    A chain of the same kind of operator (``a + b - c + ...``, ``a * b / c``) counts as
+    one level, as it reads: long sums are fine, deep nesting is not.
+    """
     count = 0
     stack = [(tree, 0)]
     while stack:
@@ -108,7 +112,20 @@ def _check_size(tree: ast.AST, text: str, field: str | None) -> None:
         if depth > MAX_DEPTH:
             raise ExpressionError(f"{_quote(text)} is nested deeper than {MAX_DEPTH} levels",
                                   field=field)
-        stack.extend((child, depth + 1) for child in ast.iter_child_nodes(node))
+        for child in ast.iter_child_nodes(node):
+            same_chain = (isinstance(node, ast.BinOp) and child is node.left
+                          and _chain_kind(child) is not None
+                          and _chain_kind(child) == _chain_kind(node))
+            stack.append((child, depth if same_chain else depth + 1))
+
+
+def _chain_kind(node: ast.AST) -> str | None:
+    if isinstance(node, ast.BinOp):
+        if isinstance(node.op, (ast.Add, ast.Sub)):
+            return "sum"
+        if isinstance(node.op, (ast.Mult, ast.Div)):
+            return "product"
+    return None
 
 
 class _Translator:
@@ -169,21 +186,31 @@ class _Translator:
         if type(node.op) not in _BINARY:
             raise self.fail(node, f"the operator {type(node.op).__name__} is not allowed "
                                   "(allowed: + - * / **)")
-        left = self._number(node.left, self.build(node.left))
-        right = self._number(node.right, self.build(node.right))
         if isinstance(node.op, ast.Pow):
-            return self._power(node, left, right)
-        if isinstance(node.op, ast.Add):
-            result = left + right
-        elif isinstance(node.op, ast.Sub):
-            result = left - right
-        elif isinstance(node.op, ast.Mult):
-            result = left * right
-        else:
-            if right == 0:
-                raise self.fail(node, "division by zero")
-            result = left / right
-        return self._finite(node, result)
+            base = self._number(node.left, self.build(node.left))
+            exponent = self._number(node.right, self.build(node.right))
+            return self._power(node, base, exponent)
+        # Walk a chain of + - (or * /) down its left spine without recursion: long sums
+        # are common (Fourier series) and must not exhaust Python's stack.
+        kind, links, head = _chain_kind(node), [], node
+        while _chain_kind(head) == kind:
+            links.append((head, head.op, head.right))
+            head = head.left
+        result = self._number(head, self.build(head))
+        for link, op, right in reversed(links):
+            value = self._number(right, self.build(right))
+            if isinstance(op, ast.Add):
+                result = result + value
+            elif isinstance(op, ast.Sub):
+                result = result - value
+            elif isinstance(op, ast.Mult):
+                result = result * value
+            else:
+                if value == 0:
+                    raise self.fail(link, "division by zero")
+                result = result / value
+            result = self._finite(link, result)
+        return result
 
     def _power(self, node: ast.BinOp, base: sympy.Expr, exponent: sympy.Expr) -> sympy.Expr:
         if base.is_Number and exponent.is_Number:

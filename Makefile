@@ -1,0 +1,42 @@
+# Set-up and the project's jobs. A fresh machine needs only python3, gcc and make.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+BENCH_STAMP := $(VENV)/.bench-installed
+
+.PHONY: demo test bench figures fuzz clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test]'
+	touch $(STAMP)
+
+$(BENCH_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[bench]'
+	touch $(BENCH_STAMP)
+
+## demo: set up, generate the unicycle controller and simulate it (figure in build/)
+demo: $(STAMP)
+	$(BIN)/gradflow-gen models/unicycle_stabilize.yaml -o build
+	$(BIN)/gradflow-gen simulate models/unicycle_stabilize.yaml -o build --mode all \
+		--csv build/unicycle_stabilize.csv --plot build/unicycle_stabilize.png
+
+## test: set up if needed and run the whole suite
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+## bench: the benchmarks, written to benchmarks/RESULTS.md
+bench: $(BENCH_STAMP)
+	$(BIN)/python benchmarks/run.py
+
+## figures: regenerate docs/figures/ (the README's gallery)
+figures: $(STAMP)
+	$(BIN)/python -m gradflow_codegen.figures docs/figures
+
+## fuzz: the hypothesis fuzzers with many more examples than the suite runs
+fuzz: $(STAMP)
+	GRADFLOW_FUZZ_EXAMPLES=20000 $(BIN)/python -m pytest -q tests/test_fuzz.py
+
+clean:
+	rm -rf build .pytest_cache .hypothesis benchmarks/out

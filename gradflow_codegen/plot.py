@@ -1,0 +1,113 @@
+"""Figures in the paper's colours: classical blue, pi_eps green, gradient flow red,
+references and bounds dark blue; obstacles as grey disks."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+COLOURS = {"classical": "tab:blue", "pi": "tab:green", "gradient": "tab:red"}
+LABELS = {"classical": "classical solution", "pi": r"$\pi_\varepsilon$-solution",
+          "gradient": r"gradient flow $\dot{\bar x} = -\gamma\nabla P$"}
+REFERENCE_COLOUR = "navy"
+
+
+@dataclass
+class Curves:
+    """What one figure shows: trajectories by mode and the optional extras."""
+
+    title: str
+    states: Sequence[str]
+    trajectories: Mapping[str, object]            # mode -> object with t, x
+    potentials: Mapping[str, np.ndarray] = field(default_factory=dict)  # mode -> P(t)
+    reference: tuple[np.ndarray, np.ndarray] | None = None  # (t, x*(t) (N, n))
+    bound: tuple[np.ndarray, np.ndarray, str] | None = None  # (t, bound, label) on |x - x*|
+    distance: Mapping[str, np.ndarray] = field(default_factory=dict)  # mode -> |x - x*|
+    obstacles: object = None                      # .sugar.Obstacles
+    plane: tuple[int, int] = (0, 1)
+
+
+def plot(curves: Curves, path: str) -> None:
+    """Draw state components against time, the (x_i, x_j) plane, and P or |x - x*|."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(curves.states)
+    figure = plt.figure(figsize=(12, max(6.0, 2.0 * n)), constrained_layout=True)
+    grid = figure.add_gridspec(n, 2)
+    figure.suptitle(curves.title)
+    for index, state in enumerate(curves.states):
+        axes = figure.add_subplot(grid[index, 0])
+        for mode, trajectory in curves.trajectories.items():
+            axes.plot(trajectory.t, trajectory.x[:, index], color=COLOURS[mode],
+                      label=LABELS[mode], linewidth=1.0)
+        if curves.reference is not None:
+            axes.plot(curves.reference[0], curves.reference[1][:, index], "--",
+                      color=REFERENCE_COLOUR, label=r"reference $x^*(t)$", linewidth=1.2)
+        axes.set_ylabel(f"${_tex(state)}$")
+        axes.grid(alpha=0.3)
+        if index == n - 1:
+            axes.set_xlabel("$t$")
+        if index == 0:
+            axes.legend(fontsize=8, loc="best")
+    i, j = curves.plane
+    plane = figure.add_subplot(grid[: max(1, n // 2 + n % 2), 1])
+    if curves.obstacles is not None:
+        _draw_obstacles(plane, curves.obstacles)
+    for mode, trajectory in curves.trajectories.items():
+        plane.plot(trajectory.x[:, i], trajectory.x[:, j], color=COLOURS[mode],
+                   label=LABELS[mode], linewidth=1.0)
+        plane.plot(trajectory.x[0, i], trajectory.x[0, j], "o", color="black", markersize=4)
+    if curves.reference is not None:
+        plane.plot(curves.reference[1][:, i], curves.reference[1][:, j], "--",
+                   color=REFERENCE_COLOUR, label=r"reference $x^*(t)$", linewidth=1.2)
+    plane.set_xlabel(f"${_tex(curves.states[i])}$")
+    plane.set_ylabel(f"${_tex(curves.states[j])}$")
+    plane.set_aspect("equal", adjustable="datalim")
+    plane.grid(alpha=0.3)
+    plane.legend(fontsize=8, loc="best")
+    lower = figure.add_subplot(grid[max(1, n // 2 + n % 2):, 1]) if n > 1 else None
+    if lower is not None:
+        if curves.distance:
+            for mode, values in curves.distance.items():
+                lower.semilogy(curves.trajectories[mode].t, values, color=COLOURS[mode],
+                               label=LABELS[mode], linewidth=1.0)
+            if curves.bound is not None:
+                lower.semilogy(curves.bound[0], curves.bound[1], "--", color=REFERENCE_COLOUR,
+                               label=curves.bound[2], linewidth=1.2)
+            lower.set_ylabel(r"$\|x(t) - x^*\|$" if curves.reference is None
+                             else r"$\|x(t) - x^*(t)\|$")
+        else:
+            for mode, values in curves.potentials.items():
+                lower.plot(curves.trajectories[mode].t, values, color=COLOURS[mode],
+                           label=LABELS[mode], linewidth=1.0)
+            if any(np.all(v > 0) for v in curves.potentials.values()):
+                lower.set_yscale("log")
+            lower.set_ylabel(r"$P(x(t), t)$")
+        lower.set_xlabel("$t$")
+        lower.grid(alpha=0.3)
+        lower.legend(fontsize=8, loc="best")
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def _draw_obstacles(axes, obstacles) -> None:
+    import matplotlib.patches as patches
+
+    if obstacles.workspace is not None:
+        axes.add_patch(patches.Circle(obstacles.workspace.center, obstacles.workspace.radius,
+                                      fill=False, edgecolor="black", linewidth=1.2))
+    for disk in obstacles.disks:
+        axes.add_patch(patches.Circle(disk.center, disk.radius, facecolor="0.75",
+                                      edgecolor="0.35"))
+
+
+def _tex(name: str) -> str:
+    """x1 -> x_{1}, theta -> theta (plain text names in math mode)."""
+    stripped = name.rstrip("0123456789")
+    digits = name[len(stripped):]
+    return f"{stripped}_{{{digits}}}" if digits and stripped else name.replace("_", r"\_")

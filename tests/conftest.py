@@ -1,0 +1,78 @@
+"""Shared fixtures: the shipped models, generated packages, one tolerance helper."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+MODELS = sorted((ROOT / "models").glob("*.yaml"))
+MODEL_IDS = [path.stem for path in MODELS]
+
+
+def relative_error(actual, expected) -> float:
+    """max |actual - expected| / max(max |expected|, 1): relative for large values, absolute
+    near zero (the one tolerance measure of the suite)."""
+    actual, expected = np.asarray(actual, dtype=float), np.asarray(expected, dtype=float)
+    return float(np.max(np.abs(actual - expected), initial=0.0)
+                 / max(np.max(np.abs(expected), initial=0.0), 1.0))
+
+
+def assert_close(actual, expected, tolerance: float, what: str = "") -> None:
+    error = relative_error(actual, expected)
+    assert error <= tolerance, f"{what}: relative error {error:.3g} > {tolerance:.3g}"
+
+
+@pytest.fixture(scope="session")
+def generated(tmp_path_factory):
+    """generated(model_path) -> the imported generated package (one build per session)."""
+    from gradflow_codegen.pipeline import generate, import_package
+
+    outdir = tmp_path_factory.mktemp("generated")
+    cache: dict = {}
+
+    def build(path):
+        path = Path(path)
+        if path not in cache:
+            _, result = generate(str(path), outdir)
+            cache[path] = import_package(result.path)
+        return cache[path]
+
+    build.outdir = outdir
+    return build
+
+
+@pytest.fixture(scope="session")
+def derived():
+    """derived(model_path) -> Derivation (cached per session)."""
+    from gradflow_codegen.derive import derive
+    from gradflow_codegen.model import load_model
+
+    cache: dict = {}
+
+    def get(path):
+        path = Path(path)
+        if path not in cache:
+            cache[path] = derive(load_model(str(path)))
+        return cache[path]
+
+    return get
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)
+
+
+def clean_env() -> dict:
+    """The environment for subprocesses: no stray Python paths."""
+    env = dict(os.environ)
+    env.pop("PYTHONPATH", None)
+    return env
+
+
+PYTHON = sys.executable

@@ -1,0 +1,108 @@
+"""The exact derivation against finite differences, CasADi AD and the paper's closed forms."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+import sympy
+
+from gradflow_codegen.derive import GAMMA
+from gradflow_codegen.translate import matrix_to_casadi
+
+from .conftest import MODEL_IDS, MODELS, ROOT, assert_close
+
+POINTS = 200
+
+
+def numeric(derivation, matrix):
+    args = [list(derivation.x), derivation.t, list(derivation.p), GAMMA]
+    function = sympy.lambdify(args, matrix, modules="numpy", dummify=True)
+    shape = matrix.shape
+    return lambda x, t, p, gamma=1.0: np.broadcast_to(
+        np.asarray(function(x, t, p, gamma), dtype=float), shape)
+
+
+def central_jacobian(function, x, step=1e-5):
+    """d function / dx by central differences, step scaled to |x|."""
+    columns = []
+    for i in range(len(x)):
+        h = step * max(1.0, abs(x[i]))
+        plus, minus = x.copy(), x.copy()
+        plus[i] += h
+        minus[i] -= h
+        columns.append((np.asarray(function(plus)) - np.asarray(function(minus))) / (2 * h))
+    return np.stack(columns, axis=-1)
+
+
+def sample(model, rng, count=POINTS):
+    params = np.array([value for _, value in model.parameters])
+    for _ in range(count):
+        x = np.asarray(model.x0) + rng.standard_normal(model.n)
+        t = rng.uniform(model.t0, model.t_final)
+        yield x, t, params
+
+
+@pytest.mark.parametrize("path", MODELS, ids=MODEL_IDS)
+def test_brackets_gradient_F_and_a_match_finite_differences(path, derived, rng):
+    d = derived(path)
+    model, basis = d.model, d.basis
+    fields = numeric(d, d.fields)
+    potential = numeric(d, d.potential_matrix())
+    brackets, gradient, F = numeric(d, d.brackets), numeric(d, d.gradient), numeric(d, d.F)
+    checked = 0
+    for x, t, p in sample(model, rng):
+        f = fields(x, t, p)
+        jacobians = central_jacobian(lambda y: fields(y, t, p), x)  # (n, m, n)
+        fd_brackets = [jacobians[:, j2, :] @ f[:, j1] - jacobians[:, j1, :] @ f[:, j2]
+                       for j1, j2 in basis.brackets]
+        fd_F = np.column_stack([f[:, i] for i in basis.fields] + fd_brackets)
+        fd_gradient = central_jacobian(lambda y: potential(y, t, p)[0, 0], x)
+        if np.linalg.cond(fd_F) > 1e8 or not np.all(np.isfinite(fd_gradient)):
+            continue  # near the singular set of F or of P: differences are meaningless there
+        if basis.brackets:
+            assert_close(brackets(x, t, p), np.column_stack(fd_brackets), 1e-6, "brackets")
+        assert_close(F(x, t, p), fd_F, 1e-6, "F")
+        assert_close(gradient(x, t, p).reshape(-1), fd_gradient, 1e-6, "grad P")
+        gamma = 0.7
+        exact_a = np.linalg.solve(F(x, t, p), -gamma * gradient(x, t, p).reshape(-1))
+        fd_a = np.linalg.solve(fd_F, -gamma * fd_gradient)
+        assert_close(exact_a, fd_a, 1e-6, "a")
+        if d.coefficients is not None:
+            assert_close(numeric(d, d.coefficients)(x, t, p, gamma).reshape(-1), fd_a, 1e-6,
+                         "symbolic a")
+        checked += 1
+    assert checked >= POINTS * 0.9, f"only {checked} of {POINTS} points were usable"
+
+
+@pytest.mark.parametrize("path", MODELS, ids=MODEL_IDS)
+def test_brackets_match_casadi_automatic_differentiation(path, derived, rng):
+    d = derived(path)
+    x, t, p = ca.SX.sym("x", d.model.n), ca.SX.sym("t"), ca.SX.sym("p", d.p.shape[0])
+    symbols = {s: x[i] for i, s in enumerate(d.x)}
+    symbols.update({s: p[i] for i, s in enumerate(d.p)})
+    symbols[d.t] = t
+    fields = matrix_to_casadi(d.fields, symbols)
+    columns = [ca.mtimes(ca.jacobian(fields[:, j2], x), fields[:, j1])
+               - ca.mtimes(ca.jacobian(fields[:, j1], x), fields[:, j2])
+               for j1, j2 in d.basis.brackets]
+    if not columns:
+        pytest.skip("fully actuated: no brackets")
+    ad = ca.Function("ad", [x, t, p], [ca.horzcat(*columns)])
+    exact = numeric(d, d.brackets)
+    for point, time, params in sample(d.model, rng, 50):
+        assert_close(np.array(ad(point, time, params)), exact(point, time, params), 1e-12,
+                     "AD brackets")
+
+
+def test_unicycle_matches_the_paper_closed_forms(derived):
+    d = derived(ROOT / "models" / "unicycle_stabilize.yaml")
+    x1, x2, x3 = d.x
+    c, s = sympy.cos(x3), sympy.sin(x3)
+    assert sympy.simplify(d.brackets - sympy.Matrix([s, -c, 0])) == sympy.zeros(3, 1)
+    paper_inverse = sympy.Matrix([[c, s, 0], [0, 0, 1], [s, -c, 0]])   # eq. (F1_uni)
+    assert sympy.simplify(d.F_inverse - paper_inverse) == sympy.zeros(3, 3)
+    P1, P2, P3 = d.gradient
+    paper_a = sympy.Matrix([-GAMMA * (P1 * c + P2 * s), -GAMMA * P3, -GAMMA * (P1 * s - P2 * c)])
+    assert sympy.simplify(d.coefficients - paper_a) == sympy.zeros(3, 1)
+    assert d.determinant == 1 or sympy.simplify(d.determinant**2 - 1) == 0

@@ -1,0 +1,184 @@
+"""The generated package run against independent computations (sympy + lambdify + scipy)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from .conftest import MODEL_IDS, MODELS, ROOT, assert_close
+from .reference import Reference
+
+UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"
+VARYING = ROOT / "models" / "unicycle_varying_gains.yaml"
+TESTS = ROOT / "tests" / "models"
+
+
+def points(model, rng, count=30):
+    for _ in range(count):
+        yield (np.asarray(model.x0) + rng.standard_normal(model.n),
+               float(rng.uniform(model.t0, model.t_final)))
+
+
+@pytest.mark.parametrize("path", MODELS, ids=MODEL_IDS)
+def test_generated_functions_match_sympy(path, generated, derived, rng):
+    package, d = generated(path), derived(path)
+    reference = Reference(d)
+    gamma, epsilon = 0.8, 0.05
+    for x, t in points(d.model, rng):
+        assert_close(package.vector_fields(x, t), reference.fields(x, t), 1e-12, "fields")
+        assert_close(package.F(x, t), reference.F(x, t), 1e-12, "F")
+        if d.basis.brackets:
+            assert_close(package.brackets(x, t), reference.brackets(x, t), 1e-12, "brackets")
+        assert_close(package.potential(x, t), reference.potential(x, t), 1e-12, "P")
+        assert_close(package.gradient(x, t), reference.gradient(x, t), 1e-12, "grad P")
+        a = reference.coefficients(x, t, gamma)
+        assert_close(package.coefficients(x, t, None, gamma), a, 1e-10, "a")
+        assert_close(package.control(x, t, None, gamma, epsilon),
+                     reference.law(a, t, epsilon), 1e-9, "u")
+
+
+@pytest.mark.parametrize("path", [UNICYCLE, VARYING], ids=["unicycle", "time-varying"])
+def test_pi_eps_matches_dop853_at_the_sampling_instants(path, generated, derived):
+    package, d = generated(path), derived(path)
+    x0, epsilon, gamma = np.asarray(d.model.x0), d.model.epsilon, d.model.gamma
+    trajectory = package.simulate(x0, 0.0, 3.0, keep="samples")
+    expected = Reference(d).pi_samples(x0, 0.0, 30, epsilon, gamma)
+    assert trajectory.t == pytest.approx(np.arange(31) * epsilon, abs=1e-12)
+    assert np.max(np.abs(trajectory.x - expected)) <= 1e-6
+
+
+def observed_order(errors):
+    return [np.log2(coarse / fine) for coarse, fine in zip(errors, errors[1:])]
+
+
+def test_gradient_mode_is_fourth_order(generated, derived):
+    package, reference = generated(UNICYCLE), Reference(derived(UNICYCLE))
+    x0 = np.array([0.3, -0.2, 0.5])
+    exact = reference.gradient_flow(x0, 0.0, 2.0, 1.0)
+    errors = [np.max(np.abs(package.simulate(x0, 0.0, 2.0, mode="gradient",
+                                             substeps=s).x[-1] - exact)) for s in (5, 10, 20)]
+    assert all(3.6 <= order <= 4.4 for order in observed_order(errors)), errors
+
+
+@pytest.mark.parametrize("path, x0, horizon", [
+    (VARYING, [0.0, 0.0, 0.0], 1.0),
+    (UNICYCLE, [0.0, 0.5, 0.3], 0.2),
+], ids=["time-varying", "unicycle"])
+def test_classical_mode_is_fourth_order(path, x0, horizon, generated, derived):
+    package, reference = generated(path), Reference(derived(path))
+    x0 = np.asarray(x0)
+    exact = reference.classical(x0, 0.0, horizon, 0.1, 1.0)
+    errors = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the coarse steps are the point here
+        for substeps in (10, 20, 40):
+            trajectory = package.simulate(x0, 0.0, horizon, mode="classical",
+                                          substeps=substeps)
+            errors.append(np.max(np.abs(trajectory.x[-1] - exact)))
+    # sqrt|a_12| is not smooth where a_12 changes sign: the premise of the order test
+    a12 = [package.coefficients(x, t)[-1] for t, x in zip(trajectory.t, trajectory.x)]
+    assert np.all(np.sign(a12) == np.sign(a12[0]))
+    assert all(3.5 <= order <= 4.5 for order in observed_order(errors)), errors
+
+
+def test_trajectory_shapes_and_sampling_instants(generated):
+    package = generated(UNICYCLE)
+    trajectory = package.simulate([0, 0, 0], 0.5, 1.5, epsilon=0.1, substeps=8)
+    assert trajectory.t.shape == (10 * 8 + 1,)
+    assert trajectory.x.shape == (81, 3) and trajectory.u.shape == (81, 2)
+    assert trajectory.t[::8] == pytest.approx(0.5 + 0.1 * np.arange(11), abs=1e-12)
+    assert np.all(np.diff(trajectory.t) > 0)
+    final = package.simulate([0, 0, 0], 0.5, 1.5, epsilon=0.1, substeps=8, keep="final")
+    assert final.x.shape == (1, 3) and final.x[0] == pytest.approx(trajectory.x[-1], abs=0)
+
+
+def test_recorded_controls_are_the_direct_formula_for_nonzero_t0(generated):
+    """The C loop tabulates the dithers once per run; they must equal the formula."""
+    package = generated(VARYING)
+    t0 = 0.37
+    trajectory = package.simulate([0.2, -0.1, 0.4], t0, t0 + 1.0, mode="classical",
+                                  substeps=16)
+    for t, x, u in zip(trajectory.t[:-1:5], trajectory.x[:-1:5], trajectory.u[:-1:5]):
+        assert_close(u, package.control(x, t), 1e-9, f"u at t = {t}")
+    pi = package.simulate([0.2, -0.1, 0.4], t0, t0 + 1.0, mode="pi", substeps=16)
+    controller = package.SampledController(t0=t0)
+    for t, x, u in zip(pi.t[:-1], pi.x[:-1], pi.u[:-1]):
+        assert_close(controller(x, t), u, 1e-9, f"controller at t = {t}")
+
+
+def test_sampled_controller_freezes_a_between_sampling_instants(generated):
+    package = generated(UNICYCLE)
+    controller = package.SampledController(epsilon=0.1)
+    first = controller([0, 0, 0], 0.0)
+    assert_close(first, package.control([0, 0, 0], 0.0), 1e-12)
+    # a is frozen: a different state inside the interval changes nothing but the dithers
+    later = controller([5, 5, 5], 0.05)
+    a = package.coefficients([0, 0, 0], 0.0)
+    expected = np.array([a[0] + 2 * np.sqrt(np.pi * abs(a[2]) / 0.1) * np.sign(a[2])
+                         * np.cos(2 * np.pi * 0.05 / 0.1),
+                         a[1] + 2 * np.sqrt(np.pi * abs(a[2]) / 0.1)
+                         * np.sin(2 * np.pi * 0.05 / 0.1)])
+    assert_close(later, expected, 1e-12)
+    resampled = controller([5, 5, 5], 0.1)  # the next sampling instant: a from this state
+    assert_close(resampled, package.control([5, 5, 5], 0.1), 1e-12)
+    with pytest.raises(ValueError, match="before"):
+        controller([0, 0, 0], 0.05)
+    controller.reset()
+    assert_close(controller([0, 0, 0], 0.0), first, 0)
+
+
+def test_batch_equals_single_runs_on_any_thread_count(generated, rng):
+    package = generated(UNICYCLE)
+    X0 = rng.standard_normal((7, 3))
+    singles = np.stack([package.simulate(x0, 0, 1.0).x for x0 in X0])
+    for threads in (1, 2, 3):
+        batch = package.simulate_batch(X0, 0, 1.0, threads=threads)
+        assert batch.x.shape == (7, 501, 3) and batch.u.shape == (7, 501, 2)
+        assert np.array_equal(batch.x, singles)
+    final = package.simulate_batch(X0, 0, 1.0, keep="final", controls=False)
+    assert final.u is None and np.array_equal(final.x[:, 0], singles[:, -1])
+
+
+def test_parameters_and_gains_change_at_run_time(generated):
+    package = generated(UNICYCLE)
+    trajectory = package.simulate(t_final=8, params={"xs1": -2.0, "xs3": 0.5}, gamma=1.5)
+    assert trajectory.x[-1] == pytest.approx([-2.0, -1.0, 0.5], abs=1e-3)
+    with pytest.raises(ValueError, match="unknown parameter 'nope'"):
+        package.simulate(params={"nope": 1})
+    with pytest.raises(ValueError, match="parameter xs1 must be finite"):
+        package.simulate(params={"xs1": float("nan")})
+    with pytest.raises(ValueError, match="epsilon must be positive"):
+        package.simulate(epsilon=0)
+    with pytest.raises(ValueError, match="mode must be one of"):
+        package.simulate(mode="euler")
+    with pytest.raises(ValueError, match="x0 must have 3 entries"):
+        package.simulate([0, 0])
+
+
+def test_coarse_steps_warn(generated):
+    package = generated(UNICYCLE)
+    with pytest.warns(RuntimeWarning, match="coarse for the fastest dither"):
+        package.simulate(t_final=0.5, substeps=4)
+
+
+def test_singular_F_on_the_path_names_time_and_state(generated):
+    package = generated(TESTS / "singular_at_t1.yaml")
+    with pytest.raises(package.SimulationError, match=r"singular.* at t = 1 \(state x1 = ") as info:
+        package.simulate()
+    assert info.value.time == pytest.approx(1.0)
+    assert info.value.state.shape == (3,)
+    with pytest.raises(package.SimulationError, match="singular") as info:
+        package.simulate_batch(np.zeros((3, 3)))
+    assert info.value.members == [0, 1, 2]
+    with pytest.raises(package.SimulationError, match="singular"):
+        package.coefficients([0, 0, 0], 1.0)
+
+
+def test_non_finite_states_are_reported(generated):
+    package = generated(TESTS / "blow_up.yaml")
+    with pytest.raises(package.SimulationError, match=r"NaN or Inf at t = [\d.]+ \(state x1 = ")\
+            as info:
+        package.simulate(mode="gradient")
+    assert 0 < info.value.time < 5 and np.all(np.isfinite(info.value.state))
