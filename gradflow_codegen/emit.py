@@ -146,7 +146,7 @@ def render_sources(derivation: Derivation, functions: Functions) -> dict[str, by
                   "basis": basis.names(model.controls), "model": json.loads(model.normalized)}
     files = {
         "__init__.py": init.encode(),
-        f"{name}.c": (casadi_c + loop_header + loop_c).encode(),
+        f"{name}.c": (_quiet_unused_parameters(casadi_c) + loop_header + loop_c).encode(),
         f"{name}.h": (casadi_h + loop_header).encode(),
         MODEL_FILE: (json.dumps(normalized, indent=2, sort_keys=False) + "\n").encode(),
         HASH_FILE: (model.hash + "\n").encode(),
@@ -154,6 +154,15 @@ def render_sources(derivation: Derivation, functions: Functions) -> dict[str, by
     }
     files.update(serialized)
     return files
+
+
+def _quiet_unused_parameters(casadi_c: str) -> str:
+    """CasADi's function signatures have parameters that a given function may not use
+    (``iw``, ``w``, ``mem``): keep -Wextra -Werror builds of the whole file clean by silencing
+    only that warning, only around CasADi's part. The loop code after it is warning-free."""
+    return ("#if defined(__GNUC__)\n#pragma GCC diagnostic push\n"
+            "#pragma GCC diagnostic ignored \"-Wunused-parameter\"\n#endif\n"
+            + casadi_c + "\n#if defined(__GNUC__)\n#pragma GCC diagnostic pop\n#endif\n")
 
 
 def _docstring_safe(text: str) -> str:

@@ -1,0 +1,204 @@
+"""The generated package on disk: reproducible, cached, atomic, standalone, and with a
+fallback when there is no C compiler."""
+
+from __future__ import annotations
+
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gradflow_codegen.cli import main
+from gradflow_codegen.pipeline import generate
+
+from .conftest import PYTHON, ROOT, clean_env
+
+UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"
+
+
+def source_files(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file() and p.suffix != ".so"}
+
+
+def run_standalone(outdir: Path, code: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    """Run code with OUTDIR on sys.path and gradflow_codegen made unimportable."""
+    prelude = ("import sys\nsys.modules['gradflow_codegen'] = None\n"
+               f"sys.path.insert(0, {str(outdir)!r})\n")
+    return subprocess.run([PYTHON, "-c", prelude + code], capture_output=True, text=True,
+                          cwd=outdir, env=env or clean_env())
+
+
+def test_regeneration_is_byte_identical(tmp_path):
+    _, first = generate(str(UNICYCLE), tmp_path / "a")
+    _, second = generate(str(UNICYCLE), tmp_path / "b")
+    files = source_files(first.path)
+    assert {"__init__.py", "unicycle_stabilize.c", "unicycle_stabilize.h", "model.json",
+            "model.sha256", "functions/coefficients.casadi"} <= set(files)
+    assert files == source_files(second.path)
+
+
+def test_unchanged_model_is_not_recompiled(tmp_path):
+    _, first = generate(str(UNICYCLE), tmp_path)
+    library = first.path / "libunicycle_stabilize.so"
+    stamp = library.stat().st_mtime_ns
+    _, second = generate(str(UNICYCLE), tmp_path)
+    assert second.cached and not first.cached
+    assert library.stat().st_mtime_ns == stamp
+
+
+def test_package_imports_and_runs_without_gradflow_codegen(tmp_path):
+    generate(str(UNICYCLE), tmp_path)
+    result = run_standalone(tmp_path, (
+        "import unicycle_stabilize as u\n"
+        "assert u.COMPILED and u.NAME == 'unicycle_stabilize'\n"
+        "assert u.STATES == ['x1', 'x2', 'x3'] and u.CONTROLS == ['f1', 'f2'] and u.TIME == 't'\n"
+        "assert u.BASIS == {'fields': ['f1', 'f2'], 'brackets': [['f1', 'f2']], 'kappa': [1]}\n"
+        "r = u.simulate()\n"
+        "print(r.x[-1].tolist())\n"))
+    assert result.returncode == 0, result.stderr
+    assert np.allclose(eval(result.stdout), [1, -1, np.pi], atol=1e-4)  # our own output
+
+
+def test_without_a_compiler_the_package_falls_back_and_says_so_once(tmp_path):
+    env = clean_env()
+    env["CC"] = "no-such-compiler"
+    result = subprocess.run([PYTHON, "-m", "gradflow_codegen.cli", str(UNICYCLE), "-o",
+                             str(tmp_path)], capture_output=True, text=True, env=env, cwd=ROOT)
+    assert result.returncode == 0, result.stderr
+    assert "no C compiler" in result.stdout
+    assert not (tmp_path / "unicycle_stabilize" / "libunicycle_stabilize.so").exists()
+    check = run_standalone(tmp_path, (
+        "import warnings\n"
+        "with warnings.catch_warnings(record=True) as caught:\n"
+        "    warnings.simplefilter('always')\n"
+        "    import unicycle_stabilize as u\n"
+        "    r = u.simulate(t_final=2.0, keep='samples')\n"
+        "    c = u.simulate(t_final=0.5, mode='classical', keep='final')\n"
+        "    b = u.simulate_batch([[0, 0, 0], [0.1, 0, 0]], t_final=0.5, keep='final')\n"
+        "    ctrl = u.SampledController()\n"
+        "    v = ctrl([0, 0, 0], 0.0)\n"
+        "print(sum('serialized' in str(w.message) for w in caught), u.COMPILED)\n"
+        "print(r.x.tolist()); print(c.x.tolist()); print(b.x.tolist()); print(v.tolist())\n"))
+    assert check.returncode == 0, check.stderr
+    lines = check.stdout.splitlines()
+    assert lines[0] == "1 False"
+    generate(str(UNICYCLE), tmp_path / "compiled")
+    compiled = run_standalone(tmp_path / "compiled", (
+        "import unicycle_stabilize as u\n"
+        "print(u.simulate(t_final=2.0, keep='samples').x.tolist())\n"
+        "print(u.simulate(t_final=0.5, mode='classical', keep='final').x.tolist())\n"
+        "print(u.simulate_batch([[0, 0, 0], [0.1, 0, 0]], t_final=0.5, keep='final').x.tolist())\n"
+        "print(u.SampledController()([0, 0, 0], 0.0).tolist())\n"))
+    assert compiled.returncode == 0, compiled.stderr
+    for fallback, fast in zip(lines[1:], compiled.stdout.splitlines()):
+        assert np.allclose(eval(fallback), eval(fast), atol=1e-9, rtol=1e-9)
+
+
+def variant_model(tmp_path: Path, target: float) -> Path:
+    text = UNICYCLE.read_text().replace("xs1: 1,", f"xs1: {target},")
+    path = tmp_path / f"model_{target}.yaml"
+    path.write_text(text)
+    return path
+
+
+def package_hash(folder: Path) -> str:
+    return (folder / "model.sha256").read_text().strip()
+
+
+def test_a_kill_during_generation_leaves_the_previous_package_intact(tmp_path):
+    outdir = tmp_path / "out"
+    _, first = generate(str(variant_model(tmp_path, 1)), outdir)
+    before, first_hash = source_files(first.path), package_hash(first.path)
+    for delay in (0.05, 0.4, 0.8, 1.2):
+        process = subprocess.Popen([PYTHON, "-m", "gradflow_codegen.cli",
+                                    str(variant_model(tmp_path, 2 + delay)), "-o", str(outdir)],
+                                   env=clean_env(), cwd=ROOT, stdout=subprocess.DEVNULL,
+                                   stderr=subprocess.DEVNULL)
+        time.sleep(delay)
+        process.send_signal(signal.SIGKILL)
+        process.wait()
+        package = outdir / "unicycle_stabilize"
+        assert (package / "model.sha256").exists()
+        if package_hash(package) == first_hash:  # killed before the swap: untouched
+            assert source_files(package) == before
+        result = run_standalone(outdir, "import unicycle_stabilize as u; u.simulate(t_final=0.2)")
+        assert result.returncode == 0, result.stderr
+        visible = [p.name for p in outdir.iterdir() if not p.name.startswith(".")]
+        assert visible == ["unicycle_stabilize"]
+    generate(str(variant_model(tmp_path, 7)), outdir)  # a later run cleans up the leftovers
+    assert not list(outdir.glob(".unicycle_stabilize.tmp-*"))
+
+
+def test_concurrent_generation_ends_with_one_complete_package(tmp_path):
+    outdir = tmp_path / "out"
+    outdir.mkdir()
+    models = [variant_model(tmp_path, target) for target in (3, 4)]
+    processes = [subprocess.Popen([PYTHON, "-m", "gradflow_codegen.cli", str(model), "-o",
+                                   str(outdir)], env=clean_env(), cwd=ROOT,
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                 for model in models]
+    for process in processes:
+        _, err = process.communicate()
+        assert process.returncode == 0, err
+    package = outdir / "unicycle_stabilize"
+    result = run_standalone(outdir, "import unicycle_stabilize as u\nprint(u.PARAMETERS['xs1'])")
+    assert result.returncode == 0, result.stderr
+    assert float(result.stdout) in (3.0, 4.0)
+    expected = {3.0: models[0], 4.0: models[1]}[float(result.stdout)]
+    from gradflow_codegen.model import load_model
+    assert package_hash(package) == load_model(str(expected)).hash
+    assert [p.name for p in outdir.iterdir() if not p.name.startswith(".")] == [package.name]
+    assert not list(outdir.glob(".unicycle_stabilize.tmp-*"))
+
+
+def test_a_foreign_folder_is_never_overwritten(tmp_path, capsys):
+    (tmp_path / "unicycle_stabilize").mkdir()
+    (tmp_path / "unicycle_stabilize" / "mine.txt").write_text("keep me")
+    assert main([str(UNICYCLE), "-o", str(tmp_path)]) == 2
+    assert "not a package made by gradflow-codegen" in capsys.readouterr().err
+    assert (tmp_path / "unicycle_stabilize" / "mine.txt").read_text() == "keep me"
+
+
+@pytest.mark.parametrize("layout, message", [
+    ("missing-parent", "parent folder .* does not exist"),
+    ("file", "exists and is not a folder"),
+])
+def test_unusable_output_locations_exit_2(layout, message, tmp_path, capsys):
+    if layout == "missing-parent":
+        outdir = tmp_path / "nope" / "out"
+    else:
+        outdir = tmp_path / "file"
+        outdir.write_text("")
+    assert main([str(UNICYCLE), "-o", str(outdir)]) == 2
+    err = capsys.readouterr().err
+    assert re.search(message, err), err
+    assert not (tmp_path / "nope").exists()
+
+
+def test_plain_pip_install_ships_the_templates(tmp_path):
+    import shutil
+
+    source = tmp_path / "source"  # build from a copy: pip leaves build files in the tree
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(
+        ".git", ".venv", "build", "*.egg-info", "__pycache__", ".hypothesis", "docs"))
+    target = tmp_path / "site"
+    install = subprocess.run([PYTHON, "-m", "pip", "install", "--quiet", "--no-deps",
+                              "--no-build-isolation", "--target", str(target), str(source)],
+                             capture_output=True, text=True, env=clean_env())
+    assert install.returncode == 0, install.stderr
+    env = clean_env()
+    env["PYTHONPATH"] = str(target)
+    probe = subprocess.run([PYTHON, "-c", (
+        "import gradflow_codegen.emit as e, sys\n"
+        "folder = e.template_folder()\n"
+        "assert 'site' in str(folder), folder\n"
+        "print(sorted(p.name for p in folder.iterdir() if p.name.endswith('.j2')))")],
+        capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert probe.returncode == 0, probe.stderr
+    assert "package_init.py.j2" in probe.stdout and "loop.c.j2" in probe.stdout
