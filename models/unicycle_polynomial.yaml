@@ -1,0 +1,15 @@
+name: unicycle_polynomial
+description: >
+  Unicycle, polynomial stabilization at x* = (1/2, -1/2, pi/2) with P = |x - x*|^4
+  (paper section 5.1): |x_pi(t) - x*| <= (|x0 - x*|^-2 + 8 gamma (t - eps))^(-1/2).
+states: [x1, x2, x3]
+parameters: {xs1: 1/2, xs2: -1/2, xs3: pi/2}
+definitions:
+  e2: (x1 - xs1)**2 + (x2 - xs2)**2 + (x3 - xs3)**2
+vector_fields:
+  f1: [cos(x3), sin(x3), 0]
+  f2: [0, 0, 1]
+potential: e2**2
+basis: {fields: [f1, f2], brackets: [[f1, f2]], kappa: [1]}
+controller: {gamma: 1.0, epsilon: 0.1}
+simulation: {x0: [0, 0, 0], t0: 0, t_final: 10, substeps: 50}
