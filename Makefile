@@ -32,7 +32,7 @@ bench: $(BENCH_STAMP)
 
 ## figures: regenerate docs/figures/ (the README's gallery)
 figures: $(STAMP)
-	$(BIN)/python -m gradflow_codegen.figures docs/figures
+	$(BIN)/python docs/figures.py docs/figures
 
 ## fuzz: the hypothesis fuzzers with many more examples than the suite runs
 fuzz: $(STAMP)

@@ -79,8 +79,9 @@ def plot(curves: Curves, path: str) -> None:
             if curves.bound is not None:
                 lower.semilogy(curves.bound[0], curves.bound[1], "--", color=REFERENCE_COLOUR,
                                label=curves.bound[2], linewidth=1.2)
+            a, b = (_tex(curves.states[k]) for k in curves.plane)
             lower.set_ylabel(r"$\|x(t) - x^*\|$" if curves.reference is None
-                             else r"$\|x(t) - x^*(t)\|$")
+                             else f"$\\|({a}, {b}) - ({a}^*, {b}^*)\\|$")
         else:
             for mode, values in curves.potentials.items():
                 lower.plot(curves.trajectories[mode].t, values, color=COLOURS[mode],

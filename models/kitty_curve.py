@@ -59,6 +59,20 @@ definitions:
 """
 
 
+def curve(s):
+    """(xc(s), yc(s)) as numpy arrays, for plots and tests."""
+    from fractions import Fraction
+
+    import numpy as np
+
+    a, b, c, d = (np.array([float(Fraction(v)) for v in coefficients(text)])
+                  for text in (A, B, C, D))
+    k = np.arange(1, 31)
+    phase = np.asarray(s, dtype=float)[:, None] * k
+    return ((a * np.sin(phase) + b * np.cos(phase)).sum(axis=1),
+            (c * np.sin(phase) + d * np.cos(phase)).sum(axis=1))
+
+
 def main() -> None:
     a, b, c, d = (coefficients(text) for text in (A, B, C, D))
     folder = Path(__file__).resolve().parent

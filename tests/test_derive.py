@@ -10,7 +10,7 @@ import sympy
 from gradflow_codegen.derive import GAMMA
 from gradflow_codegen.translate import matrix_to_casadi
 
-from .conftest import MODEL_IDS, MODELS, ROOT, assert_close
+from .conftest import MODEL_IDS, MODELS, ROOT, assert_close, relative_error
 
 POINTS = 200
 
@@ -23,21 +23,27 @@ def numeric(derivation, matrix):
         np.asarray(function(x, t, p, gamma), dtype=float), shape)
 
 
-def central_jacobian(function, x, step=1e-5):
-    """d function / dx by central differences, step scaled to |x|."""
+def central_jacobian(function, x, step=1e-4):
+    """d function / dx by the fourth-order central difference, step scaled to |x|:
+    (-f(x + 2h) + 8 f(x + h) - 8 f(x - h) + f(x - 2h)) / 12h."""
     columns = []
     for i in range(len(x)):
         h = step * max(1.0, abs(x[i]))
-        plus, minus = x.copy(), x.copy()
-        plus[i] += h
-        minus[i] -= h
-        columns.append((np.asarray(function(plus)) - np.asarray(function(minus))) / (2 * h))
+
+        def at(offset):
+            shifted = x.copy()
+            shifted[i] += offset
+            return np.asarray(function(shifted), dtype=float)
+
+        columns.append((-at(2 * h) + 8 * at(h) - 8 * at(-h) + at(-2 * h)) / (12 * h))
     return np.stack(columns, axis=-1)
 
 
 def sample(model, rng, count=POINTS):
+    """Random (x, t, params) around x0 over the horizon, more than ``count`` of them so that
+    points outside the domain of P (inside an obstacle, say) can be skipped."""
     params = np.array([value for _, value in model.parameters])
-    for _ in range(count):
+    for _ in range(10 * count):
         x = np.asarray(model.x0) + rng.standard_normal(model.n)
         t = rng.uniform(model.t0, model.t_final)
         yield x, t, params
@@ -50,16 +56,27 @@ def test_brackets_gradient_F_and_a_match_finite_differences(path, derived, rng):
     fields = numeric(d, d.fields)
     potential = numeric(d, d.potential_matrix())
     brackets, gradient, F = numeric(d, d.brackets), numeric(d, d.gradient), numeric(d, d.F)
-    checked = 0
+    symbolic_a = None if d.coefficients is None else numeric(d, d.coefficients)
+    checked = skipped = 0
     for x, t, p in sample(model, rng):
+        if checked == POINTS:
+            break
+        with np.errstate(all="ignore"):
+            if not np.all(np.isfinite(gradient(x, t, p))) or not np.isfinite(potential(x, t, p)):
+                continue  # outside the domain of P
         f = fields(x, t, p)
         jacobians = central_jacobian(lambda y: fields(y, t, p), x)  # (n, m, n)
         fd_brackets = [jacobians[:, j2, :] @ f[:, j1] - jacobians[:, j1, :] @ f[:, j2]
                        for j1, j2 in basis.brackets]
         fd_F = np.column_stack([f[:, i] for i in basis.fields] + fd_brackets)
         fd_gradient = central_jacobian(lambda y: potential(y, t, p)[0, 0], x)
-        if np.linalg.cond(fd_F) > 1e8 or not np.all(np.isfinite(fd_gradient)):
-            continue  # near the singular set of F or of P: differences are meaningless there
+        coarse = central_jacobian(lambda y: potential(y, t, p)[0, 0], x, step=2e-4)
+        if (np.linalg.cond(fd_F) > 1e8 or not np.all(np.isfinite(fd_gradient))
+                or relative_error(coarse, fd_gradient) > 1e-8):
+            # near the singular set of F, or where P is so rough (next to an obstacle's
+            # boundary) that the differences at h and 2h disagree: no reference there
+            skipped += 1
+            continue
         if basis.brackets:
             assert_close(brackets(x, t, p), np.column_stack(fd_brackets), 1e-6, "brackets")
         assert_close(F(x, t, p), fd_F, 1e-6, "F")
@@ -68,11 +85,11 @@ def test_brackets_gradient_F_and_a_match_finite_differences(path, derived, rng):
         exact_a = np.linalg.solve(F(x, t, p), -gamma * gradient(x, t, p).reshape(-1))
         fd_a = np.linalg.solve(fd_F, -gamma * fd_gradient)
         assert_close(exact_a, fd_a, 1e-6, "a")
-        if d.coefficients is not None:
-            assert_close(numeric(d, d.coefficients)(x, t, p, gamma).reshape(-1), fd_a, 1e-6,
-                         "symbolic a")
+        if symbolic_a is not None:
+            assert_close(symbolic_a(x, t, p, gamma).reshape(-1), fd_a, 1e-6, "symbolic a")
         checked += 1
-    assert checked >= POINTS * 0.9, f"only {checked} of {POINTS} points were usable"
+    assert checked == POINTS, f"only {checked} of {POINTS} points were usable"
+    assert skipped <= POINTS / 4, f"{skipped} points had no converged finite difference"
 
 
 @pytest.mark.parametrize("path", MODELS, ids=MODEL_IDS)
@@ -90,7 +107,7 @@ def test_brackets_match_casadi_automatic_differentiation(path, derived, rng):
         pytest.skip("fully actuated: no brackets")
     ad = ca.Function("ad", [x, t, p], [ca.horzcat(*columns)])
     exact = numeric(d, d.brackets)
-    for point, time, params in sample(d.model, rng, 50):
+    for point, time, params in list(sample(d.model, rng, 50))[:50]:
         assert_close(np.array(ad(point, time, params)), exact(point, time, params), 1e-12,
                      "AD brackets")
 

@@ -15,10 +15,17 @@ VARYING = ROOT / "models" / "unicycle_varying_gains.yaml"
 TESTS = ROOT / "tests" / "models"
 
 
-def points(model, rng, count=30):
-    for _ in range(count):
-        yield (np.asarray(model.x0) + rng.standard_normal(model.n),
-               float(rng.uniform(model.t0, model.t_final)))
+def points(model, reference, rng, count=30):
+    """Random (x, t) around x0 over the horizon, inside the domain of P."""
+    found = 0
+    while found < count:
+        x = np.asarray(model.x0) + rng.standard_normal(model.n)
+        t = float(rng.uniform(model.t0, model.t_final))
+        with np.errstate(all="ignore"):
+            if not np.isfinite(reference.potential(x, t)):
+                continue
+        found += 1
+        yield x, t
 
 
 @pytest.mark.parametrize("path", MODELS, ids=MODEL_IDS)
@@ -26,7 +33,7 @@ def test_generated_functions_match_sympy(path, generated, derived, rng):
     package, d = generated(path), derived(path)
     reference = Reference(d)
     gamma, epsilon = 0.8, 0.05
-    for x, t in points(d.model, rng):
+    for x, t in points(d.model, reference, rng):
         assert_close(package.vector_fields(x, t), reference.fields(x, t), 1e-12, "fields")
         assert_close(package.F(x, t), reference.F(x, t), 1e-12, "F")
         if d.basis.brackets:

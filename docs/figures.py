@@ -1,0 +1,124 @@
+"""Regenerate the README's gallery: one figure per example of the paper's section 5.
+
+    python docs/figures.py docs/figures          (or: make figures)
+
+Each figure: the state components against time and the (x1, x2) plane, classical solution
+blue, pi_eps-solution green, gradient flow red, the reference curve or the decay bound dark
+blue, obstacles as grey disks. Prints one line per figure with what was measured.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from gradflow_codegen.pipeline import generate, import_package  # noqa: E402
+from gradflow_codegen.plot import Curves, plot  # noqa: E402
+
+_spec = importlib.util.spec_from_file_location("kitty_curve", ROOT / "models" / "kitty_curve.py")
+kitty_curve = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(kitty_curve)
+
+
+def kitty_reference(t, feasible):
+    s = 0.1 * t
+    x, y = kitty_curve.curve(s)
+    heading = np.zeros_like(t)
+    if feasible:
+        dx, dy = np.gradient(x, t), np.gradient(y, t)
+        heading = np.unwrap(np.arctan2(dy, dx))
+    return np.stack([0.01 * x, 0.01 * y, heading], axis=1)
+
+
+EXAMPLES = [
+    # name, modes, reference x*(t) or None, target for a decay bound, bound, title
+    ("unicycle_stabilize", ("classical", "pi", "gradient"), None, [1, -1, np.pi],
+     lambda t, d0: d0 * np.exp(-2 * (t - 0.1)), r"$\|x^0 - x^*\| e^{-2\gamma(t - \varepsilon)}$",
+     "Exponential stabilization, P = |x - x*|^2 (paper Fig. 1)"),
+    ("unicycle_polynomial", ("classical", "pi", "gradient"), None, [0.5, -0.5, np.pi / 2],
+     lambda t, d0: (d0 ** -2 + 8 * (t - 0.1)) ** -0.5,
+     r"$(\|x^0 - x^*\|^{-2} + 8\gamma(t - \varepsilon))^{-1/2}$",
+     "Polynomial stabilization, P = |x - x*|^4 (paper Fig. 2)"),
+    ("unicycle_track_kitty", ("classical", "pi"), lambda t: kitty_reference(t, False), None,
+     None, None, "Non-feasible kitty curve, eps = 0.25 (paper Fig. 4)"),
+    ("unicycle_track_kitty_feasible", ("classical", "pi"), lambda t: kitty_reference(t, True),
+     None, None, None, "Feasible kitty curve with feedforward, eps = 0.25 (paper Fig. 5)"),
+    ("unicycle_track_kink", ("classical", "pi"),
+     lambda t: np.stack([t, 0.5 * np.abs(t - 10), 0 * t], axis=1), None, None, None,
+     "Lipschitz, non-smooth x*(t) = (t, 0.5|t - 10|, 0) (paper Fig. 6)"),
+    ("unicycle_track_parabola", ("classical", "pi"),
+     lambda t: np.stack([t, 0.1 * t ** 2, 0 * t], axis=1), None, None, None,
+     "Non-Lipschitz x*(t) = (t, 0.1 t^2, 0): the error grows (paper Fig. 7)"),
+    ("unicycle_obstacles", ("classical", "pi", "gradient"), None, None, None, None,
+     "Obstacles, navigation function K = 5, eps = 0.25 (paper Fig. 8)"),
+    ("nonholonomic_integrator_3", ("classical", "pi", "gradient"), None, None, None, None,
+     "Three-input nonholonomic integrator, n = 6, kappa = 1, 2, 3"),
+    ("omnidirectional_robot", ("classical", "pi", "gradient"), None, None, None, None,
+     "Fully actuated robot: no brackets, no dithers"),
+    ("unicycle_varying_gains", ("classical", "pi", "gradient"), None, None, None, None,
+     "Time-varying vector fields"),
+]
+
+
+def figure(outdir: Path, name, modes, reference, target, bound, bound_label, title,
+           epsilon=None, suffix=""):
+    model, result = generate(str(ROOT / "models" / f"{name}.yaml"), ROOT / "build" / "figures")
+    package = import_package(result.path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        trajectories = {mode: package.simulate(mode=mode, epsilon=epsilon) for mode in modes}
+    curves = Curves(title=title, states=model.states, trajectories=trajectories,
+                    obstacles=model.obstacles)
+    line = f"{name}{suffix}:"
+    if reference is not None:
+        t = trajectories["pi"].t
+        curves.reference = (t, reference(t))
+        curves.distance = {mode: np.linalg.norm(tr.x[:, :2] - reference(tr.t)[:, :2], axis=1)
+                           for mode, tr in trajectories.items()}
+        late = t >= 0.25 * t[-1]
+        line += "".join(f" max |p - p*| over the last 3/4: {mode} {d[late].max():.3g};"
+                        for mode, d in curves.distance.items())
+    elif target is not None:
+        curves.distance = {mode: np.linalg.norm(tr.x - target, axis=1)
+                           for mode, tr in trajectories.items()}
+        t = trajectories["pi"].t
+        on = t >= 0.1
+        d0 = np.linalg.norm(np.asarray(model.x0) - target)
+        curves.bound = (t[on], bound(t[on], d0), bound_label)
+        samples = trajectories["pi"].x[::model.substeps] - target
+        ts = t[::model.substeps]
+        ok = np.all(np.linalg.norm(samples, axis=1)[ts >= 0.1] <= bound(ts[ts >= 0.1], d0))
+        line += f" pi_eps under the bound at every sampling instant: {ok};"
+    else:
+        curves.potentials = {mode: np.array([package.potential(x, t) for t, x in
+                                             zip(tr.t, tr.x)]) for mode, tr in trajectories.items()}
+    if model.obstacles is not None:
+        for mode, tr in trajectories.items():
+            clearance = model.obstacles.clearances(tr.x[:, list(model.obstacles.coordinates)])
+            line += f" {mode}: min phi_i {clearance.min():.3g}, final |x - x*| " \
+                    f"{np.linalg.norm(tr.x[-1] - [-2, 1, 0]):.2g};"
+    path = outdir / f"{name}{suffix}.png"
+    plot(curves, str(path))
+    print(line.rstrip(";"), "->", path.relative_to(ROOT))
+
+
+def main(outdir: str) -> None:
+    folder = Path(outdir).resolve()
+    folder.mkdir(parents=True, exist_ok=True)
+    (ROOT / "build").mkdir(exist_ok=True)
+    for example in EXAMPLES:
+        figure(folder, *example)
+    obstacles = next(example for example in EXAMPLES if example[0] == "unicycle_obstacles")
+    figure(folder, *obstacles[:-1], "Obstacles, navigation function K = 5, eps = 0.1 "
+           "(paper Fig. 9)", epsilon=0.1, suffix="_eps0.1")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1] if len(sys.argv) > 1 else "docs/figures")

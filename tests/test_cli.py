@@ -1,0 +1,94 @@
+"""The command line on every shipped model: generate, check, report, simulate and plot."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+
+import pytest
+
+from gradflow_codegen.cli import main
+
+from .conftest import MODEL_IDS, MODELS, PYTHON, ROOT, clean_env
+
+
+@pytest.mark.parametrize("path", MODELS, ids=MODEL_IDS)
+def test_every_shipped_model_checks_reports_generates_simulates_and_plots(path, tmp_path,
+                                                                          capsys):
+    assert main(["check", str(path)]) == 0
+    check = capsys.readouterr().out
+    assert "rank condition: holds" in check and "basis" in check
+    report = tmp_path / "report.md"
+    assert main(["report", str(path), "-o", str(report)]) == 0
+    text = report.read_text()
+    assert "## Lie brackets" in text and "\\nabla_x P" in text and "$$ u_{" in text
+    csv_path, png_path = tmp_path / "run.csv", tmp_path / "run.png"
+    assert main(["simulate", str(path), "-o", str(tmp_path / "out"), "--mode", "all",
+                 "--csv", str(csv_path), "--plot", str(png_path)]) == 0
+    out = capsys.readouterr().out
+    assert all(f"{mode}:" in out for mode in ("pi", "classical", "gradient"))
+    with open(csv_path) as handle:
+        rows = list(csv.reader(handle))
+    assert rows[0][0] == "mode" and rows[0][-1] == "P"
+    assert {row[0] for row in rows[1:]} == {"pi", "classical", "gradient"}
+    assert png_path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png_path.stat().st_size > 20_000
+
+
+def test_generate_prints_what_it_made(tmp_path, capsys):
+    path = ROOT / "models" / "omnidirectional_robot.yaml"
+    assert main([str(path), "-o", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "generated in" in out and "basis: S1 = ['forward', 'sideways', 'turn'], S2 = []" in out
+    assert "libomnidirectional_robot.so" in out and "compiled C library" in out
+    assert main([str(path), "-o", str(tmp_path)]) == 0
+    assert "unchanged, reused" in capsys.readouterr().out
+
+
+def test_report_shows_the_paper_unicycle_formulas(capsys):
+    assert main(["report", str(ROOT / "models" / "unicycle_stabilize.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert r"[f1, f2] = \left[\begin{matrix}\sin{\left(x_{3} \right)}\\- \cos{\left(x_{3} \right)}\\0" in out
+    assert r"\mathcal F^{-1} = \left[\begin{matrix}\cos{\left(x_{3} \right)} & \sin{\left(x_{3} \right)} & 0" in out
+
+
+def test_check_reports_a_chosen_basis_and_its_singular_set(capsys):
+    assert main(["check", str(ROOT / "tests" / "models" / "singular_at_t1.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert "basis (chosen by the tool)" in out
+    assert "singular set of F: where (t - 1)**2 = 0" in out
+
+
+def test_simulation_faults_exit_2(tmp_path, capsys):
+    status = main(["simulate", str(ROOT / "tests" / "models" / "singular_at_t1.yaml"), "-o",
+                   str(tmp_path)])
+    err = capsys.readouterr().err
+    assert status == 2 and "singular_at_t1.yaml" in err and "at t = 1" in err
+    assert err.count("\n") == 1
+
+
+def test_simulate_options_override_the_model(tmp_path, capsys):
+    path = ROOT / "models" / "unicycle_stabilize.yaml"
+    assert main(["simulate", str(path), "-o", str(tmp_path), "--t-final", "1", "--epsilon",
+                 "0.05", "--gamma", "2"]) == 0
+    assert "pi: 1001 points on [0, 1]" in capsys.readouterr().out
+    assert main(["simulate", str(path), "-o", str(tmp_path), "--epsilon", "-1"]) == 2
+    assert "epsilon must be positive" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, message", [
+    ([], "the following arguments are required: model"),
+    (["simulate"], "the following arguments are required: model"),
+    (["simulate", "m.yaml", "--mode", "euler"], "invalid choice"),
+    (["check", "missing.yaml"], "cannot read the model file"),
+])
+def test_usage_errors_exit_2_with_one_line(argv, message, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_console_script_runs(tmp_path):
+    result = subprocess.run([PYTHON, "-m", "gradflow_codegen.cli", "check",
+                             str(ROOT / "models" / "unicycle_stabilize.yaml")],
+                            capture_output=True, text=True, env=clean_env(), cwd=tmp_path)
+    assert result.returncode == 0 and "det F = 1" in result.stdout

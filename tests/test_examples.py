@@ -1,0 +1,105 @@
+"""What the paper claims about its examples (section 5), checked on the shipped models."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gradflow_codegen.model import load_model
+
+from .conftest import ROOT
+from .kitty import xc, yc
+
+MODELS = ROOT / "models"
+
+
+def distance(trajectory, target):
+    return np.linalg.norm(trajectory.x - np.asarray(target), axis=-1)
+
+
+def test_exponential_stabilization_stays_under_the_paper_bound(generated):
+    package = generated(MODELS / "unicycle_stabilize.yaml")
+    target, gamma, epsilon = np.array([1, -1, np.pi]), 1.0, 0.1
+    trajectory = package.simulate([0, 0, 0], 0, 6, keep="samples")
+    t = trajectory.t
+    bound = np.linalg.norm(target) * np.exp(-2 * gamma * (t - epsilon))
+    on = t >= epsilon - 1e-12
+    assert np.all(distance(trajectory, target)[on] <= bound[on])
+    classical = package.simulate([0, 0, 0], 0, 6, mode="classical")
+    assert distance(classical, target)[-1] < 1e-2
+    assert np.all(np.diff(distance(classical, target)[::500]) < 0)
+
+
+def test_polynomial_stabilization_stays_under_the_paper_bound(generated):
+    package = generated(MODELS / "unicycle_polynomial.yaml")
+    target, gamma, epsilon = np.array([0.5, -0.5, np.pi / 2]), 1.0, 0.1
+    trajectory = package.simulate([0, 0, 0], 0, 10, keep="samples")
+    on = trajectory.t >= epsilon - 1e-12
+    t = trajectory.t[on]
+    bound = (np.linalg.norm(target) ** -2 + 8 * gamma * (t - epsilon)) ** -0.5
+    assert np.all(distance(trajectory, target)[on] <= bound)
+    classical = package.simulate([0, 0, 0], 0, 10, mode="classical")
+    assert distance(classical, target)[-1] < 0.2 < distance(classical, target)[0]
+
+
+def test_pi_eps_solutions_converge_to_the_gradient_flow(generated):
+    """Largest deviation at the sampling instants on [0, 2] from the exact gradient flow
+    x* + (x0 - x*) exp(-2 gamma t), as eps halves; observed order at least 0.4."""
+    package = generated(MODELS / "unicycle_stabilize.yaml")
+    target = np.array([1, -1, np.pi])
+    errors = []
+    for epsilon in (0.2, 0.1, 0.05, 0.025):
+        trajectory = package.simulate([0, 0, 0], 0, 2, epsilon=epsilon, keep="samples")
+        exact = target - target * np.exp(-2 * trajectory.t)[:, None]
+        errors.append(np.max(np.linalg.norm(trajectory.x - exact, axis=1)))
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(orders >= 0.4), (errors, orders)
+    assert np.log2(errors[0] / errors[-1]) / 3 >= 0.4
+
+
+@pytest.mark.parametrize("mode, bound", [("pi", 0.8), ("classical", 1.3)])
+def test_lipschitz_kink_is_tracked_with_bounded_error(generated, mode, bound):
+    package = generated(MODELS / "unicycle_track_kink.yaml")
+    trajectory = package.simulate(t_final=40, mode=mode)
+    t = trajectory.t
+    reference = np.stack([t, 0.5 * np.abs(t - 10), 0 * t], axis=1)
+    error = np.linalg.norm(trajectory.x - reference, axis=1)
+    assert np.max(error[t >= 5]) <= bound
+    assert error[0] > bound  # it did have to catch up
+
+
+@pytest.mark.parametrize("mode", ["pi", "classical"])
+def test_non_lipschitz_parabola_error_grows(generated, mode):
+    package = generated(MODELS / "unicycle_track_parabola.yaml")
+    trajectory = package.simulate(t_final=30, mode=mode)
+    t = trajectory.t
+    reference = np.stack([t, 0.1 * t**2, 0 * t], axis=1)
+    error = np.linalg.norm(trajectory.x - reference, axis=1)
+    windows = [np.max(error[(t >= start) & (t < start + 5)]) for start in range(5, 30, 5)]
+    assert np.all(np.diff(windows) > 0), windows
+    assert windows[-1] > 1.5 * windows[0]
+
+
+@pytest.mark.parametrize("epsilon", [0.25, 0.1])
+@pytest.mark.parametrize("mode", ["pi", "classical"])
+def test_obstacles_are_avoided_and_the_target_reached(generated, epsilon, mode):
+    package = generated(MODELS / "unicycle_obstacles.yaml")
+    obstacles = load_model(str(MODELS / "unicycle_obstacles.yaml")).obstacles
+    trajectory = package.simulate(mode=mode, epsilon=epsilon)  # every RK4 substep
+    clearance = obstacles.clearances(trajectory.x[:, list(obstacles.coordinates)])
+    assert clearance.min() > 0.2, clearance.min()  # never inside an obstacle nor outside W
+    assert trajectory.t[-1] == pytest.approx(100)
+    assert np.linalg.norm(trajectory.x[-1] - [-2, 1, 0]) < 1e-2
+
+
+def test_kitty_tracking_feasible_beats_infeasible(generated):
+    """The paper: oscillations from the non-feasible reference shrink when it is feasible."""
+    errors = {}
+    for name in ("unicycle_track_kitty", "unicycle_track_kitty_feasible"):
+        package = generated(MODELS / f"{name}.yaml")
+        trajectory = package.simulate(keep="samples")
+        s = 0.1 * trajectory.t
+        reference = 0.01 * np.stack([xc(s), yc(s)], axis=1)
+        late = trajectory.t >= 10
+        errors[name] = np.max(np.linalg.norm(trajectory.x[late, :2] - reference[late], axis=1))
+    assert errors["unicycle_track_kitty_feasible"] < 0.5 * errors["unicycle_track_kitty"], errors
