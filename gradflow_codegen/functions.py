@@ -37,8 +37,8 @@ class Functions:
         return f"{self.prefix}_{name}"
 
 
-def build_functions(derivation: Derivation) -> Functions:
-    """All CasADi functions of a derivation."""
+def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
+    """All CasADi functions of a derivation (``cse=False`` only to measure what CSE buys)."""
     model = derivation.model
     n, m, nb = model.n, model.m, len(derivation.basis.brackets)
     x = ca.SX.sym("x", n)
@@ -84,7 +84,7 @@ def build_functions(derivation: Derivation) -> Functions:
         try:
             return ca.Function(f"{model.name}_{name}", inputs, outputs,
                                [input_names[id(v)] for v in inputs],
-                               [f"o{k}" for k in range(len(outputs))], {"cse": True})
+                               [f"o{k}" for k in range(len(outputs))], {"cse": cse})
         except RuntimeError as error:  # CasADi refuses, e.g., free variables
             raise ModelError(f"CasADi could not build {name}: {error}",
                              file=model.file) from None

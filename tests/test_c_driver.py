@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import ctypes
 import shutil
 import subprocess
 
 import numpy as np
 import pytest
 
-from .conftest import ROOT, assert_close
+from .conftest import MODEL_IDS, MODELS, ROOT, assert_close
 
 UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"
 GCC = shutil.which("gcc") or shutil.which("cc")
@@ -16,12 +17,49 @@ pytestmark = pytest.mark.skipif(GCC is None, reason="needs a C compiler")
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 
 
-def test_generated_c_compiles_strictly_alone(generated, tmp_path):
-    package = generated(UNICYCLE)
+@pytest.mark.parametrize("path", MODELS, ids=MODEL_IDS)
+@pytest.mark.parametrize("options", [[], ["-DGRADFLOW_DIRECT_DITHERS", "-DGRADFLOW_NO_THREADS"]],
+                         ids=["default", "direct-dithers-no-threads"])
+def test_generated_c_compiles_strictly_alone(path, options, generated, tmp_path):
+    package = generated(path)
     folder = generated.outdir / package.NAME
-    result = subprocess.run([GCC, *STRICT, "-c", str(folder / f"{package.NAME}.c"),
+    result = subprocess.run([GCC, *STRICT, *options, "-c", str(folder / f"{package.NAME}.c"),
                              "-o", str(tmp_path / "alone.o")], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+
+
+def test_tabulated_dithers_equal_the_direct_formula(generated, tmp_path):
+    """The loop's dither table (built once per run) against a build that evaluates the
+    formula at every stage, for t0 != 0 and a horizon where t_j drifts in floating point."""
+    package = generated(ROOT / "models" / "nonholonomic_integrator_3.yaml")
+    folder = generated.outdir / package.NAME
+    library = tmp_path / "direct.so"
+    build = subprocess.run([GCC, "-O2", "-fPIC", "-shared", "-std=c99", "-pthread",
+                            "-DGRADFLOW_DIRECT_DITHERS", str(folder / f"{package.NAME}.c"),
+                            "-o", str(library), "-lm"], capture_output=True, text=True)
+    assert build.returncode == 0, build.stderr
+    direct = ctypes.CDLL(str(library))
+    x0 = np.array([1, -1, 0.5, 0.5, -0.5, 1.0])
+    t0, intervals, substeps, eps = 12.345, 40, 30, 0.1
+    rows = intervals * substeps + 1
+    t, x, u, fault = np.empty(rows), np.empty((rows, 6)), np.empty((rows, 3)), np.empty(7)
+    pointer = ctypes.POINTER(ctypes.c_double)
+
+    def ptr(array):
+        return array.ctypes.data_as(pointer)
+
+    direct.nonholonomic_integrator_3_simulate.argtypes = [
+        pointer, ctypes.c_double, ctypes.c_long, ctypes.c_int, ctypes.c_double,
+        ctypes.c_double, pointer, ctypes.c_int, ctypes.c_int, pointer, pointer, pointer,
+        pointer]
+    status = direct.nonholonomic_integrator_3_simulate(
+        ptr(x0), t0, intervals, substeps, eps, 1.0, ptr(np.zeros(1)), 0, 0, ptr(t), ptr(x),
+        ptr(u), ptr(fault))
+    assert status == 0
+    tabulated = package.simulate(x0, t0, t0 + intervals * eps, epsilon=eps, substeps=substeps)
+    assert np.array_equal(tabulated.t, t)
+    assert_close(tabulated.u, u, 1e-10, "controls")
+    assert_close(tabulated.x, x, 1e-10, "states")
 
 
 def test_c_driver_reproduces_the_python_package(generated, tmp_path, rng):
