@@ -74,8 +74,13 @@ def numba_pi_rk4():
     return run
 
 
-def sympy_solve_ivp():
-    """sympy + lambdify + scipy's DOP853 per interval (the by-hand Python route)."""
+def sympy_solve_ivp(matrix_form: bool = True):
+    """sympy + lambdify + scipy's DOP853 per interval (the by-hand Python route).
+
+    ``matrix_form``: the right-hand side written as the paper writes it, the fields matrix
+    times the control vector, ``f(x) @ u(a, t)`` with numpy (what a user writes first);
+    otherwise one lambdified function returning the list xdot (a tuned version).
+    """
     import sympy
     from scipy.integrate import solve_ivp
 
@@ -92,7 +97,14 @@ def sympy_solve_ivp():
          a[1] + amplitude * sympy.sin(2 * sympy.pi * t / eps)]
     xdot = f1 * u[0] + f2 * u[1]
     coefficient_function = sympy.lambdify([x1, x2, x3, gamma], list(coefficients))
-    rhs_function = sympy.lambdify([t, x1, x2, x3, *a, eps], list(xdot))
+    if matrix_form:
+        fields = sympy.lambdify([x1, x2, x3], sympy.Matrix.hstack(f1, f2), modules="numpy")
+        controls = sympy.lambdify([t, *a, eps], sympy.Matrix(u), modules="numpy")
+
+        def rhs_function(time, y1, y2, y3, *rest):
+            return (fields(y1, y2, y3) @ controls(time, *rest)).ravel()
+    else:
+        rhs_function = sympy.lambdify([t, x1, x2, x3, *a, eps], list(xdot))
 
     def run(x0, t0, t_final, eps_value, gamma_value, substeps):
         intervals = int(round((t_final - t0) / eps_value))
@@ -195,6 +207,6 @@ def casadi_mapaccum(package, substeps):
         if key not in cache:
             cache[key] = build(intervals, jit)
         _, states = cache[key](np.concatenate([x0, [t0]]), [eps_value, gamma_value])
-        return None, np.array(states).T
+        return None, np.vstack([np.asarray(x0, dtype=float), np.array(states).T])
 
     return run
