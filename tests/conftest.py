@@ -38,7 +38,11 @@ def generated(tmp_path_factory):
     def build(path):
         path = Path(path)
         if path not in cache:
-            _, result = generate(str(path), outdir)
+            # One folder per model file: a process cannot load two different libraries
+            # from one path (dlopen hands back the first), so same-named models stay apart.
+            folder = outdir / str(len(cache))
+            folder.mkdir()
+            _, result = generate(str(path), folder)
             cache[path] = import_package(result.path)
         return cache[path]
 

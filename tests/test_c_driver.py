@@ -5,6 +5,7 @@ from __future__ import annotations
 import ctypes
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,7 +23,7 @@ STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
                          ids=["default", "direct-dithers-no-threads"])
 def test_generated_c_compiles_strictly_alone(path, options, generated, tmp_path):
     package = generated(path)
-    folder = generated.outdir / package.NAME
+    folder = Path(package.__file__).parent
     result = subprocess.run([GCC, *STRICT, *options, "-c", str(folder / f"{package.NAME}.c"),
                              "-o", str(tmp_path / "alone.o")], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
@@ -32,7 +33,7 @@ def test_tabulated_dithers_equal_the_direct_formula(generated, tmp_path):
     """The loop's dither table (built once per run) against a build that evaluates the
     formula at every stage, for t0 != 0 and a horizon where t_j drifts in floating point."""
     package = generated(ROOT / "models" / "nonholonomic_integrator_3.yaml")
-    folder = generated.outdir / package.NAME
+    folder = Path(package.__file__).parent
     library = tmp_path / "direct.so"
     build = subprocess.run([GCC, "-O2", "-fPIC", "-shared", "-std=c99", "-pthread",
                             "-DGRADFLOW_DIRECT_DITHERS", str(folder / f"{package.NAME}.c"),
@@ -64,7 +65,7 @@ def test_tabulated_dithers_equal_the_direct_formula(generated, tmp_path):
 
 def test_c_driver_reproduces_the_python_package(generated, tmp_path, rng):
     package = generated(UNICYCLE)
-    folder = generated.outdir / package.NAME
+    folder = Path(package.__file__).parent
     driver = tmp_path / "driver"
     build = subprocess.run([GCC, *STRICT, "-O2", "-pthread", f"-I{folder}",
                             str(ROOT / "tests" / "c" / "driver.c"),

@@ -103,3 +103,25 @@ def test_kitty_tracking_feasible_beats_infeasible(generated):
         late = trajectory.t >= 10
         errors[name] = np.max(np.linalg.norm(trajectory.x[late, :2] - reference[late], axis=1))
     assert errors["unicycle_track_kitty_feasible"] < 0.5 * errors["unicycle_track_kitty"], errors
+
+
+@pytest.mark.parametrize("epsilon", [0.25, 0.1])
+def test_artificial_potential_reaches_the_target_through_obstacles(generated, epsilon):
+    """DESIGN.md: with K = 0.1 the target is reached, but the path crosses obstacles (a
+    sampling step jumps over the 1/phi barrier), which only a dense collision check sees."""
+    path = ROOT / "tests" / "models" / "unicycle_obstacles_artificial.yaml"
+    package, obstacles = generated(path), load_model(str(path)).obstacles
+    trajectory = package.simulate(mode="pi", epsilon=epsilon)
+    clearance = obstacles.clearances(trajectory.x[:, list(obstacles.coordinates)])
+    assert np.linalg.norm(trajectory.x[-1] - [-2, 1, 0]) < 1e-2
+    assert clearance.min() < 0  # a collision, found along the dense trajectory
+
+
+@pytest.mark.parametrize("K", [2, 3])
+def test_navigation_with_small_K_stalls_in_a_local_minimum(generated, tmp_path, K):
+    text = (MODELS / "unicycle_obstacles.yaml").read_text()
+    path = tmp_path / "unicycle_obstacles.yaml"
+    path.write_text(text.replace("K: 5", f"K: {K}"))
+    package = generated(path)
+    trajectory = package.simulate(mode="pi", keep="final")
+    assert np.linalg.norm(trajectory.x[-1] - [-2, 1, 0]) > 0.1
