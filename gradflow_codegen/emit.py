@@ -187,9 +187,15 @@ def emit_package(derivation: Derivation | None, functions: Functions | None,
     if derivation is None or functions is None:
         raise ValueError(f"{target} is not current: emit_package needs the derivation")
     sources = render_sources(derivation, functions)
-    _prepare_outdir(outdir)
-    _refuse_foreign(target)
-    scratch = Path(tempfile.mkdtemp(prefix=f".{model.name}.tmp-{os.getpid()}-", dir=outdir))
+    try:
+        _prepare_outdir(outdir)
+        _refuse_foreign(target)
+        scratch = Path(tempfile.mkdtemp(prefix=f".{model.name}.tmp-{os.getpid()}-", dir=outdir))
+    except OSError as error:
+        raise UsageError(f"cannot write into the output folder {outdir}: {error.strerror}",
+                         file=model.file, field="-o") from None
+    except UsageError as error:
+        raise error.located(file=model.file) from None
     try:
         for relative, content in sources.items():
             path = scratch / relative
@@ -197,6 +203,11 @@ def emit_package(derivation: Derivation | None, functions: Functions | None,
             path.write_bytes(content)
         compiled, note = _compile(scratch, model.name)
         _install(scratch, target)
+    except OSError as error:
+        raise UsageError(f"cannot write the package into {outdir}: {error.strerror}",
+                         file=model.file, field="-o") from None
+    except UsageError as error:
+        raise error.located(file=model.file) from None
     finally:
         if scratch.exists():
             shutil.rmtree(scratch, ignore_errors=True)

@@ -63,6 +63,8 @@ def parse_expression(text: object, names: Mapping[str, sympy.Expr], *,
     if isinstance(text, bool) or not isinstance(text, (str, int, float)):
         raise ExpressionError(
             f"expected an expression (text or a number), got {_describe(text)}", field=field)
+    if isinstance(text, float) and not math.isfinite(text):
+        raise ExpressionError(f"expected a finite number, got {text}", field=field)
     if not isinstance(text, str):
         text = repr(text)
     if len(text) > MAX_CHARS:
@@ -256,7 +258,10 @@ class _Translator:
         for op, left, right in zip(node.ops, values, values[1:]):
             if type(op) not in _COMPARE:
                 raise self.fail(node, "only the comparisons < <= > >= are allowed")
-            parts.append(_COMPARE[type(op)](left, right))
+            try:
+                parts.append(_COMPARE[type(op)](left, right))
+            except TypeError:  # sympy refuses to order non-real constants
+                raise self.fail(node, "the comparison is between non-real values") from None
         return sympy.And(*parts)
 
     def _BoolOp(self, node: ast.BoolOp) -> sympy.Basic:
@@ -276,6 +281,8 @@ class _Translator:
     def _finite(self, node: ast.AST, value: sympy.Expr) -> sympy.Expr:
         if value.has(*_NOT_FINITE):
             raise self.fail(node, "the result is not finite")
+        if value.has(sympy.I):
+            raise self.fail(node, "the result is not a real number")
         if value.is_Number and abs(value) > MAX_MAGNITUDE:
             raise self.fail(node, "the result is too large to be a finite double")
         return value

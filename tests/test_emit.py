@@ -168,16 +168,20 @@ def test_a_foreign_folder_is_never_overwritten(tmp_path, capsys):
 @pytest.mark.parametrize("layout, message", [
     ("missing-parent", "parent folder .* does not exist"),
     ("file", "exists and is not a folder"),
+    ("unwritable", "cannot write into the output folder /proc"),  # refused even to root
 ])
 def test_unusable_output_locations_exit_2(layout, message, tmp_path, capsys):
     if layout == "missing-parent":
         outdir = tmp_path / "nope" / "out"
-    else:
+    elif layout == "file":
         outdir = tmp_path / "file"
         outdir.write_text("")
+    else:
+        outdir = Path("/proc")
     assert main([str(UNICYCLE), "-o", str(outdir)]) == 2
     err = capsys.readouterr().err
     assert re.search(message, err), err
+    assert "unicycle_stabilize.yaml" in err and err.count("\n") == 1
     assert not (tmp_path / "nope").exists()
 
 

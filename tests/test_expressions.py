@@ -79,6 +79,8 @@ def test_accepted_expressions(text, expected):
     (None, "null"),
     ([1], "a list"),
     ("x\0", "cannot parse"),
+    ("sqrt(-1)", "not a real number"),
+    ("where(x > log(-2), 1, 0)", "not a real number|non-real"),
 ])
 def test_refused_expressions(text, message):
     with pytest.raises(ExpressionError, match=message):

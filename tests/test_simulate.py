@@ -189,3 +189,17 @@ def test_non_finite_states_are_reported(generated):
             as info:
         package.simulate(mode="gradient")
     assert 0 < info.value.time < 5 and np.all(np.isfinite(info.value.state))
+
+
+def test_overflowing_potential_is_reported_with_time_state_and_members(generated):
+    package = generated(TESTS / "overflow.yaml")
+    with pytest.raises(package.SimulationError, match=r"NaN or Inf at t = 0 \(state x1 = 8"):
+        package.simulate([8.0, 0, 0])
+    X0 = np.array([[0, 0, 0], [8.0, 0, 0], [0.5, 0.1, 0], [9.0, 1, 1]])
+    with pytest.raises(package.SimulationError, match=r"2 of 4 batch members failed \(members "
+                                                      r"\[1, 3\]\); member 1") as info:
+        package.simulate_batch(X0, t_final=0.5)
+    assert info.value.members == [1, 3]
+    assert info.value.state == pytest.approx([8.0, 0, 0])
+    fine = package.simulate_batch(X0[[0, 2]], t_final=0.5)
+    assert np.all(np.isfinite(fine.x))

@@ -1,0 +1,3 @@
+# expect-field: name
+# expect: nested deeper
+name: &a [*a]

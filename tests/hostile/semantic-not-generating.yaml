@@ -1,0 +1,11 @@
+# expect-field: vector_fields
+# expect: not bracket-generating
+name: hostile
+states: [x1, x2, x3]
+parameters: {xs1: 1, xs2: -1, xs3: pi}
+vector_fields:
+  f1: [1, 0, 0]
+  f2: [0, 1, 0]
+potential: (x1 - xs1)**2 + (x2 - xs2)**2 + (x3 - xs3)**2
+controller: {gamma: 1.0, epsilon: 0.1}
+simulation: {x0: [0, 0, 0], t0: 0, t_final: 1, substeps: 20}

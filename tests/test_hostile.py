@@ -1,0 +1,137 @@
+"""Hostile model files (tests/hostile/): each is refused cleanly by a real process.
+
+For every file: exit status 2, one line on stderr naming the file and the field, no
+traceback, under 2 s and bounded memory, nothing written (the working folder stays empty,
+an existing package in the output folder stays byte-identical), and the MARKER file that a
+successful payload would create never appears. Each file states what it must give in its
+first two lines (``# expect-field:`` and ``# expect:``); a few cases too large to commit are
+written by :func:`generated_cases`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import subprocess
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+from gradflow_codegen.pipeline import generate
+
+from .conftest import PYTHON, ROOT, clean_env
+
+HOSTILE = ROOT / "tests" / "hostile"
+MAX_SECONDS = 2.0
+MAX_RSS_MB = 600  # the interpreter with sympy, casadi and numpy loaded is about 150 MB
+VALID = """name: hostile
+states: [x1, x2, x3]
+vector_fields:
+  f1: [cos(x3), sin(x3), 0]
+  f2: [0, 0, 1]
+potential: x1**2 + x2**2 + x3**2
+"""
+
+
+def expectations(text: str) -> tuple[str, str]:
+    field = re.search(r"^# expect-field: (.*)$", text, re.M).group(1)
+    message = re.search(r"^# expect: (.*)$", text, re.M).group(1)
+    return field, message
+
+
+def generated_cases(folder: Path) -> list[Path]:
+    """Cases written at test time: too large to keep in the repository."""
+    cases = {
+        "huge-expression": (VALID.replace("potential: x1**2 + x2**2 + x3**2",
+                                          "potential: " + "+".join(["x1"] * 500_000)),
+                            r"potential", "characters long"),
+        "deep-parentheses": (VALID.replace("potential: x1**2 + x2**2 + x3**2",
+                                           "potential: " + "(" * 20_000 + "x1" + ")" * 20_000),
+                             r"potential", "characters long|nested"),
+        "thousands-of-states": (VALID.replace("states: [x1, x2, x3]", "states: [" + ", ".join(
+            f"s{i}" for i in range(5000)) + "]"), r"states", "the limit is 64"),
+        "huge-file": (VALID + "description: >\n" + ("  " + "x" * 78 + "\n") * 40_000,
+                      r"huge-file\.yaml", "larger than"),
+    }
+    paths = []
+    for name, (text, field, message) in cases.items():
+        path = folder / f"{name}.yaml"
+        path.write_text(f"# expect-field: {field}\n# expect: {message}\n{text}")
+        paths.append(path)
+    return paths
+
+
+def snapshot(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_the_corpus_has_at_least_40_files():
+    assert len(list(HOSTILE.glob("*.yaml"))) >= 40
+
+
+def test_every_hostile_file_is_refused_cleanly(tmp_path):
+    outdir = tmp_path / "out"
+    outdir.mkdir()
+    valid = tmp_path / "valid.yaml"
+    valid.write_text(VALID)
+    generate(str(valid), outdir)  # an existing package the hostile runs must not touch
+    before = snapshot(outdir)
+    files = sorted(HOSTILE.glob("*.yaml")) + generated_cases(tmp_path)
+
+    def check(path: Path):
+        workdir = tmp_path / "work" / path.stem
+        workdir.mkdir(parents=True)
+        start = time.perf_counter()
+        process = subprocess.Popen([PYTHON, "-m", "gradflow_codegen.cli", str(path), "-o",
+                                    str(outdir)], cwd=workdir, env=clean_env(),
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        stdout, stderr = process.communicate()
+        seconds = time.perf_counter() - start
+        return path, process.returncode, stdout.decode(), stderr.decode(), seconds, workdir
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        results = list(pool.map(check, files))
+    failures, slowest = [], 0.0
+    for path, status, stdout, stderr, seconds, workdir in results:
+        field, message = expectations(path.read_text(errors="replace")[:400])
+        lines = stderr.strip().splitlines()
+        problems = []
+        if status != 2:
+            problems.append(f"exit {status}")
+        if len(lines) != 1 or "Traceback" in stderr:
+            problems.append(f"stderr is not one line: {stderr[:300]!r}")
+        elif path.name not in lines[0] or not re.search(field, lines[0]) \
+                or not re.search(message, lines[0]):
+            problems.append(f"message {lines[0]!r} does not match {field!r} / {message!r}")
+        if stdout:
+            problems.append(f"stdout {stdout[:100]!r}")
+        if list(workdir.iterdir()):
+            problems.append(f"wrote {[p.name for p in workdir.iterdir()]}")
+        if seconds > MAX_SECONDS:
+            problems.append(f"took {seconds:.2f} s")
+        slowest = max(slowest, seconds)
+        if problems:
+            failures.append(f"{path.name}: {'; '.join(problems)}")
+    assert not failures, "\n".join(failures)
+    assert snapshot(outdir) == before
+    assert not list(tmp_path.rglob("MARKER")) and not Path("MARKER").exists()
+    print(f"{len(files)} hostile files, slowest {slowest:.2f} s")
+
+
+@pytest.mark.parametrize("name", ["huge-expression", "exec-yaml-apply", "resource-alias-bomb",
+                                  "thousands-of-states"])
+def test_hostile_files_use_bounded_memory(name, tmp_path):
+    path = HOSTILE / f"{name}.yaml"
+    if not path.exists():
+        path = next(p for p in generated_cases(tmp_path) if p.stem == name)
+    process = subprocess.Popen([PYTHON, "-m", "gradflow_codegen.cli", "check", str(path)],
+                               cwd=tmp_path, env=clean_env(), stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+    _, status, usage = os.wait4(process.pid, 0)
+    process.returncode = os.waitstatus_to_exitcode(status)
+    assert process.returncode == 2
+    assert usage.ru_maxrss / 1024 < MAX_RSS_MB, f"{usage.ru_maxrss / 1024:.0f} MB"
