@@ -216,13 +216,31 @@ class _Translator:
 
     def _power(self, node: ast.BinOp, base: sympy.Expr, exponent: sympy.Expr) -> sympy.Expr:
         if base.is_Number and exponent.is_Number:
-            if base == 0 and exponent.is_negative:
-                raise self.fail(node, "zero to a negative power is not finite")
-            if base != 0 and abs(float(exponent)) * math.log10(abs(float(base))) > 308:
-                raise self.fail(node, "the power's result cannot be a finite double")
-        elif exponent.is_Number and abs(exponent) > MAX_SYMBOLIC_EXPONENT:
+            return self._finite(node, self._constant_power(node, base, exponent))
+        if exponent.is_Number and abs(exponent) > MAX_SYMBOLIC_EXPONENT:
             raise self.fail(node, f"exponents are limited to |n| <= {MAX_SYMBOLIC_EXPONENT}")
         return self._finite(node, base ** exponent)
+
+    def _constant_power(self, node: ast.BinOp, base: sympy.Expr, exponent: sympy.Expr):
+        """base ** exponent of two numbers, refused when not a finite real double, and exact
+        only while that is cheap (sympy would otherwise expand p**n for enormous n)."""
+        base, exponent = sympy.Rational(base), sympy.Rational(exponent)
+        if base == 0:
+            if exponent < 0:
+                raise self.fail(node, "zero to a negative power is not finite")
+            return sympy.Integer(0 if exponent > 0 else 1)
+        if base < 0 and exponent.q != 1:
+            raise self.fail(node, "a negative number to a fractional power is not a real number")
+        magnitude = float(exponent) * (math.log10(abs(base.p)) - math.log10(base.q))
+        if magnitude > 308:
+            raise self.fail(node, "the power's result cannot be a finite double")
+        if magnitude < -307:
+            raise self.fail(node, "the power's result is below the smallest normal double")
+        digits = len(str(abs(base.p))) + len(str(base.q))
+        if abs(exponent.p) <= 64 and exponent.q <= 64 and abs(exponent.p) * digits <= 4000:
+            return base ** exponent
+        sign = -1.0 if base < 0 and exponent.p % 2 else 1.0  # exponent is whole if base < 0
+        return sympy.Float(sign * float(abs(base)) ** float(exponent))
 
     def _Call(self, node: ast.Call) -> sympy.Basic:
         if not isinstance(node.func, ast.Name):

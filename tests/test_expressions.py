@@ -62,6 +62,8 @@ def test_accepted_expressions(text, expected):
     ("sin(*x)", "starred"),
     ("9**9**9**9", "finite double"),
     ("10.0**400", "finite double"),
+    ("10**-400", "smallest normal double"),
+    ("(-4.3)**1.7", "not a real number"),
     ("1e999", "finite double"),
     ("1/0", "division by zero"),
     ("0**-1", "zero to a negative power"),
@@ -121,3 +123,14 @@ def test_long_sums_are_not_deep():
     text = " + ".join(f"{k}*sin({k}*x)" for k in range(1, 200))
     result = parse_expression(text, NAMES)
     assert len(result.args) == 199
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("(0.1234567)**(7.654321)", 0.1234567 ** 7.654321),
+    ("(-0.5)**1001", -(0.5 ** 1001)),
+    ("2**-2", 0.25),
+    ("0**0", 1.0),
+])
+def test_constant_powers_stay_cheap_and_correct(text, expected):
+    """Exact while cheap, a double otherwise: sympy would expand p**7654321 exactly."""
+    assert float(parse_expression(text, {})) == pytest.approx(expected, rel=1e-12)
