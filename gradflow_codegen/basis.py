@@ -22,7 +22,7 @@ from .model import Model
 #: F is treated as singular at a point when sigma_min / sigma_max is below this.
 SINGULAR_RATIO = 1e-10
 #: Most candidate bases scored when choosing.
-MAX_CANDIDATES = 20_000
+MAX_CANDIDATES = 5_000
 SAMPLES = 24
 
 
@@ -98,7 +98,7 @@ def resolve_basis(model: Model, fields: sympy.Matrix, x: sympy.Matrix) -> tuple[
         index = {name: k for k, name in enumerate(model.controls)}
         s1 = tuple(index[name] for name in model.basis.fields)
         s2 = tuple((index[a], index[b]) for a, b in model.basis.brackets)
-        pairs = [pair for pair in s2]
+        pairs = list(s2)
     brackets = {pair: lie_bracket(fields[:, pair[0]], fields[:, pair[1]], x) for pair in pairs}
 
     columns_of = _column_evaluator(model, fields, brackets, x)

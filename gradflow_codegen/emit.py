@@ -9,6 +9,7 @@ whose stored model hash matches is reused without recompiling.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import errno
 import fcntl
@@ -187,33 +188,36 @@ def emit_package(derivation: Derivation | None, functions: Functions | None,
     if derivation is None or functions is None:
         raise ValueError(f"{target} is not current: emit_package needs the derivation")
     sources = render_sources(derivation, functions)
-    try:
+    with _disk_errors(model.file, outdir):
         _prepare_outdir(outdir)
         _refuse_foreign(target)
         scratch = Path(tempfile.mkdtemp(prefix=f".{model.name}.tmp-{os.getpid()}-", dir=outdir))
-    except OSError as error:
-        raise UsageError(f"cannot write into the output folder {outdir}: {error.strerror}",
-                         file=model.file, field="-o") from None
-    except UsageError as error:
-        raise error.located(file=model.file) from None
     try:
-        for relative, content in sources.items():
-            path = scratch / relative
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_bytes(content)
-        compiled, note = _compile(scratch, model.name)
-        _install(scratch, target)
-    except OSError as error:
-        raise UsageError(f"cannot write the package into {outdir}: {error.strerror}",
-                         file=model.file, field="-o") from None
-    except UsageError as error:
-        raise error.located(file=model.file) from None
+        with _disk_errors(model.file, outdir):
+            for relative, content in sources.items():
+                path = scratch / relative
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_bytes(content)
+            compiled, note = _compile(scratch, model.name)
+            _install(scratch, target)
     finally:
         if scratch.exists():
             shutil.rmtree(scratch, ignore_errors=True)
     files = tuple(sorted(p.name for p in target.iterdir()))
     return EmitResult(target, files, cached=False, compiled=compiled,
                       seconds=time.perf_counter() - start, note=note)
+
+
+@contextlib.contextmanager
+def _disk_errors(model_file: str, outdir: Path):
+    """Turn a failure to write into a UsageError naming the model file and the folder."""
+    try:
+        yield
+    except OSError as error:
+        raise UsageError(f"cannot write into the output folder {outdir}: {error.strerror}",
+                         file=model_file, field="-o") from None
+    except UsageError as error:
+        raise error.located(file=model_file) from None
 
 
 def _prepare_outdir(outdir: Path) -> None:

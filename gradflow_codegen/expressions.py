@@ -62,7 +62,7 @@ def parse_expression(text: object, names: Mapping[str, sympy.Expr], *,
     """
     if isinstance(text, bool) or not isinstance(text, (str, int, float)):
         raise ExpressionError(
-            f"expected an expression (text or a number), got {_describe(text)}", field=field)
+            f"expected an expression (text or a number), got {describe(text)}", field=field)
     if isinstance(text, float) and not math.isfinite(text):
         raise ExpressionError(f"expected a finite number, got {text}", field=field)
     if not isinstance(text, str):
@@ -322,7 +322,7 @@ def _quote(text: str, limit: int = 60) -> str:
     return repr(text if len(text) <= limit else text[:limit] + "...")
 
 
-def _describe(value: object) -> str:
+def describe(value: object) -> str:
     """A short description of a YAML value for error messages."""
     if value is None:
         return "null"
@@ -335,8 +335,3 @@ def _describe(value: object) -> str:
     if isinstance(value, str):
         return f"the text {_quote(value)}"
     return f"{type(value).__name__} {value!r}"
-
-
-def describe(value: object) -> str:
-    """Public name of :func:`_describe`, for the loader's messages."""
-    return _describe(value)

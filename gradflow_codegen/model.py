@@ -19,7 +19,7 @@ import sympy
 from . import __version__
 from .errors import ExpressionError, ModelError
 from .expressions import RESERVED_NAMES, describe, parse_expression
-from .sugar import expand_potential_sugar
+from .sugar import Obstacles, expand_potential_sugar
 from .yamlsafe import Document, Path, read_document
 
 #: Most states and most inputs a model may declare.
@@ -74,7 +74,7 @@ class Model:
     t_final: float
     substeps: int
     normalized: str                                     # canonical JSON of the model
-    obstacles: object = None                            # see .sugar.Obstacles
+    obstacles: Obstacles | None = None                  # from the obstacles block
 
     @property
     def n(self) -> int:
