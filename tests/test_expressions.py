@@ -93,7 +93,8 @@ def test_parameters_may_be_constant_expressions():
     assert parse_expression("pi/2", {}) == sympy.pi / 2
 
 
-@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck),
+          derandomize=True)
 @given(st.text(max_size=80))
 def test_random_text_gives_an_expression_or_our_error(text):
     try:
@@ -108,7 +109,8 @@ TOKENS = st.sampled_from(["x", "y", "1", "0", "2.5", "1e308", "9", "+", "-", "*"
                           "abs", "sqrt", "log", "pi", "E", "atan2", ".", "[", "]", "'", "0x1"])
 
 
-@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck),
+          derandomize=True)
 @given(st.lists(TOKENS, max_size=25).map("".join))
 def test_token_soup_gives_an_expression_or_our_error(text):
     try:
