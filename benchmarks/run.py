@@ -144,9 +144,9 @@ def batch(package, numba_run, lines: list[str]) -> dict:
 
     check = ours(None)
     agreement = max(np.max(np.abs(check.x[b] - numba_run(X0[b], *args)[1])) for b in range(0, 2000, 97))
-    serial_times = timed(serial, 5)
-    one = timed(lambda: ours(1), 5)
-    every = timed(lambda: ours(None), 5)
+    serial_times = timed(serial, 7)
+    one = timed(lambda: ours(1), 7)
+    every = timed(lambda: ours(None), 7)
     base = statistics.median(serial_times)
     lines += [f"## 2. 2,000 runs ({os.cpu_count()} cores; whole trajectories kept, controls dropped)", "",
               "| implementation | time s (min / median / max) | speed-up over the serial numba loop |",
