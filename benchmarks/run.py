@@ -12,7 +12,9 @@
 4. Scaling over the nonholonomic-integrator family m = 2..6 (n = m(m+1)/2).
 5. What each optimisation of the compiled loop buys (same generated C, other builds).
 
-Timings are min / median / max over repeated runs; ratios use the medians.
+Timings are min / median / max over repeated runs; ratios use the medians. Single-threaded
+sections run pinned to one core, and section 1 interleaves its implementations round by
+round, so that every row sees the same machine.
 """
 
 from __future__ import annotations
@@ -95,24 +97,29 @@ def single_run(package, lines: list[str]) -> dict:
     mapaccum(*args)
     mapaccum(*args, jit=True)
     rows = [
-        ("gradflow-codegen `simulate(mode=\"pi\")`", ours, 300, lambda: reference),
-        ("numba scalar RK4, hand-written (baseline)", lambda: numba_run(*args), 300,
+        ("gradflow-codegen `simulate(mode=\"pi\")`", ours, 100, lambda: reference),
+        ("numba scalar RK4, hand-written (baseline)", lambda: numba_run(*args), 100,
          lambda: numba_run(*args)[1]),
-        ("CasADi `mapaccum`, virtual machine", lambda: mapaccum(*args), 50,
+        ("CasADi `mapaccum`, virtual machine", lambda: mapaccum(*args), 20,
          lambda: mapaccum(*args)[1]),
-        ("CasADi `mapaccum`, JIT-compiled (-O3)", lambda: mapaccum(*args, jit=True), 100,
+        ("CasADi `mapaccum`, JIT-compiled (-O3)", lambda: mapaccum(*args, jit=True), 40,
          lambda: mapaccum(*args, jit=True)[1]),
-        ("CasADi cvodes per interval", lambda: cvodes(*args), 5, lambda: cvodes(*args)[1]),
-        ("sympy + lambdify + DOP853 per interval, `f(x) @ u`", lambda: by_hand(*args), 7,
+        ("CasADi cvodes per interval", lambda: cvodes(*args), 1, lambda: cvodes(*args)[1]),
+        ("sympy + lambdify + DOP853 per interval, `f(x) @ u`", lambda: by_hand(*args), 1,
          lambda: by_hand(*args)[1]),
-        ("sympy + lambdify + DOP853 per interval, tuned rhs", lambda: by_hand_tuned(*args), 5,
+        ("sympy + lambdify + DOP853 per interval, tuned rhs", lambda: by_hand_tuned(*args), 1,
          lambda: by_hand_tuned(*args)[1]),
     ]
+    # Interleaved rounds: every implementation is timed once per round (fast ones as the mean
+    # of `repeat` calls), so that all of them see the same machine conditions.
+    times = {label: [] for label, *_ in rows}
+    for _ in range(7):
+        for label, function, repeat, _ in rows:
+            times[label].append(sum(timed(function, repeat)) / repeat)
     results = {}
     for label, function, repeat, states in rows:
-        times = timed(function, repeat)
         x = states()  # every implementation returns the state at every step, x0 first
-        results[label] = (times, np.max(np.abs(x[::RUN["substeps"]] - samples)))
+        results[label] = (times[label], np.max(np.abs(x[::RUN["substeps"]] - samples)))
     base = statistics.median(results["numba scalar RK4, hand-written (baseline)"][0])
     slow = statistics.median(results["sympy + lambdify + DOP853 per interval, `f(x) @ u`"][0])
     lines += ["## 1. One pi_eps run (5,000 RK4 steps)", "",
@@ -283,6 +290,13 @@ def optimisations(package_path: Path, lines: list[str]) -> None:
               "definition); there is no allocation or Python call inside the loop.", ""]
 
 
+def pinned(cpus: set[int] | None):
+    """Run on one core (single-threaded sections: every implementation on the same core, as
+    the cores of a virtual machine need not be equally fast), or on all of them again."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, cpus or set(range(os.cpu_count() or 1)))
+
+
 def main() -> None:
     OUT.mkdir(exist_ok=True)
     _, result = generate(str(UNICYCLE), OUT / "package")
@@ -290,11 +304,15 @@ def main() -> None:
     lines = ["# Benchmarks", "", f"Run by `make bench` on {datetime.date.today()}: {machine()}.",
              "", "Each time is min / median / max over repeated runs; ratios are of medians, "
              "measured side by side in this run.", ""]
+    pinned({0})
     single = single_run(package, lines)
+    pinned(None)
     many = batch(package, single["numba_run"], lines)
+    pinned({0})
     generation = latency(lines)
     growth = scaling(lines)
     optimisations(result.path, lines)
+    pinned(None)
     lines += ["## Targets", "",
               "| target | measured | met |", "|---|---|---|",
               f"| one run ≤ 1.0 × numba | {single['ours_vs_numba']:.2f} × | {single['ours_vs_numba'] <= 1.0} |",
