@@ -250,15 +250,14 @@ def optimisations(package_path: Path, lines: list[str]) -> None:
     def ptr(array):
         return array.ctypes.data_as(pointer)
 
-    def measure(library: Path) -> list[float]:
+    def loaded(library: Path):
         lib = ctypes.CDLL(str(library))
         function = getattr(lib, f"{name}_simulate")
         function.argtypes = [pointer, ctypes.c_double, ctypes.c_long, ctypes.c_int,
                              ctypes.c_double, ctypes.c_double, pointer, ctypes.c_int,
                              ctypes.c_int, pointer, pointer, pointer, pointer]
-        call = lambda: function(ptr(x0), 0.0, 100, 50, 0.1, 1.0, ptr(p), 0, 2, ptr(t), ptr(x),
+        return lambda: function(ptr(x0), 0.0, 100, 50, 0.1, 1.0, ptr(p), 0, 2, ptr(t), ptr(x),
                                 ptr(u), ptr(fault))
-        return timed(call, 300)
 
     def build(flags: list[str], path: Path, c_source: Path = source) -> Path:
         subprocess.run(["gcc", *flags, "-fPIC", "-shared", "-std=c99", "-pthread",
@@ -278,9 +277,13 @@ def optimisations(package_path: Path, lines: list[str]) -> None:
     plain.mkdir(exist_ok=True)
     (plain / f"{name}.c").write_bytes(render_sources(derivation, build_functions(derivation, cse=False))[f"{name}.c"])
     variants.append(("-O3, CasADi CSE off", ["-O3"], plain / f"{name}.c"))
-    results = []
-    for index, (label, flags, c_source) in enumerate(variants):
-        results.append((label, measure(build(flags, OUT / f"variant{index}.so", c_source))))
+    calls = [(label, loaded(build(flags, OUT / f"variant{index}.so", c_source)))
+             for index, (label, flags, c_source) in enumerate(variants)]
+    samples = {label: [] for label, _ in calls}
+    for _ in range(15):  # interleaved rounds, as in section 1
+        for label, call in calls:
+            samples[label].append(sum(timed(call, 20)) / 20)
+    results = list(samples.items())
     base = statistics.median(results[0][1])
     lines += ["## 5. What the loop's optimisations buy (unicycle, 5,000 steps, C only, final state)", "",
               "| build | time µs (min / median / max) | × as generated |", "|---|---|---|"]
