@@ -289,8 +289,9 @@ def optimisations(package_path: Path, lines: list[str]) -> None:
               "| build | time µs (min / median / max) | × as generated |", "|---|---|---|"]
     for label, times in results:
         lines.append(f"| {label} | {spread(times, 1e-6)} | {statistics.median(times) / base:.2f} |")
-    lines += ["", "a and sign(a) are computed once per interval in every build (the pi_eps "
-              "definition); there is no allocation or Python call inside the loop.", ""]
+    lines += ["", "Every build computes a and sign(a) once per interval (the pi_eps definition) "
+              "and each RK4 step as one straight-line CasADi function (`step_pi`); there is no "
+              "allocation or Python call inside the loop.", ""]
 
 
 def pinned(cpus: set[int] | None):

@@ -18,7 +18,7 @@ from .translate import TranslationError, matrix_to_casadi
 FUNCTION_NAMES = (
     "vector_fields", "brackets", "F", "potential", "gradient", "sampling", "coefficients",
     "control", "control_law", "feedforward", "field_action",
-    "rhs_pi", "rhs_classical", "rhs_gradient",
+    "rhs_pi", "rhs_classical", "rhs_gradient", "step_pi", "step_gradient",
 )
 
 
@@ -35,6 +35,28 @@ class Functions:
     def c_name(self, name: str) -> str:
         """The function's symbol in the generated C: ``<model name>_<short name>``."""
         return f"{self.prefix}_{name}"
+
+
+def _rk4_steps(x, t, p, u, gamma, action, gradient_flow):
+    """One whole RK4 step as straight-line code, for the compiled loop's two modes whose
+    stages need no linear solve: pi_eps (the controls u1, u2, u4 at t, t + h/2 and t + h are
+    inputs: a is frozen) and the gradient flow. (inputs, outputs) of each."""
+    h = ca.SX.sym("h")
+    u1, u2, u4 = (ca.SX.sym(name, u.shape[0]) for name in ("u1", "u2", "u4"))
+    act = ca.Function("act", [x, t, p, u], [action])
+    flow = ca.Function("flow", [x, t, p, gamma], [gradient_flow])
+
+    def rk4(rate):
+        k1 = rate(x, t, 0)
+        k2 = rate(x + h / 2 * k1, t + h / 2, 1)
+        k3 = rate(x + h / 2 * k2, t + h / 2, 1)
+        k4 = rate(x + h * k3, t + h, 2)
+        return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    controls = (u1, u2, u4)
+    pi = rk4(lambda state, time, k: act(state, time, p, controls[k]))
+    gradient = rk4(lambda state, time, _: flow(state, time, p, gamma))
+    return ([x, t, h, p, u1, u2, u4], [pi]), ([x, t, h, p, gamma], [gradient])
 
 
 def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
@@ -77,8 +99,10 @@ def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
     xdot_pi = ca.mtimes(fields, law)
     xdot_classical = ca.mtimes(fields, control)
 
+    step_pi, step_gradient = _rk4_steps(x, t, p, u, gamma, action, -gamma * gradient)
     input_names = {id(x): "x", id(t): "t", id(p): "p", id(gamma): "gamma", id(eps): "eps",
                    id(a): "a", id(u): "u"}
+    input_names.update(zip(map(id, step_pi[0]), ("x", "t", "h", "p", "u1", "u2", "u4")))
 
     def function(name, inputs, outputs):
         try:
@@ -103,5 +127,7 @@ def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
         "rhs_pi": function("rhs_pi", [x, t, p, a, eps], [xdot_pi]),
         "rhs_classical": function("rhs_classical", [x, t, p, gamma, eps], [xdot_classical]),
         "rhs_gradient": function("rhs_gradient", [x, t, p, gamma], [-gamma * gradient]),
+        "step_pi": function("step_pi", *step_pi),
+        "step_gradient": function("step_gradient", *step_gradient),
     }
     return Functions(prefix=model.name, by_name=by_name)
