@@ -302,7 +302,8 @@ def pinned(cpus: set[int] | None):
 
 
 def main() -> None:
-    OUT.mkdir(exist_ok=True)
+    shutil.rmtree(OUT, ignore_errors=True)  # scratch space of the previous run
+    OUT.mkdir()
     _, result = generate(str(UNICYCLE), OUT / "package")
     package = import_package(result.path)
     lines = ["# Benchmarks", "", f"Run by `make bench` on {datetime.date.today()}: {machine()}.",

@@ -32,10 +32,6 @@ class Functions:
     def __getitem__(self, name: str) -> ca.Function:
         return self.by_name[name]
 
-    def c_name(self, name: str) -> str:
-        """The function's symbol in the generated C: ``<model name>_<short name>``."""
-        return f"{self.prefix}_{name}"
-
 
 def _rk4_steps(x, t, p, u, gamma, action, gradient_flow):
     """One whole RK4 step as straight-line code, for the compiled loop's two modes whose

@@ -43,13 +43,6 @@ KNOWN_FUNCTIONS = {
 }
 
 
-def to_casadi(expr: sympy.Basic, symbols: Mapping[sympy.Symbol, ca.SX],
-              memo: dict | None = None) -> ca.SX:
-    """Translate one sympy expression; ``symbols`` maps every free symbol to an SX scalar."""
-    memo = {} if memo is None else memo
-    return _translate(expr, symbols, memo)
-
-
 def matrix_to_casadi(matrix: sympy.MatrixBase, symbols: Mapping[sympy.Symbol, ca.SX],
                      memo: dict | None = None) -> ca.SX:
     """Translate a sympy matrix entry by entry into a dense SX matrix."""

@@ -97,11 +97,17 @@ def test_parameters_may_be_constant_expressions():
           derandomize=True)
 @given(st.text(max_size=80))
 def test_random_text_gives_an_expression_or_our_error(text):
+    expression_or_our_error(text)
+
+
+def expression_or_our_error(text: str) -> None:
+    """Parsing gives a finite sympy expression or raises ExpressionError, nothing else."""
     try:
         result = parse_expression(text, NAMES)
     except ExpressionError:
         return
     assert isinstance(result, sympy.Expr)
+    assert not result.has(sympy.zoo, sympy.nan, sympy.oo)
 
 
 TOKENS = st.sampled_from(["x", "y", "1", "0", "2.5", "1e308", "9", "+", "-", "*", "/", "**",
@@ -113,12 +119,7 @@ TOKENS = st.sampled_from(["x", "y", "1", "0", "2.5", "1e308", "9", "+", "-", "*"
           derandomize=True)
 @given(st.lists(TOKENS, max_size=25).map("".join))
 def test_token_soup_gives_an_expression_or_our_error(text):
-    try:
-        result = parse_expression(text, NAMES)
-    except ExpressionError:
-        return
-    assert isinstance(result, sympy.Expr)
-    assert not result.has(sympy.zoo, sympy.nan, sympy.oo)
+    expression_or_our_error(text)
 
 
 def test_long_sums_are_not_deep():
