@@ -125,3 +125,14 @@ def test_navigation_with_small_K_stalls_in_a_local_minimum(generated, tmp_path, 
     package = generated(path)
     trajectory = package.simulate(mode="pi", keep="final")
     assert np.linalg.norm(trajectory.x[-1] - [-2, 1, 0]) > 0.1
+
+
+@pytest.mark.parametrize("K", [6, 8, 10])
+def test_navigation_with_large_K_is_too_flat_to_get_anywhere(generated, tmp_path, K):
+    """DESIGN.md: K = 6, 8, 10 give a potential so flat that the robot barely moves."""
+    text = (MODELS / "unicycle_obstacles.yaml").read_text()
+    path = tmp_path / "unicycle_obstacles.yaml"
+    path.write_text(text.replace("K: 5", f"K: {K}"))
+    trajectory = generated(path).simulate(mode="pi", keep="final")
+    assert np.linalg.norm(trajectory.x[-1] - [1, -1, 0]) < 1.5  # moved little in 100 s
+    assert np.linalg.norm(trajectory.x[-1] - [-2, 1, 0]) > 2.5  # and is nowhere near x*
