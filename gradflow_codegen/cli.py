@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 
@@ -79,11 +80,35 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
 
-def _derivation(path: str):
-    from .derive import derive
+#: Longest the command line lets the loading of one model file take, in seconds
+#: ($GRADFLOW_LOAD_SECONDS overrides). Shipped models load in about a second; the limits of
+#: the expression language keep hostile files far below this: it is a last safety net.
+LOAD_SECONDS = 30.0
+
+
+def _load(path: str):
+    """load_model under a wall-clock budget (the CLI runs in the main thread: a timer signal)."""
     from .model import load_model
 
-    return derive(load_model(path))
+    seconds = float(os.environ.get("GRADFLOW_LOAD_SECONDS", LOAD_SECONDS))
+
+    def expired(signum, frame):
+        raise ModelError(f"loading took longer than {seconds:g} s: the expressions are too "
+                         "costly to build", file=path)
+
+    previous = signal.signal(signal.SIGALRM, expired)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        return load_model(path)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def _derivation(path: str):
+    from .derive import derive
+
+    return derive(_load(path))
 
 
 def _check(args) -> int:
@@ -111,10 +136,11 @@ def _report(args) -> int:
 
 
 def _generate(args) -> int:
-    from .pipeline import generate
+    from .pipeline import generate_model
 
     start = time.perf_counter()
-    model, result = generate(args.model, args.outdir)
+    model = _load(args.model)
+    result = generate_model(model, args.outdir)
     _print_generated(model, result, time.perf_counter() - start)
     return 0
 
@@ -134,10 +160,11 @@ def _print_generated(model, result, seconds: float) -> None:
 def _simulate(args) -> int:
     import numpy as np
 
-    from .pipeline import generate, import_package
+    from .pipeline import generate_model, import_package
 
     start = time.perf_counter()
-    model, result = generate(args.model, args.outdir)
+    model = _load(args.model)
+    result = generate_model(model, args.outdir)
     package = import_package(result.path)
     modes = ("pi", "classical", "gradient") if args.mode == "all" else (args.mode,)
     trajectories = {}

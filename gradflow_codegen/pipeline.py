@@ -15,13 +15,18 @@ from .model import Model, load_model
 def generate(model_path: str, outdir: str | os.PathLike = "build") -> tuple[Model, EmitResult]:
     """Load, derive, build and emit; reuses an unchanged package without deriving again."""
     model = load_model(model_path)
+    return model, generate_model(model, outdir)
+
+
+def generate_model(model: Model, outdir: str | os.PathLike = "build") -> EmitResult:
+    """Derive, build and emit a loaded model (or reuse its unchanged package)."""
     if package_is_current(outdir, model.name, model.hash):
-        return model, emit_package(None, None, outdir, model=model)
+        return emit_package(None, None, outdir, model=model)
     from .derive import derive
     from .functions import build_functions
 
     derivation = derive(model)
-    return model, emit_package(derivation, build_functions(derivation), outdir)
+    return emit_package(derivation, build_functions(derivation), outdir)
 
 
 def import_package(path: str | os.PathLike) -> ModuleType:

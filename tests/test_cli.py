@@ -92,3 +92,13 @@ def test_console_script_runs(tmp_path):
                              str(ROOT / "models" / "unicycle_stabilize.yaml")],
                             capture_output=True, text=True, env=clean_env(), cwd=tmp_path)
     assert result.returncode == 0 and "det F = 1" in result.stdout
+
+
+@pytest.mark.parametrize("command", [[], ["check"], ["simulate"]])
+def test_loading_has_a_wall_clock_budget(command, tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("GRADFLOW_LOAD_SECONDS", "0.000001")
+    path = ROOT / "models" / "unicycle_track_kitty.yaml"
+    assert main([*command, str(path), *(["-o", str(tmp_path)] if command != ["check"] else [])]) == 2
+    err = capsys.readouterr().err
+    assert "loading took longer than 1e-06 s" in err and "unicycle_track_kitty.yaml" in err
+    assert not list(tmp_path.iterdir())
