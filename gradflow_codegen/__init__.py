@@ -1,8 +1,36 @@
 """gradflow-codegen: oscillating controls that make driftless systems follow a gradient flow.
 
-Pipeline (one module per stage): ``load_model`` (model file -> Model), ``derive``
+Pipeline (one module per stage): ``load_model`` (model file -> Model), ``derive.derive``
 (Model -> Derivation, exact sympy), ``build_functions`` (Derivation -> CasADi functions),
-``emit_package`` (-> generated package on disk).
+``emit_package`` (-> generated package on disk); ``generate`` chains them.
+
+The symbolic stages are imported here; the CasADi ones (build, emit, pipeline) on first use,
+so that ``check`` and ``report`` do not pay for CasADi.
 """
 
+from importlib import import_module
+
 __version__ = "0.1.0"
+
+from .basis import Basis, lie_bracket  # noqa: E402
+# The derive stage's function stays ``gradflow_codegen.derive.derive``: re-exported here it
+# would shadow its own module (``import gradflow_codegen.derive as d`` would give the function).
+from .derive import Derivation  # noqa: E402
+from .errors import BasisError, ExpressionError, ModelError, UsageError  # noqa: E402
+from .expressions import parse_expression  # noqa: E402
+from .model import Model, load_model  # noqa: E402
+
+_PUBLIC = {
+    "Functions": "functions", "build_functions": "functions",
+    "EmitResult": "emit", "emit_package": "emit",
+    "generate": "pipeline", "generate_model": "pipeline", "import_package": "pipeline",
+}
+__all__ = ["__version__", "Basis", "lie_bracket", "Derivation", "BasisError",
+           "ExpressionError", "ModelError", "UsageError", "parse_expression", "Model",
+           "load_model", *_PUBLIC]
+
+
+def __getattr__(name: str):
+    if name in _PUBLIC:
+        return getattr(import_module(f".{_PUBLIC[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

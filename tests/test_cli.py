@@ -102,3 +102,16 @@ def test_loading_has_a_wall_clock_budget(command, tmp_path, capsys, monkeypatch)
     err = capsys.readouterr().err
     assert "loading took longer than 1e-06 s" in err and "unicycle_track_kitty.yaml" in err
     assert not list(tmp_path.iterdir())
+
+
+def test_the_package_exports_the_pipeline():
+    import gradflow_codegen
+
+    for name in gradflow_codegen.__all__:
+        assert getattr(gradflow_codegen, name) is not None
+    from gradflow_codegen.derive import derive
+
+    model = gradflow_codegen.load_model(str(ROOT / "models" / "unicycle_stabilize.yaml"))
+    assert isinstance(derive(model), gradflow_codegen.Derivation)
+    functions = gradflow_codegen.build_functions(derive(model))
+    assert "step_pi" in functions.by_name
