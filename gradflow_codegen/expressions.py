@@ -272,6 +272,9 @@ class _Translator:
     def _Compare(self, node: ast.Compare) -> sympy.Basic:
         operands = [node.left, *node.comparators]
         values = [self._number(operand, self.build(operand)) for operand in operands]
+        if any(value.has(sympy.Piecewise) for value in values):
+            # sympy would rewrite the condition into sets and simplify it: unboundedly slow
+            raise self.fail(node, "where(...) cannot be used inside a condition")
         parts = []
         for op, left, right in zip(node.ops, values, values[1:]):
             if type(op) not in _COMPARE:

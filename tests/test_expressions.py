@@ -82,6 +82,7 @@ def test_accepted_expressions(text, expected):
     ([1], "a list"),
     ("x\0", "cannot parse"),
     ("sqrt(-1)", "not a real number"),
+    ("where(where(x > 0, x, y) < 1, 1, 0)", "cannot be used inside a condition"),
     ("where(x > log(-2), 1, 0)", "not a real number|non-real"),
 ])
 def test_refused_expressions(text, message):
