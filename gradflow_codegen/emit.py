@@ -170,23 +170,27 @@ def _docstring_safe(text: str) -> str:
     return text.strip().replace("\\", "\\\\").replace('"""', "'''")
 
 
-def emit_package(derivation: Derivation | None, functions: Functions | None,
-                 outdir: str | os.PathLike = "build", *, model=None) -> EmitResult:
-    """Write, compile and atomically install OUTDIR/<name>/.
-
-    An installed package of the same model hash is reused as it is; pass only ``model``
-    (derivation and functions ``None``) when the caller already knows it is current.
-    """
+def reused_package(model, outdir: str | os.PathLike = "build") -> EmitResult | None:
+    """The finished package of this exact model in OUTDIR, or None when it must be made."""
     start = time.perf_counter()
-    model = derivation.model if derivation is not None else model
+    target = Path(outdir) / model.name
+    if not package_is_current(outdir, model.name, model.hash):
+        return None
+    return EmitResult(target, tuple(sorted(p.name for p in target.iterdir())), cached=True,
+                      compiled=(target / library_name(model.name)).exists(),
+                      seconds=time.perf_counter() - start)
+
+
+def emit_package(derivation: Derivation, functions: Functions,
+                 outdir: str | os.PathLike = "build") -> EmitResult:
+    """Write, compile and atomically install OUTDIR/<name>/ (an unchanged one is reused)."""
+    start = time.perf_counter()
+    model = derivation.model
     outdir = Path(outdir)
     target = outdir / model.name
-    if package_is_current(outdir, model.name, model.hash):
-        return EmitResult(target, tuple(sorted(p.name for p in target.iterdir())), cached=True,
-                          compiled=(target / library_name(model.name)).exists(),
-                          seconds=time.perf_counter() - start)
-    if derivation is None or functions is None:
-        raise ValueError(f"{target} is not current: emit_package needs the derivation")
+    reused = reused_package(model, outdir)
+    if reused is not None:
+        return reused
     sources = render_sources(derivation, functions)
     with _disk_errors(model.file, outdir):
         _prepare_outdir(outdir)

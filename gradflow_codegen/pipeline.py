@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-from .emit import EmitResult, emit_package, package_is_current
+from .emit import EmitResult, emit_package, reused_package
 from .model import Model, load_model
 
 
@@ -20,8 +20,9 @@ def generate(model_path: str, outdir: str | os.PathLike = "build") -> tuple[Mode
 
 def generate_model(model: Model, outdir: str | os.PathLike = "build") -> EmitResult:
     """Derive, build and emit a loaded model (or reuse its unchanged package)."""
-    if package_is_current(outdir, model.name, model.hash):
-        return emit_package(None, None, outdir, model=model)
+    reused = reused_package(model, outdir)
+    if reused is not None:
+        return reused
     from .derive import derive
     from .functions import build_functions
 
