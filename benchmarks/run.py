@@ -40,6 +40,7 @@ sys.path.insert(0, str(HERE))
 
 import baselines  # noqa: E402
 from gradflow_codegen.pipeline import generate, import_package  # noqa: E402
+from gradflow_codegen.runtime import address, bind_library  # noqa: E402
 
 OUT = HERE / "out"
 UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"
@@ -245,19 +246,11 @@ def optimisations(package_path: Path, lines: list[str]) -> None:
     source = package_path / f"{name}.c"
     x0, p, fault = np.zeros(3), np.array([1.0, -1.0, np.pi, 0.0]), np.empty(4)
     t, x, u = np.empty(1), np.empty((1, 3)), np.empty((1, 2))
-    pointer = ctypes.POINTER(ctypes.c_double)
-
-    def ptr(array):
-        return array.ctypes.data_as(pointer)
 
     def loaded(library: Path):
-        lib = ctypes.CDLL(str(library))
-        function = getattr(lib, f"{name}_simulate")
-        function.argtypes = [pointer, ctypes.c_double, ctypes.c_long, ctypes.c_int,
-                             ctypes.c_double, ctypes.c_double, pointer, ctypes.c_int,
-                             ctypes.c_int, pointer, pointer, pointer, pointer]
-        return lambda: function(ptr(x0), 0.0, 100, 50, 0.1, 1.0, ptr(p), 0, 2, ptr(t), ptr(x),
-                                ptr(u), ptr(fault))
+        function = bind_library(ctypes.CDLL(str(library)), name)["simulate"]
+        return lambda: function(address(x0), 0.0, 100, 50, 0.1, 1.0, address(p), 0, 2,
+                                address(t), address(x), address(u), address(fault))
 
     def build(flags: list[str], path: Path, c_source: Path = source) -> Path:
         subprocess.run(["gcc", *flags, "-fPIC", "-shared", "-std=c99", "-pthread",

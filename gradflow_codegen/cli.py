@@ -173,7 +173,7 @@ def _simulate(args) -> int:
             trajectories[mode] = package.simulate(mode=mode, t_final=args.t_final,
                                                   epsilon=args.epsilon, gamma=args.gamma,
                                                   substeps=args.substeps)
-    except ValueError as error:
+    except package.ArgumentError as error:  # a bad option value; other errors are bugs
         raise UsageError(str(error), file=args.model, field="simulate") from None
     except package.SimulationError as error:
         raise ModelError(f"simulation failed ({mode}): {error}", file=args.model,

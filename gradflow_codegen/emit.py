@@ -13,6 +13,7 @@ import contextlib
 import ctypes
 import errno
 import fcntl
+import functools
 import hashlib
 import json
 import os
@@ -27,16 +28,18 @@ from pathlib import Path
 import casadi
 import jinja2
 
-from . import __version__
 from .derive import Derivation
 from .errors import UsageError
 from .functions import FUNCTION_NAMES, Functions
+from .version import __version__
 
 HASH_FILE = "model.sha256"
 MODEL_FILE = "model.json"
-#: The cache key: the model hash plus what else shapes the package (templates, CasADi).
+#: The cache key: the model hash plus everything else that shapes the package.
 BUILD_KEY_FILE = "build.key"
 COMPILE_FLAGS = ("-O3", "-fPIC", "-shared", "-std=c99", "-pthread")
+#: The package's runtime, copied verbatim (gradflow_codegen/runtime.py).
+RUNTIME_FILE = "_runtime.py"
 
 
 @dataclass(frozen=True)
@@ -71,12 +74,39 @@ def template_environment() -> jinja2.Environment:
 
 
 def build_key(model_hash: str) -> str:
-    """What a package is reused on: the model hash, the templates and the CasADi version."""
-    digest = hashlib.sha256(f"{model_hash}\ncasadi {casadi.__version__}\n".encode())
-    folder = template_folder()
-    for name in sorted(entry.name for entry in folder.iterdir() if entry.name.endswith(".j2")):
-        digest.update(name.encode() + b"\0" + (folder / name).read_bytes())
+    """What a package is reused on: everything that shapes it. The model hash, the tool's
+    version and a hash of its own sources (the generator and the runtime) and templates,
+    the CasADi version, the compile flags and the compiler's identity and version."""
+    digest = hashlib.sha256(f"{model_hash}\ngradflow-codegen {__version__}\n"
+                            f"casadi {casadi.__version__}\nflags {' '.join(COMPILE_FLAGS)}\n"
+                            f"compiler {compiler_identity(find_compiler())}\n".encode())
+    digest.update(generator_digest())
     return digest.hexdigest()
+
+
+def generator_digest() -> bytes:
+    """SHA-256 over the tool's Python sources and its templates (by name and content)."""
+    digest = hashlib.sha256()
+    sources = sorted(Path(__file__).resolve().parent.glob("*.py"))
+    templates = sorted((entry for entry in template_folder().iterdir()
+                        if entry.name.endswith(".j2")), key=lambda entry: entry.name)
+    for entry in (*sources, *templates):
+        digest.update(entry.name.encode() + b"\0" + entry.read_bytes() + b"\0")
+    return digest.digest()
+
+
+@functools.lru_cache(maxsize=8)
+def compiler_identity(compiler: str | None) -> str:
+    """The compiler's resolved path and its ``--version`` text ("none" without one)."""
+    if compiler is None:
+        return "none"
+    try:
+        result = subprocess.run([compiler, "--version"], capture_output=True, text=True,
+                                timeout=30)
+        version = (result.stdout or result.stderr).strip()
+    except (OSError, subprocess.SubprocessError) as error:
+        version = f"unknown ({type(error).__name__})"
+    return f"{os.path.realpath(compiler)}\n{version}"
 
 
 def package_is_current(outdir: str | os.PathLike, name: str, model_hash: str) -> bool:
@@ -87,8 +117,8 @@ def package_is_current(outdir: str | os.PathLike, name: str, model_hash: str) ->
         stored = (target / BUILD_KEY_FILE).read_text().strip()
     except OSError:
         return False
-    return stored == build_key(model_hash) and ((target / library_name(name)).exists()
-                                                or find_compiler() is None)
+    return stored == build_key(model_hash) and (target / RUNTIME_FILE).exists() \
+        and ((target / library_name(name)).exists() or find_compiler() is None)
 
 
 def library_name(name: str) -> str:
@@ -107,46 +137,25 @@ def render_sources(derivation: Derivation, functions: Functions) -> dict[str, by
     """Every source file of the package, by name (pure: nothing is written)."""
     model, basis = derivation.model, derivation.basis
     name = model.name
-    with tempfile.TemporaryDirectory(prefix="gradflow-casadi-") as scratch:
-        generator = casadi.CodeGenerator(f"{name}.c", {"with_header": True})
-        for short in FUNCTION_NAMES:
-            generator.add(functions[short])
-        generator.generate(scratch + os.sep)
-        casadi_c = Path(scratch, f"{name}.c").read_text()
-        casadi_h = Path(scratch, f"{name}.h").read_text()
-        serialized = {}
-        for short in FUNCTION_NAMES:
-            path = Path(scratch, f"{short}.casadi")
-            functions[short].save(str(path))
-            serialized[f"functions/{short}.casadi"] = path.read_bytes()
-
+    casadi_c, casadi_h, serialized = _casadi_sources(name, functions)
     environment = template_environment()
-    used = [functions[short] for short in FUNCTION_NAMES]
-    values = {
-        "prefix": name, "PREFIX": name.upper(), "name": name, "version": __version__,
-        "n": model.n, "m": model.m, "nb": len(basis.brackets),
-        "n_params": len(model.parameters),
-        "parameter_names": [key for key, _ in model.parameters],
-        "s1": list(basis.fields), "j1": [j1 for j1, _ in basis.brackets],
-        "j2": [j2 for _, j2 in basis.brackets], "kappa": list(basis.kappa),
-        "kappa_max": max(basis.kappa, default=0),
-        "has_feedforward": any(expr != 0 for expr in model.feedforward),
-        "sz_arg": max(f.sz_arg() for f in used), "sz_res": max(f.sz_res() for f in used),
-        "sz_iw": max(f.sz_iw() for f in used) + 1, "sz_w": max(f.sz_w() for f in used) + 1,
-    }
+    values = _loop_values(derivation, functions)
     loop_header = environment.get_template("loop.h.j2").render(values)
     loop_c = environment.get_template("loop.c.j2").render(values)
     init = environment.get_template("package_init.py.j2").render(
-        values, description=_docstring_safe(model.description or ""), states=list(model.states),
-        controls=list(model.controls), time=model.time, parameters=dict(model.parameters),
-        basis=basis.names(model.controls), gamma=model.gamma, epsilon=model.epsilon,
+        name=name, version=__version__, description=_docstring_safe(model.description or ""),
+        states=list(model.states), controls=list(model.controls), time=model.time,
+        parameters=dict(model.parameters), basis=basis.names(model.controls),
+        gamma=model.gamma, epsilon=model.epsilon,
         simulation={"x0": list(model.x0), "t0": model.t0, "t_final": model.t_final,
                     "substeps": model.substeps},
-        model_hash=model.hash, library=library_name(name), function_names=list(FUNCTION_NAMES))
+        s1=tuple(basis.fields), brackets=tuple(basis.brackets), kappa=tuple(basis.kappa),
+        model_hash=model.hash, library=library_name(name), function_names=FUNCTION_NAMES)
     normalized = {"tool": f"gradflow-codegen {__version__}", "hash": model.hash,
                   "basis": basis.names(model.controls), "model": json.loads(model.normalized)}
     files = {
         "__init__.py": init.encode(),
+        RUNTIME_FILE: runtime_source(),
         f"{name}.c": (_quiet_unused_parameters(casadi_c) + loop_header + loop_c).encode(),
         f"{name}.h": (casadi_h + loop_header).encode(),
         MODEL_FILE: (json.dumps(normalized, indent=2, sort_keys=False) + "\n").encode(),
@@ -155,6 +164,44 @@ def render_sources(derivation: Derivation, functions: Functions) -> dict[str, by
     }
     files.update(serialized)
     return files
+
+
+def _casadi_sources(name: str, functions: Functions) -> tuple[str, str, dict[str, bytes]]:
+    """CasADi's generated C and header of every function, and each function serialized."""
+    with tempfile.TemporaryDirectory(prefix="gradflow-casadi-") as scratch:
+        generator = casadi.CodeGenerator(f"{name}.c", {"with_header": True})
+        for short in FUNCTION_NAMES:
+            generator.add(functions[short])
+        generator.generate(scratch + os.sep)
+        serialized = {}
+        for short in FUNCTION_NAMES:
+            path = Path(scratch, f"{short}.casadi")
+            functions[short].save(str(path))
+            serialized[f"functions/{short}.casadi"] = path.read_bytes()
+        return (Path(scratch, f"{name}.c").read_text(), Path(scratch, f"{name}.h").read_text(),
+                serialized)
+
+
+def _loop_values(derivation: Derivation, functions: Functions) -> dict:
+    """The values the C templates fill in (sizes, the basis as indices, work arrays)."""
+    model, basis = derivation.model, derivation.basis
+    used = [functions[short] for short in FUNCTION_NAMES]
+    return {
+        "prefix": model.name, "PREFIX": model.name.upper(),
+        "n": model.n, "m": model.m, "nb": len(basis.brackets),
+        "n_params": len(model.parameters),
+        "parameter_names": [key for key, _ in model.parameters],
+        "s1": list(basis.fields), "j1": [j1 for j1, _ in basis.brackets],
+        "j2": [j2 for _, j2 in basis.brackets], "kappa": list(basis.kappa),
+        "has_feedforward": any(expr != 0 for expr in model.feedforward),
+        "sz_arg": max(f.sz_arg() for f in used), "sz_res": max(f.sz_res() for f in used),
+        "sz_iw": max(f.sz_iw() for f in used) + 1, "sz_w": max(f.sz_w() for f in used) + 1,
+    }
+
+
+def runtime_source() -> bytes:
+    """gradflow_codegen/runtime.py, the package's ``_runtime.py``."""
+    return Path(__file__).resolve().parent.joinpath("runtime.py").read_bytes()
 
 
 def _quiet_unused_parameters(casadi_c: str) -> str:

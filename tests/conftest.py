@@ -16,8 +16,14 @@ MODEL_IDS = [path.stem for path in MODELS]
 
 def relative_error(actual, expected) -> float:
     """max |actual - expected| / max(max |expected|, 1): relative for large values, absolute
-    near zero (the one tolerance measure of the suite)."""
-    actual, expected = np.asarray(actual, dtype=float), np.asarray(expected, dtype=float)
+    near zero (the one tolerance measure of the suite). NaN matches NaN in the same place
+    only (gradient-mode controls); a NaN anywhere else is an infinite error."""
+    actual, expected = np.broadcast_arrays(np.asarray(actual, dtype=float),
+                                           np.asarray(expected, dtype=float))
+    both = np.isnan(actual) & np.isnan(expected)
+    if np.any(np.isnan(actual) != np.isnan(expected)):
+        return np.inf
+    actual, expected = actual[~both], expected[~both]
     return float(np.max(np.abs(actual - expected), initial=0.0)
                  / max(np.max(np.abs(expected), initial=0.0), 1.0))
 

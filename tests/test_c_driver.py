@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gradflow_codegen.runtime import address, bind_library
+
 from .conftest import MODEL_IDS, MODELS, ROOT, assert_close
 
 UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"
@@ -39,23 +41,14 @@ def test_tabulated_dithers_equal_the_direct_formula(generated, tmp_path):
                             "-DGRADFLOW_DIRECT_DITHERS", str(folder / f"{package.NAME}.c"),
                             "-o", str(library), "-lm"], capture_output=True, text=True)
     assert build.returncode == 0, build.stderr
-    direct = ctypes.CDLL(str(library))
+    direct = bind_library(ctypes.CDLL(str(library)), package.NAME)
     x0 = np.array([1, -1, 0.5, 0.5, -0.5, 1.0])
     t0, intervals, substeps, eps = 12.345, 40, 30, 0.1
     rows = intervals * substeps + 1
     t, x, u, fault = np.empty(rows), np.empty((rows, 6)), np.empty((rows, 3)), np.empty(7)
-    pointer = ctypes.POINTER(ctypes.c_double)
-
-    def ptr(array):
-        return array.ctypes.data_as(pointer)
-
-    direct.nonholonomic_integrator_3_simulate.argtypes = [
-        pointer, ctypes.c_double, ctypes.c_long, ctypes.c_int, ctypes.c_double,
-        ctypes.c_double, pointer, ctypes.c_int, ctypes.c_int, pointer, pointer, pointer,
-        pointer]
-    status = direct.nonholonomic_integrator_3_simulate(
-        ptr(x0), t0, intervals, substeps, eps, 1.0, ptr(np.zeros(1)), 0, 0, ptr(t), ptr(x),
-        ptr(u), ptr(fault))
+    p = np.zeros(1)  # no parameters: the padding entry
+    status = direct["simulate"](address(x0), t0, intervals, substeps, eps, 1.0, address(p),
+                                0, 0, address(t), address(x), address(u), address(fault))
     assert status == 0
     tabulated = package.simulate(x0, t0, t0 + intervals * eps, epsilon=eps, substeps=substeps)
     assert np.array_equal(tabulated.t, t)

@@ -206,3 +206,70 @@ def test_plain_pip_install_ships_the_templates(tmp_path):
         capture_output=True, text=True, cwd=tmp_path, env=env)
     assert probe.returncode == 0, probe.stderr
     assert "package_init.py.j2" in probe.stdout and "loop.c.j2" in probe.stdout
+
+
+def generate_in_process(outdir: Path, env: dict | None = None, source: Path | None = None) -> str:
+    """Generate the unicycle into OUTDIR in a fresh process (with the tool's sources from
+    ``source`` when given); returns its report line ("generated" or "unchanged, reused")."""
+    env = dict(env or clean_env())
+    if source is not None:
+        env["PYTHONPATH"] = str(source)
+    result = subprocess.run([PYTHON, "-c", (
+        "import sys, gradflow_codegen.emit as e\n"
+        f"assert e.__file__.startswith({str(source or ROOT)!r}), e.__file__\n"
+        "from gradflow_codegen.pipeline import generate\n"
+        f"_, r = generate({str(UNICYCLE)!r}, {str(outdir)!r})\n"
+        "print('reused' if r.cached else 'generated')\n")],
+        capture_output=True, text=True, env=env, cwd=outdir.parent)
+    assert result.returncode == 0, result.stderr
+    return result.stdout.strip()
+
+
+def test_the_cache_key_covers_the_generator_flags_and_compiler(tmp_path, monkeypatch):
+    """Every input that shapes a package, changed in a copy, makes it be rebuilt."""
+    import shutil
+
+    from gradflow_codegen import emit
+
+    outdir = tmp_path / "out"
+    outdir.mkdir()
+    assert generate_in_process(outdir) == "generated"
+    assert generate_in_process(outdir) == "reused"
+    # The generator's own code (a copy of the tool with functions.py changed) ...
+    source = tmp_path / "source"
+    shutil.copytree(ROOT / "gradflow_codegen", source / "gradflow_codegen",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(ROOT / "templates", source / "templates")
+    assert generate_in_process(outdir, source=source) == "reused"  # an identical copy
+    with open(source / "gradflow_codegen" / "functions.py", "a") as handle:
+        handle.write("\n# a change to the build stage\n")
+    assert generate_in_process(outdir, source=source) == "generated"
+    # ... and its templates.
+    with open(source / "templates" / "loop.c.j2", "a") as handle:
+        handle.write("\n/* a change to the loop */\n")
+    assert generate_in_process(outdir, source=source) == "generated"
+    # The compiler: another program ($CC), even one that only wraps the same gcc.
+    wrapper = tmp_path / "wrapped-cc"
+    wrapper.write_text(f"#!/bin/sh\nexec {shutil.which('gcc') or shutil.which('cc')} \"$@\"\n")
+    wrapper.chmod(0o755)
+    env = clean_env()
+    env["CC"] = str(wrapper)
+    assert generate_in_process(outdir, env=env) == "generated"
+    assert generate_in_process(outdir, env=env) == "reused"
+    assert generate_in_process(outdir) == "generated"
+    # The compile flags.
+    from gradflow_codegen.model import load_model
+
+    model = load_model(str(UNICYCLE))
+    assert emit.reused_package(model, outdir) is not None
+    monkeypatch.setattr(emit, "COMPILE_FLAGS", (*emit.COMPILE_FLAGS[1:], "-O0"))
+    assert emit.reused_package(model, outdir) is None
+
+
+def test_a_package_missing_its_runtime_is_rebuilt(tmp_path):
+    _, first = generate(str(UNICYCLE), tmp_path)
+    runtime = (ROOT / "gradflow_codegen" / "runtime.py").read_bytes()
+    assert (first.path / "_runtime.py").read_bytes() == runtime  # copied verbatim
+    (first.path / "_runtime.py").unlink()
+    _, second = generate(str(UNICYCLE), tmp_path)
+    assert not second.cached and (second.path / "_runtime.py").exists()

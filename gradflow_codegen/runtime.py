@@ -1,0 +1,627 @@
+"""The runtime of every generated package, copied verbatim into it as ``_runtime.py``.
+
+A generated ``__init__.py`` holds only the model's constants; it builds one :class:`Runtime`
+from them and re-exports its methods. This module therefore needs only numpy, ctypes and
+(when a package is loaded) casadi, never gradflow_codegen itself. The generator imports it
+too, for the one definition of "F is singular" (:func:`solve_checked`) and the one
+declaration of the C signatures (:data:`C_SIGNATURES`).
+
+The compiled library runs the whole RK4 loop in C. Without one, :class:`Runtime` runs the
+same loop step for step in Python over CasADi's serialized functions (``step_pi``,
+``step_gradient``, ``sampling``, ``field_action``): the same stages, the same dither table,
+the same singularity test, so both raise the same error at the same time.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+MODES = ("pi", "classical", "gradient")
+#: What ``keep=`` accepts: every RK4 step, the sampling instants t_j only, or the final state.
+KEEP = ("all", "samples", "final")
+#: F counts as singular when a pivot of its LU factorisation (partial pivoting) is below this
+#: fraction of its largest entry, an estimate of 1 / condition number. The C loop's
+#: GRADFLOW_SINGULAR_TOL, the basis choice and ``check`` use this same number.
+SINGULAR_TOL = 1e-12
+#: Most threads ``simulate_batch`` starts (the C loop's fixed table of workers).
+MAX_THREADS = 256
+#: The longest run ``simulate`` accepts, in RK4 steps.
+MAX_STEPS = 500_000_000
+
+OK, SINGULAR, NONFINITE, NOMEM, BADARG = range(5)
+STATUS = {OK: "ok", SINGULAR: "F is singular or ill-conditioned",
+          NONFINITE: "a value became NaN or Inf", NOMEM: "out of memory",
+          BADARG: "bad argument"}
+
+_P, _D, _I, _L = ctypes.c_void_p, ctypes.c_double, ctypes.c_int, ctypes.c_long
+#: The C API of a generated library, ``<name>_<key>``: (result type, argument types). Every
+#: pointer is passed as a raw address of a float64 (or intc) array the caller made itself.
+C_SIGNATURES = {
+    # x0, t0, intervals, substeps, eps, gamma, p, mode, store, t_out, x_out, u_out, fault
+    "simulate": (_I, [_P, _D, _L, _I, _D, _D, _P, _I, _I, _P, _P, _P, _P]),
+    # B, X0, t0, intervals, substeps, eps, gamma, p, mode, store, threads, t_out, x_out,
+    # u_out, status, fault
+    "simulate_batch": (_L, [_L, _P, _D, _L, _I, _D, _D, _P, _I, _I, _I, _P, _P, _P, _P, _P]),
+    "coefficients_checked": (_I, [_P, _D, _P, _D, _P]),  # x, t, p, gamma, a
+    "controller_size": (ctypes.c_size_t, []),
+    "controller_init": (_I, [_P, _P, _D, _D, _D]),       # controller, p, gamma, eps, t0
+    "controller_step": (_I, [_P, _P, _D, _P]),            # controller, x, t, u
+    "controller_reset": (None, [_P]),
+    "dimensions": (None, [_P]),
+}
+
+
+def bind_library(library: ctypes.CDLL, prefix: str) -> dict:
+    """The C API of a loaded library by short name, with its declared signatures."""
+    bound = {}
+    for short, (restype, argtypes) in C_SIGNATURES.items():
+        function = getattr(library, f"{prefix}_{short}")
+        function.restype, function.argtypes = restype, argtypes
+        bound[short] = function
+    return bound
+
+
+def address(array: np.ndarray | None) -> int | None:
+    """The raw address of a contiguous array (None for a missing optional output)."""
+    return None if array is None else array.ctypes.data
+
+
+def _eliminate(A: np.ndarray, y: np.ndarray | None) -> bool:
+    """Forward elimination with partial pivoting, in place, over the k columns of A (n x k,
+    k <= n) and the right-hand side y (or None); False when a pivot is not above
+    SINGULAR_TOL times the largest entry of A or a value is not finite."""
+    if not np.all(np.isfinite(A)) or (y is not None and not np.all(np.isfinite(y))):
+        return False
+    scale = float(np.max(np.abs(A), initial=0.0))
+    for k in range(A.shape[1]):
+        pivot = k + int(np.argmax(np.abs(A[k:, k])))
+        if not abs(A[pivot, k]) > SINGULAR_TOL * scale:
+            return False
+        if pivot != k:
+            A[[k, pivot]] = A[[pivot, k]]
+            if y is not None:
+                y[[k, pivot]] = y[[pivot, k]]
+        factors = A[k + 1:, k] / A[k, k]
+        A[k + 1:, k:] -= np.outer(factors, A[k, k:])
+        if y is not None:
+            y[k + 1:] -= factors * y[k]
+    return True
+
+
+def solve_checked(F: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
+    """Solve F y = rhs by Gaussian elimination with partial pivoting, as the C loop does;
+    None when F is singular or ill-conditioned (see :func:`is_singular`) or y not finite."""
+    A = np.array(F, dtype=np.float64)
+    y = np.array(rhs, dtype=np.float64).reshape(-1)
+    if not _eliminate(A, y):
+        return None
+    for k in range(len(y) - 1, -1, -1):
+        y[k] = (y[k] - A[k, k + 1:] @ y[k + 1:]) / A[k, k]
+    return y if np.all(np.isfinite(y)) else None
+
+
+def is_singular(F: np.ndarray) -> bool:
+    """The one test of "F is singular or ill-conditioned": a pivot of Gaussian elimination
+    with partial pivoting at most SINGULAR_TOL times the largest entry, or a value not
+    finite. For a tall n x k matrix (k <= n): whether its columns are dependent."""
+    return not _eliminate(np.array(F, dtype=np.float64), None)
+
+
+class SimulationError(RuntimeError):
+    """The closed loop failed: F singular or ill-conditioned, or a state not finite.
+
+    ``time`` is when it happened, ``state`` the last good state there, ``members`` the
+    batch members that failed (``None`` for a single run).
+    """
+
+    def __init__(self, message: str, time: float | None = None, state=None, members=None):
+        super().__init__(message)
+        self.time = time
+        self.state = None if state is None else np.asarray(state)
+        self.members = members
+
+
+class ArgumentError(ValueError):
+    """A bad argument to a package function (a ValueError: raised before anything runs)."""
+
+
+class Trajectory:
+    """A simulated solution: ``t`` (N,), ``x`` (N, n), ``u`` (N, m), in mode ``mode``.
+
+    ``u[i]`` is the control applied at ``t[i]`` (the last row continues the last interval);
+    in mode ``"gradient"`` there is no control system and ``u`` is NaN.
+    """
+
+    def __init__(self, t, x, u, mode: str):
+        self.t, self.x, self.u, self.mode = t, x, u, mode
+
+    def __repr__(self) -> str:
+        return (f"Trajectory(mode={self.mode!r}, N={len(self.t)}, "
+                f"t=[{self.t[0]:g}, {self.t[-1]:g}], x_final={np.array2string(self.x[-1], precision=6)})")
+
+
+class TrajectoryBatch(Trajectory):
+    """Solutions from B initial states: ``t`` (N,), ``x`` (B, N, n), ``u`` (B, N, m) or None."""
+
+    def __repr__(self) -> str:
+        return (f"TrajectoryBatch(mode={self.mode!r}, B={self.x.shape[0]}, N={len(self.t)}, "
+                f"t=[{self.t[0]:g}, {self.t[-1]:g}])")
+
+
+@dataclass(frozen=True)
+class Spec:
+    """What a runtime needs to know of its model (the generated ``__init__``'s constants)."""
+
+    name: str
+    states: list
+    controls: list
+    time: str
+    parameters: dict
+    gamma: float
+    epsilon: float
+    simulation: dict
+    fields: tuple        # S1 as indices into the controls
+    brackets: tuple      # S2 as (j1, j2) index pairs
+    kappa: tuple
+    functions: tuple     # the short names of the CasADi functions
+    library: str         # the file name of the compiled library
+
+
+@dataclass(frozen=True)
+class _Run:
+    """One run's settings, checked (the C loop's run_t)."""
+
+    t0: float
+    intervals: int
+    substeps: int
+    epsilon: float
+    gamma: float
+    p: np.ndarray        # the parameter vector with one padding entry (C has no empty arrays)
+    mode: str
+    keep: str
+
+    @property
+    def h(self) -> float:
+        return self.epsilon / self.substeps
+
+    def rows(self) -> int:
+        return {"all": self.intervals * self.substeps + 1, "samples": self.intervals + 1,
+                "final": 1}[self.keep]
+
+
+def _finite(value, what: str) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ArgumentError(f"{what} must be a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise ArgumentError(f"{what} must be finite, got {value!r}")
+    return number
+
+
+def _positive(value, default: float, what: str) -> float:
+    number = default if value is None else _finite(value, what)
+    if number <= 0:
+        raise ArgumentError(f"{what} must be positive, got {value!r}")
+    return number
+
+
+class Runtime:
+    """The functions of one generated package, over its compiled library or, without one,
+    over CasADi's serialized functions."""
+
+    def __init__(self, spec: Spec, folder: Path):
+        self.spec = spec
+        self.n, self.m, self.nb = len(spec.states), len(spec.controls), len(spec.brackets)
+        self.kappa = np.asarray(spec.kappa, dtype=np.float64)
+        self._library_path = folder / spec.library
+        self.c = self._load_library()
+        self.compiled = self.c is not None
+        self.functions = self._load_functions(folder)
+
+    # -- loading ---------------------------------------------------------------------------
+
+    def _load_library(self) -> dict | None:
+        path = self._library_path
+        if os.environ.get("GRADFLOW_FORCE_FALLBACK") or not path.exists():
+            return None
+        try:
+            bound = bind_library(ctypes.CDLL(str(path)), self.spec.name)
+        except (OSError, AttributeError) as error:
+            warnings.warn(f"{self.spec.name}: cannot load {path.name} ({error})",
+                          RuntimeWarning, stacklevel=4)
+            return None
+        dimensions = np.zeros(4, dtype=np.intc)
+        bound["dimensions"](address(dimensions))
+        if tuple(dimensions) != (self.n, self.m, self.nb, len(self.spec.parameters)):
+            raise ImportError(f"{path} does not match this package: regenerate it")
+        return bound
+
+    def _load_functions(self, folder: Path) -> dict:
+        import casadi
+
+        if self.compiled:
+            return {short: casadi.external(f"{self.spec.name}_{short}", str(self._library_path))
+                    for short in self.spec.functions}
+        warnings.warn(f"{self.spec.name}: no compiled library; using CasADi's serialized "
+                      "functions, with the time loop in Python (slower)", RuntimeWarning,
+                      stacklevel=4)
+        return {short: casadi.Function.load(str(folder / "functions" / f"{short}.casadi"))
+                for short in self.spec.functions}
+
+    # -- arguments -------------------------------------------------------------------------
+
+    def state(self, x, name: str = "x") -> np.ndarray:
+        try:
+            array = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise ArgumentError(f"{name} must be {self.n} numbers, got {x!r}") from None
+        if not np.all(np.isfinite(array)):
+            raise ArgumentError(f"{name} must be {self.n} finite numbers, got {x!r}")
+        if array.shape != (self.n,):
+            raise ArgumentError(f"{name} must have {self.n} entries "
+                                f"({', '.join(self.spec.states)}), got shape {np.shape(x)}")
+        return array
+
+    def params(self, params) -> np.ndarray:
+        """The parameter vector in model order, with one padding entry for C."""
+        values = dict(self.spec.parameters)
+        for key, value in (params or {}).items():
+            if key not in values:
+                raise ArgumentError(f"unknown parameter {key!r}; the parameters are "
+                                    f"{list(self.spec.parameters) or 'none'}")
+            values[key] = _finite(value, f"parameter {key}")
+        return np.array(list(values.values()) + [0.0], dtype=np.float64)
+
+    def call(self, short: str, *args) -> np.ndarray:
+        return np.array(self.functions[short](*args), dtype=np.float64)
+
+    def fault(self, status: int, time: float, state) -> SimulationError:
+        described = ", ".join(f"{name} = {value:.6g}"
+                              for name, value in zip(self.spec.states, state))
+        return SimulationError(f"{STATUS[status]} at {self.spec.time} = {time:.6g} "
+                               f"(state {described})", time=time, state=state)
+
+    # -- the model's functions -------------------------------------------------------------
+
+    def vector_fields(self, x, t: float = 0.0, params: dict | None = None) -> np.ndarray:
+        """The fields as an array (n, m): column k is f_k(x, t)."""
+        return self.call("vector_fields", self.state(x), t,
+                         self.params(params)[:-1]).reshape(self.n, self.m)
+
+    def brackets(self, x, t: float = 0.0, params: dict | None = None) -> np.ndarray:
+        """The basis brackets [f_j1, f_j2](x, t) as an array (n, |S2|), in BASIS order."""
+        return self.call("brackets", self.state(x), t,
+                         self.params(params)[:-1]).reshape(self.n, self.nb)
+
+    def F(self, x, t: float = 0.0, params: dict | None = None) -> np.ndarray:
+        """F(x, t) = (f_i, i in S1 | [f_j1, f_j2], (j1, j2) in S2), an array (n, n)."""
+        return self.call("F", self.state(x), t, self.params(params)[:-1]).reshape(self.n, self.n)
+
+    def potential(self, x, t: float = 0.0, params: dict | None = None) -> float:
+        """P(x, t)."""
+        return float(self.call("potential", self.state(x), t,
+                               self.params(params)[:-1]).reshape(()))
+
+    def gradient(self, x, t: float = 0.0, params: dict | None = None) -> np.ndarray:
+        """grad_x P(x, t), an array (n,)."""
+        return self.call("gradient", self.state(x), t, self.params(params)[:-1]).reshape(self.n)
+
+    def coefficients(self, x, t: float = 0.0, params: dict | None = None,
+                     gamma: float | None = None) -> np.ndarray:
+        """a(x, t) = -gamma F(x, t)^-1 grad_x P(x, t), one entry per column of F (paper eq. (5)).
+
+        Raises SimulationError where F is singular or ill-conditioned.
+        """
+        x, p = self.state(x), self.params(params)
+        gamma = _positive(gamma, self.spec.gamma, "gamma")
+        t = _finite(t, "t")
+        if self.compiled:
+            a = np.empty(self.n)
+            status = self.c["coefficients_checked"](address(x), t, address(p), gamma,
+                                                    address(a))
+        else:
+            status, a = self._solve(x, t, p, gamma)
+        if status:
+            raise self.fault(status, t, x)
+        return a
+
+    def control(self, x, t: float = 0.0, params: dict | None = None,
+                gamma: float | None = None, epsilon: float | None = None) -> np.ndarray:
+        """The classical feedback u^eps(a(x, t), t), an array (m,) (paper eqs. (4), (6))."""
+        p = self.params(params)
+        epsilon = _positive(epsilon, self.spec.epsilon, "epsilon")
+        a = self.coefficients(x, t, params, gamma)  # raises where F is singular
+        return self.call("control_law", a, _finite(t, "t"), p[:-1], epsilon).reshape(self.m)
+
+    # -- simulation ------------------------------------------------------------------------
+
+    def run(self, t0, t_final, epsilon, gamma, substeps, mode, keep, params) -> _Run:
+        """Check a run's settings (defaults from the model's ``simulation``)."""
+        simulation = self.spec.simulation
+        if mode not in MODES:
+            raise ArgumentError(f"mode must be one of {MODES}, got {mode!r}")
+        if keep not in KEEP:
+            raise ArgumentError(f"keep must be one of {KEEP}, got {keep!r}")
+        t0 = _finite(simulation["t0"] if t0 is None else t0, "t0")
+        t_final = _finite(simulation["t_final"] if t_final is None else t_final, "t_final")
+        epsilon = _positive(epsilon, self.spec.epsilon, "epsilon")
+        gamma = _positive(gamma, self.spec.gamma, "gamma")
+        substeps = simulation["substeps"] if substeps is None else substeps
+        if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+            raise ArgumentError(f"substeps must be a whole number >= 1, got {substeps!r}")
+        if t_final < t0:
+            raise ArgumentError(f"t_final = {t_final:g} is before t0 = {t0:g}")
+        intervals = int(round((t_final - t0) / epsilon))
+        if intervals * int(substeps) > MAX_STEPS:
+            raise ArgumentError(f"{intervals} intervals of {substeps} steps is too many")
+        kappa_max = max(self.spec.kappa, default=0)
+        if mode != "gradient" and self.nb and substeps < 8 * kappa_max:
+            warnings.warn(f"{self.spec.name}: the step eps/{substeps} is coarse for the fastest "
+                          f"dither (kappa = {kappa_max}); use substeps >= {8 * kappa_max}",
+                          RuntimeWarning, stacklevel=4)
+        return _Run(t0, intervals, int(substeps), epsilon, gamma, self.params(params), mode,
+                    keep)
+
+    def simulate(self, x0=None, t0: float | None = None, t_final: float | None = None, *,
+                 mode: str = "pi", params: dict | None = None, gamma: float | None = None,
+                 epsilon: float | None = None, substeps: int | None = None,
+                 keep: str = "all") -> Trajectory:
+        """Integrate the closed loop with fixed-step RK4, h = eps / substeps, in compiled code.
+
+        mode ``"pi"``: the pi_eps-solution (a and sign(a) frozen at t_j = t0 + j eps);
+        ``"classical"``: a evaluated at (x(t), t); ``"gradient"``: xdot = -gamma grad_x P.
+        intervals = round((t_final - t0) / eps); N = intervals * substeps + 1 rows with
+        ``keep="all"`` (``t[::substeps]`` are the sampling instants), intervals + 1 with
+        ``"samples"``, 1 with ``"final"``. Defaults come from :data:`SIMULATION`.
+        Raises SimulationError naming the time and state if F turns singular or a state
+        becomes NaN/Inf.
+        """
+        x0 = self.state(self.spec.simulation["x0"] if x0 is None else x0, "x0")
+        run = self.run(t0, t_final, epsilon, gamma, substeps, mode, keep, params)
+        rows = run.rows()
+        t, x, u = np.empty(rows), np.empty((rows, self.n)), np.empty((rows, self.m))
+        fault = np.empty(self.n + 1)
+        if self.compiled:
+            status = self.c["simulate"](
+                address(x0), run.t0, run.intervals, run.substeps, run.epsilon, run.gamma,
+                address(run.p), MODES.index(mode), KEEP.index(keep), address(t), address(x),
+                address(u), address(fault))
+        else:
+            status = _Loop(self, run).integrate(x0, t, x, u, fault)
+        if status:
+            raise self.fault(status, float(fault[0]), fault[1:])
+        return Trajectory(t, x, u, mode)
+
+    def simulate_batch(self, X0, t0: float | None = None, t_final: float | None = None, *,
+                       mode: str = "pi", params: dict | None = None,
+                       gamma: float | None = None, epsilon: float | None = None,
+                       substeps: int | None = None, threads: int | None = None,
+                       keep: str = "all", controls: bool = True) -> TrajectoryBatch:
+        """Simulate from every row of X0 (B, n) on ``threads`` threads (default: all cores).
+
+        The threads run inside the compiled code, which releases the GIL. Returns ``t`` (N,),
+        ``x`` (B, N, n) and ``u`` (B, N, m) (``None`` with ``controls=False``, to save memory).
+        Raises SimulationError listing the members that failed.
+        """
+        X0 = np.ascontiguousarray(X0, dtype=np.float64)
+        if X0.ndim != 2 or X0.shape[1] != self.n:
+            raise ArgumentError(f"X0 must have shape (B, {self.n}), got {X0.shape}")
+        run = self.run(t0, t_final, epsilon, gamma, substeps, mode, keep, params)
+        threads = min(os.cpu_count() or 1, MAX_THREADS) if threads is None else threads
+        if isinstance(threads, bool) or int(threads) != threads or not 1 <= threads <= MAX_THREADS:
+            raise ArgumentError(f"threads must be a whole number from 1 to {MAX_THREADS}, "
+                                f"got {threads!r}")
+        B, rows = X0.shape[0], run.rows()
+        t, x = np.empty(rows), np.empty((B, rows, self.n))
+        u = np.empty((B, rows, self.m)) if controls else None
+        status, fault = np.zeros(B, dtype=np.intc), np.empty((B, self.n + 1))
+        if self.compiled:
+            self.c["simulate_batch"](
+                B, address(X0), run.t0, run.intervals, run.substeps, run.epsilon, run.gamma,
+                address(run.p), MODES.index(mode), KEEP.index(keep), int(threads), address(t),
+                address(x), address(u), address(status), address(fault))
+        else:
+            loop, scratch = _Loop(self, run), np.empty((rows, self.m))
+            for b in range(B):
+                status[b] = loop.integrate(X0[b], t, x[b], scratch if u is None else u[b],
+                                           fault[b])
+        members = [int(b) for b in np.flatnonzero(status)]
+        if members:
+            first = members[0]
+            error = self.fault(int(status[first]), float(fault[first, 0]), fault[first, 1:])
+            raise SimulationError(
+                f"{len(members)} of {B} batch members failed (members {members[:10]}"
+                f"{'...' if len(members) > 10 else ''}); member {first}: {error}",
+                time=error.time, state=error.state, members=members)
+        return TrajectoryBatch(t, x, u, mode)
+
+    def _solve(self, x: np.ndarray, t: float, p: np.ndarray, gamma: float):
+        """(status, a): the C loop's solve_coefficients over the serialized functions."""
+        F, g = (np.asarray(v, dtype=np.float64) for v in
+                self.functions["sampling"](x, t, p[:-1]))
+        if not (np.all(np.isfinite(F)) and np.all(np.isfinite(g))):
+            return NONFINITE, None
+        a = solve_checked(F.reshape(self.n, self.n, order="F"), -gamma * g.reshape(-1))
+        return (SINGULAR, None) if a is None else (OK, a)
+
+
+class _Frozen:
+    """u^eps(a, t) with a frozen, split into its parts that do not change (C's frozen_t)."""
+
+    def __init__(self, runtime: Runtime, a: np.ndarray, epsilon: float):
+        spec = runtime.spec
+        self.slow = np.zeros(runtime.m)
+        np.add.at(self.slow, list(spec.fields), a[:len(spec.fields)])
+        c = a[len(spec.fields):]
+        amplitude = 2.0 * np.sqrt(np.abs(c) * math.pi * runtime.kappa / epsilon)
+        self.amp_cos = amplitude * np.sign(c)
+        self.amp_sin = amplitude
+        self.j1 = [j1 for j1, _ in spec.brackets]
+        self.j2 = [j2 for _, j2 in spec.brackets]
+
+    def controls(self, cosines: np.ndarray, sines: np.ndarray) -> np.ndarray:
+        u = self.slow.copy()
+        np.add.at(u, self.j1, self.amp_cos * cosines)
+        np.add.at(u, self.j2, self.amp_sin * sines)
+        return u
+
+
+class _Loop:
+    """The C loop (``integrate`` in loop.c.j2) in Python over the serialized functions."""
+
+    def __init__(self, runtime: Runtime, run: _Run):
+        self.rt, self.run = runtime, run
+        self.p = run.p[:-1]
+        # The dither table: the cosines and sines at the stage times t0 + i h / 2, the same
+        # in every interval (as in C: the phase of t0 modulo one turn, plus i / (2 substeps)).
+        stages = np.arange(2 * run.substeps + 1)[:, None]
+        turns = np.fmod(runtime.kappa * run.t0 / run.epsilon, 1.0) \
+            + runtime.kappa * stages / (2.0 * run.substeps)
+        self.cosines, self.sines = np.cos(2 * math.pi * turns), np.sin(2 * math.pi * turns)
+
+    def controls(self, frozen: _Frozen, t: float, i: int) -> np.ndarray:
+        u = frozen.controls(self.cosines[i], self.sines[i])
+        return u + self.rt.call("feedforward", t, self.p).reshape(-1)
+
+    def rhs(self, x, t, i):
+        """(status, xdot, u) of the closed loop at stage time t (dither table row i)."""
+        rt, run = self.rt, self.run
+        if run.mode == "gradient":
+            g = rt.call("gradient", x, t, self.p).reshape(-1)
+            return OK, -run.gamma * g, np.full(rt.m, np.nan)
+        if run.mode == "classical":
+            status, a = rt._solve(x, t, run.p, run.gamma)
+            if status:
+                return status, None, None
+            self.frozen = _Frozen(rt, a, run.epsilon)
+        u = self.controls(self.frozen, t, i)
+        return OK, rt.call("field_action", x, t, self.p, u).reshape(-1), u
+
+    def step(self, x, t, i):
+        """(status, next state, u at t): one RK4 step, as classical_step / fused_step."""
+        rt, run, h = self.rt, self.run, self.run.h
+        if run.mode == "gradient":
+            return OK, rt.call("step_gradient", x, t, h, self.p, run.gamma).reshape(-1), \
+                np.full(rt.m, np.nan)
+        if run.mode == "pi":
+            u = self.controls(self.frozen, t, i)
+            u2 = self.controls(self.frozen, t + 0.5 * h, i + 1)
+            u4 = self.controls(self.frozen, t + h, i + 2)
+            return OK, rt.call("step_pi", x, t, h, self.p, u, u2, u4).reshape(-1), u
+        status, k1, u = self.rhs(x, t, i)
+        k2 = k3 = k4 = None
+        if not status:
+            status, k2, _ = self.rhs(x + 0.5 * h * k1, t + 0.5 * h, i + 1)
+        if not status:
+            status, k3, _ = self.rhs(x + 0.5 * h * k2, t + 0.5 * h, i + 1)
+        if not status:
+            status, k4, _ = self.rhs(x + h * k3, t + h, i + 2)
+        if status:
+            return status, None, None
+        return OK, x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), u
+
+    def integrate(self, x0, t_out, x_out, u_out, fault) -> int:
+        """Fill the outputs as the C loop does; returns its status (fault: time, state)."""
+        rt, run = self.rt, self.run
+        x, row, t_end = np.array(x0, dtype=np.float64), 0, run.t0 + run.intervals * run.epsilon
+
+        def failed(status, t, state):
+            fault[0], fault[1:] = t, state
+            return status
+
+        def record(row, t, state, u):
+            t_out[row], x_out[row], u_out[row] = t, state, u
+
+        for j in range(run.intervals):
+            tj = run.t0 + j * run.epsilon
+            if run.mode == "pi":
+                status, a = rt._solve(x, tj, run.p, run.gamma)  # frozen at t_j
+                if status:
+                    return failed(status, tj, x)
+                self.frozen = _Frozen(rt, a, run.epsilon)
+            for s in range(run.substeps):
+                t = tj + s * run.h
+                status, following, u = self.step(x, t, 2 * s)
+                if status:
+                    return failed(status, t, x)
+                if run.keep == "all" or (run.keep == "samples" and s == 0):
+                    record(row, t, x, u)
+                    row += 1
+                if not np.all(np.isfinite(following)):
+                    return failed(NONFINITE, t + run.h, x)
+                x = following
+        if run.mode == "pi" and run.intervals == 0:
+            status, a = rt._solve(x, t_end, run.p, run.gamma)
+            if status:
+                return failed(status, t_end, x)
+            self.frozen = _Frozen(rt, a, run.epsilon)
+        status, _, u = self.rhs(x, t_end, 2 * run.substeps if run.intervals else 0)
+        if status:
+            return failed(status, t_end, x)
+        record(0 if run.keep == "final" else row, t_end, x, u)
+        return OK
+
+
+class SampledController:
+    """``ctrl(x, t) -> u`` for a robot's own loop (the pi_eps feedback).
+
+    a is recomputed at each sampling instant t_j = t0 + j eps, from the state given at the
+    first call at or after t_j (evaluated at that call's time); between sampling instants
+    the control is u^eps(a, t) with a frozen. Time must not go backwards: call ``reset()``
+    to start over. The same controller exists in the generated C
+    (``<name>_controller_step``) for firmware.
+    """
+
+    #: Set by the generated package's subclass.
+    runtime: Runtime
+
+    def __init__(self, params: dict | None = None, gamma: float | None = None,
+                 epsilon: float | None = None, t0: float = 0.0):
+        rt = self.runtime
+        self.params = dict(params or {})
+        self._p = rt.params(params)
+        self.gamma = _positive(gamma, rt.spec.gamma, "gamma")
+        self.epsilon = _positive(epsilon, rt.spec.epsilon, "epsilon")
+        self.t0 = _finite(t0, "t0")
+        if rt.compiled:
+            self._state = ctypes.create_string_buffer(rt.c["controller_size"]())
+            status = rt.c["controller_init"](self._state, address(self._p), self.gamma,
+                                             self.epsilon, self.t0)
+            if status:
+                raise ArgumentError(f"the controller refused its settings: {STATUS[status]}")
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the frozen coefficients: the next call samples again."""
+        if self.runtime.compiled:
+            self.runtime.c["controller_reset"](self._state)
+        self._a, self._t_next, self._t_last = None, -math.inf, -math.inf
+
+    def __call__(self, x, t: float) -> np.ndarray:
+        rt = self.runtime
+        x, t = rt.state(x), _finite(t, "t")
+        if t < self.t0 or t < self._t_last:
+            raise ArgumentError(f"t = {t:g} is before t0 = {self.t0:g} or before the previous "
+                                f"call (t = {self._t_last:g}); call reset() to start over")
+        self._t_last = t
+        if rt.compiled:
+            u = np.empty(rt.m)
+            status = rt.c["controller_step"](self._state, address(x), t, address(u))
+            if status:
+                raise rt.fault(status, t, x)
+            return u
+        if self._a is None or t >= self._t_next:
+            j = math.floor((t - self.t0) / self.epsilon)
+            if self.t0 + (j + 1) * self.epsilon <= t:
+                j += 1
+            self._a = rt.coefficients(x, t, self.params, self.gamma)
+            self._t_next = self.t0 + (j + 1) * self.epsilon
+        return rt.call("control_law", self._a, t, self._p[:-1], self.epsilon).reshape(rt.m)
