@@ -10,15 +10,14 @@ so that ``check`` and ``report`` do not pay for CasADi.
 
 from importlib import import_module
 
-__version__ = "0.1.0"
-
-from .basis import Basis, lie_bracket  # noqa: E402
+from .basis import Basis, lie_bracket
 # The derive stage's function stays ``gradflow_codegen.derive.derive``: re-exported here it
 # would shadow its own module (``import gradflow_codegen.derive as d`` would give the function).
-from .derive import Derivation  # noqa: E402
-from .errors import BasisError, ExpressionError, ModelError, UsageError  # noqa: E402
-from .expressions import parse_expression  # noqa: E402
-from .model import Model, load_model  # noqa: E402
+from .derive import Derivation
+from .errors import BasisError, ExpressionError, ModelError, UsageError
+from .expressions import parse_expression
+from .model import Model, load_model
+from .version import __version__
 
 _PUBLIC = {
     "Functions": "functions", "build_functions": "functions",

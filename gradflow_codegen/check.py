@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import sympy
 
-from .basis import SINGULAR_RATIO, sample_points
+from .basis import sample_points
 from .derive import Derivation
+from .runtime import SINGULAR_TOL, is_singular
 
 
 def check_text(derivation: Derivation) -> str:
@@ -36,33 +37,33 @@ def check_text(derivation: Derivation) -> str:
     smallest, ratio, where = sampled_singular_values(derivation)
     lines.append(f"smallest singular value of F over {len(where)} sample points: "
                  f"{smallest:.6g} (worst sigma_min/sigma_max {ratio:.3g})")
-    singular = [point for point, value in where if value < SINGULAR_RATIO]
+    singular = [(point, time) for point, time, is_bad in where if is_bad]
     if singular:
-        lines.append(f"F is numerically singular at {len(singular)} sample point(s), e.g. "
-                     f"x = {np.array2string(singular[0], precision=4)}")
+        point, time = singular[0]
+        lines.append(f"F is singular (a pivot below {SINGULAR_TOL:g} of its largest entry, "
+                     f"or not finite) at {len(singular)} of {len(where)} sample points, e.g. "
+                     f"x = {np.array2string(point, precision=4)}, t = {time:.4g}")
     lines.append("rank condition: " + ("holds at every sample point" if not singular
-                                       else "FAILS at some sample points"))
+                                       else f"FAILS at {len(singular)} of {len(where)} "
+                                            "sample points"))
     return "\n".join(lines)
 
 
 def sampled_singular_values(derivation: Derivation):
-    """sigma_min of F and the worst sigma_min/sigma_max over the basis sample points."""
-    model = derivation.model
+    """sigma_min of F, the worst sigma_min/sigma_max, and (x, t, singular?) at each of the
+    basis choice's sample points."""
     evaluate = sympy.lambdify([list(derivation.x), derivation.t, list(derivation.p)],
                               derivation.F, modules="numpy", dummify=True)
-    rng = np.random.default_rng(7)
     smallest, worst, where = np.inf, np.inf, []
-    for point, time, params in sample_points(model, rng):
+    for point, time, params in sample_points(derivation.model):
         with np.errstate(all="ignore"):
             matrix = np.broadcast_to(np.asarray(evaluate(point, time, params), dtype=float),
                                      derivation.F.shape)
+        where.append((point, time, is_singular(matrix)))
         if not np.all(np.isfinite(matrix)):
-            where.append((point, 0.0))
             worst = 0.0
             continue
         sigma = np.linalg.svd(matrix, compute_uv=False)
         smallest = min(smallest, sigma[-1])
-        ratio = sigma[-1] / sigma[0] if sigma[0] > 0 else 0.0
-        worst = min(worst, ratio)
-        where.append((point, ratio))
+        worst = min(worst, sigma[-1] / sigma[0] if sigma[0] > 0 else 0.0)
     return float(smallest), float(worst), where

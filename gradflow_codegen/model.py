@@ -9,17 +9,16 @@ from __future__ import annotations
 
 import hashlib
 import json
-import keyword
-import math
 import sys
 from dataclasses import dataclass
 
 import sympy
 
-from . import __version__
-from .errors import ExpressionError, ModelError
-from .expressions import RESERVED_NAMES, describe, parse_expression
-from .sugar import Obstacles, expand_potential_sugar
+from .expressions import RESERVED_NAMES, describe
+from .obstacles import Obstacles
+from .reader import Reader
+from .sugar import expand_potential_sugar
+from .version import __version__
 from .yamlsafe import Document, Path, read_document
 
 #: Most states and most inputs a model may declare.
@@ -121,45 +120,12 @@ def build_model(document: Document) -> Model:
     return _Builder(document).build()
 
 
-class _Builder:
+class _Builder(Reader):
+    """Reads the model's own keys (the obstacle sugar is read by :mod:`.sugar`)."""
+
     def __init__(self, document: Document) -> None:
-        self.doc = document
-        self.namespace: dict[str, sympy.Expr] = {}
+        super().__init__(document)
         self.state_names: set[str] = set()
-
-    def fail(self, path: Path, message: str) -> ModelError:
-        return self.doc.error(path, message)
-
-    # -- generic checks ---------------------------------------------------------------
-
-    def mapping(self, value: object, path: Path, allowed: set[str]) -> dict:
-        if not isinstance(value, dict):
-            raise self.fail(path, f"expected a mapping, got {describe(value)}")
-        unknown = [key for key in value if key not in allowed]
-        if unknown:
-            raise self.fail(path + (unknown[0],), f"unknown key {unknown[0]!r} (allowed: "
-                                                  f"{', '.join(sorted(allowed))})")
-        return value
-
-    def sequence(self, value: object, path: Path, length: int | None = None,
-                 what: str = "items") -> list:
-        if not isinstance(value, list):
-            raise self.fail(path, f"expected a list of {what}, got {describe(value)}")
-        if length is not None and len(value) != length:
-            raise self.fail(path, f"expected {length} {what}, got {len(value)}")
-        return value
-
-    def identifier(self, value: object, path: Path, what: str = "name") -> str:
-        if not isinstance(value, str):
-            raise self.fail(path, f"expected a {what} (an identifier), got {describe(value)}")
-        if not value.isidentifier() or not value.isascii():
-            raise self.fail(path, f"{value!r} is not a valid {what}: use letters, digits and "
-                                  "_, not starting with a digit")
-        if keyword.iskeyword(value) or keyword.issoftkeyword(value):
-            raise self.fail(path, f"{value!r} is a Python keyword and cannot be a {what}")
-        if value.startswith("_"):
-            raise self.fail(path, f"{value!r}: names starting with '_' are reserved")
-        return value
 
     def declare(self, name: str, path: Path, meaning: sympy.Expr) -> None:
         if name in RESERVED_NAMES:
@@ -169,25 +135,6 @@ class _Builder:
             raise self.fail(path, f"{name!r} is declared twice (states, time, parameters "
                                   "and definitions share one namespace)")
         self.namespace[name] = meaning
-
-    def constant(self, value: object, path: Path, what: str = "a number") -> float:
-        """A number or a constant expression (``pi/2``), as a finite float."""
-        if isinstance(value, bool) or value is None or not isinstance(value, (int, float, str)):
-            raise self.fail(path, f"expected {what}, got {describe(value)}")
-        try:
-            expr = parse_expression(value, {})
-        except ExpressionError as error:
-            raise self.fail(path, error.message) from None
-        number = complex(expr.evalf())
-        if number.imag != 0 or not math.isfinite(number.real):
-            raise self.fail(path, f"expected {what}, got {value!r} = {expr.evalf(6)}")
-        return number.real
-
-    def expression(self, value: object, path: Path) -> sympy.Expr:
-        try:
-            return parse_expression(value, self.namespace)
-        except ExpressionError as error:
-            raise self.doc.error(path, error.message, ExpressionError) from None
 
     # -- the model ----------------------------------------------------------------------
 
@@ -354,12 +301,6 @@ class _Builder:
                     raise self.fail(path + (index,), "the feedforward is a function of time "
                                                      f"and parameters only; it uses {used}")
         return gamma, epsilon, feedforward
-
-    def positive(self, value: object, path: Path) -> float:
-        number = self.constant(value, path, "a positive number")
-        if number <= 0:
-            raise self.fail(path, f"expected a positive number, got {value!r}")
-        return number
 
     def simulation(self, value: object, n: int):
         data = self.mapping(value, ("simulation",), _SIMULATION_KEYS)
