@@ -24,7 +24,7 @@ demo: $(STAMP)
 
 ## test: set up if needed and run the whole suite
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2
 
 ## bench: the benchmarks, written to benchmarks/RESULTS.md
 bench: $(BENCH_STAMP)

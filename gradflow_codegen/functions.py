@@ -11,7 +11,6 @@ from dataclasses import dataclass
 import casadi as ca
 
 from .derive import EPSILON, GAMMA, Derivation
-from .errors import ModelError
 from .translate import TranslationError, matrix_to_casadi
 
 #: The functions every generated package has, in the order they are emitted.
@@ -55,23 +54,38 @@ def _rk4_steps(x, t, p, u, gamma, action, gradient_flow):
     return ([x, t, h, p, u1, u2, u4], [pi]), ([x, t, h, p, gamma], [gradient])
 
 
-def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
-    """All CasADi functions of a derivation (``cse=False`` only to measure what CSE buys)."""
-    model = derivation.model
-    n, m, nb = model.n, model.m, len(derivation.basis.brackets)
-    x = ca.SX.sym("x", n)
-    t = ca.SX.sym("t")
-    p = ca.SX.sym("p", len(model.parameters))
-    gamma = ca.SX.sym("gamma")
-    eps = ca.SX.sym("eps")
-    a = ca.SX.sym("a", n)
-    u = ca.SX.sym("u", m)
+@dataclass(frozen=True)
+class _Inputs:
+    """The run-time inputs of the functions, as CasADi symbols."""
 
-    symbols = {derivation.t: t, GAMMA: gamma, EPSILON: eps}
-    symbols.update({symbol: x[i] for i, symbol in enumerate(derivation.x)})
-    symbols.update({symbol: p[i] for i, symbol in enumerate(derivation.p)})
-    symbols.update({symbol: a[i] for i, symbol in enumerate(derivation.a)})
-    memo: dict = {}
+    x: ca.SX
+    t: ca.SX
+    p: ca.SX
+    gamma: ca.SX
+    eps: ca.SX
+    a: ca.SX
+    u: ca.SX
+
+    @classmethod
+    def of(cls, derivation: Derivation) -> "_Inputs":
+        model = derivation.model
+        return cls(ca.SX.sym("x", model.n), ca.SX.sym("t"),
+                   ca.SX.sym("p", len(model.parameters)), ca.SX.sym("gamma"),
+                   ca.SX.sym("eps"), ca.SX.sym("a", model.n), ca.SX.sym("u", model.m))
+
+    def symbols(self, derivation: Derivation) -> dict:
+        """The sympy symbols of the derivation -> these CasADi symbols."""
+        symbols = {derivation.t: self.t, GAMMA: self.gamma, EPSILON: self.eps}
+        symbols.update({symbol: self.x[i] for i, symbol in enumerate(derivation.x)})
+        symbols.update({symbol: self.p[i] for i, symbol in enumerate(derivation.p)})
+        symbols.update({symbol: self.a[i] for i, symbol in enumerate(derivation.a)})
+        return symbols
+
+
+def _expressions(derivation: Derivation, inputs: _Inputs) -> dict[str, ca.SX]:
+    """The derivation's matrices in CasADi, translated once with one shared memo."""
+    model = derivation.model
+    symbols, memo = inputs.symbols(derivation), {}
 
     def translate(matrix, field: str):
         try:
@@ -79,50 +93,57 @@ def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
         except TranslationError as error:
             raise error.located(file=model.file, field=field) from None
 
-    fields = translate(derivation.fields, "vector_fields")
-    brackets = translate(derivation.brackets, "basis.brackets") if nb else ca.SX(n, 0)
-    F = translate(derivation.F, "basis")
-    potential = translate(derivation.potential_matrix(), "potential")
-    gradient = translate(derivation.gradient, "potential")
-    if derivation.coefficients is not None:
-        coefficients = translate(derivation.coefficients, "potential")
-    else:
-        coefficients = ca.solve(F, -gamma * gradient)
-    law = translate(derivation.control_law, "controller")
-    feedforward = translate(derivation.feedforward, "controller.feedforward")
-    control = ca.substitute(law, a, coefficients)
-    action = ca.mtimes(fields, u)
-    xdot_pi = ca.mtimes(fields, law)
-    xdot_classical = ca.mtimes(fields, control)
+    e = {"fields": translate(derivation.fields, "vector_fields"),
+         "brackets": translate(derivation.brackets, "basis.brackets")
+         if derivation.basis.brackets else ca.SX(model.n, 0),
+         "F": translate(derivation.F, "basis"),
+         "potential": translate(derivation.potential_matrix(), "potential"),
+         "gradient": translate(derivation.gradient, "potential"),
+         "law": translate(derivation.control_law, "controller"),
+         "feedforward": translate(derivation.feedforward, "controller.feedforward")}
+    e["coefficients"] = translate(derivation.coefficients, "potential") \
+        if derivation.coefficients is not None \
+        else ca.solve(e["F"], -inputs.gamma * e["gradient"])
+    e["control"] = ca.substitute(e["law"], inputs.a, e["coefficients"])
+    e["action"] = ca.mtimes(e["fields"], inputs.u)
+    e["flow"] = -inputs.gamma * e["gradient"]
+    return e
 
-    step_pi, step_gradient = _rk4_steps(x, t, p, u, gamma, action, -gamma * gradient)
+
+def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
+    """All CasADi functions of a derivation (``cse=False`` only to measure what CSE buys)."""
+    model = derivation.model
+    i = _Inputs.of(derivation)
+    x, t, p, gamma, eps, a, u = i.x, i.t, i.p, i.gamma, i.eps, i.a, i.u
+    e = _expressions(derivation, i)
+    step_pi, step_gradient = _rk4_steps(x, t, p, u, gamma, e["action"], e["flow"])
     input_names = {id(x): "x", id(t): "t", id(p): "p", id(gamma): "gamma", id(eps): "eps",
                    id(a): "a", id(u): "u"}
     input_names.update(zip(map(id, step_pi[0]), ("x", "t", "h", "p", "u1", "u2", "u4")))
 
     def function(name, inputs, outputs):
-        try:
-            return ca.Function(f"{model.name}_{name}", inputs, outputs,
-                               [input_names[id(v)] for v in inputs],
-                               [f"o{k}" for k in range(len(outputs))], {"cse": cse})
-        except RuntimeError as error:  # CasADi refuses, e.g., free variables
-            raise ModelError(f"CasADi could not build {name}: {error}",
-                             file=model.file) from None
+        # A CasADi failure here (e.g. a free variable) is a bug of the translation, not of
+        # the model: it propagates as an internal error.
+        return ca.Function(f"{model.name}_{name}", inputs, outputs,
+                           [input_names[id(v)] for v in inputs],
+                           [f"o{k}" for k in range(len(outputs))], {"cse": cse})
+
     by_name = {
-        "vector_fields": function("vector_fields", [x, t, p], [fields]),
-        "brackets": function("brackets", [x, t, p], [brackets]),
-        "F": function("F", [x, t, p], [F]),
-        "potential": function("potential", [x, t, p], [potential]),
-        "gradient": function("gradient", [x, t, p], [gradient]),
-        "sampling": function("sampling", [x, t, p], [F, gradient]),
-        "coefficients": function("coefficients", [x, t, p, gamma], [coefficients]),
-        "control": function("control", [x, t, p, gamma, eps], [control]),
-        "control_law": function("control_law", [a, t, p, eps], [law]),
-        "feedforward": function("feedforward", [t, p], [feedforward]),
-        "field_action": function("field_action", [x, t, p, u], [action]),
-        "rhs_pi": function("rhs_pi", [x, t, p, a, eps], [xdot_pi]),
-        "rhs_classical": function("rhs_classical", [x, t, p, gamma, eps], [xdot_classical]),
-        "rhs_gradient": function("rhs_gradient", [x, t, p, gamma], [-gamma * gradient]),
+        "vector_fields": function("vector_fields", [x, t, p], [e["fields"]]),
+        "brackets": function("brackets", [x, t, p], [e["brackets"]]),
+        "F": function("F", [x, t, p], [e["F"]]),
+        "potential": function("potential", [x, t, p], [e["potential"]]),
+        "gradient": function("gradient", [x, t, p], [e["gradient"]]),
+        "sampling": function("sampling", [x, t, p], [e["F"], e["gradient"]]),
+        "coefficients": function("coefficients", [x, t, p, gamma], [e["coefficients"]]),
+        "control": function("control", [x, t, p, gamma, eps], [e["control"]]),
+        "control_law": function("control_law", [a, t, p, eps], [e["law"]]),
+        "feedforward": function("feedforward", [t, p], [e["feedforward"]]),
+        "field_action": function("field_action", [x, t, p, u], [e["action"]]),
+        "rhs_pi": function("rhs_pi", [x, t, p, a, eps], [ca.mtimes(e["fields"], e["law"])]),
+        "rhs_classical": function("rhs_classical", [x, t, p, gamma, eps],
+                                  [ca.mtimes(e["fields"], e["control"])]),
+        "rhs_gradient": function("rhs_gradient", [x, t, p, gamma], [e["flow"]]),
         "step_pi": function("step_pi", *step_pi),
         "step_gradient": function("step_gradient", *step_gradient),
     }

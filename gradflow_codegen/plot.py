@@ -40,22 +40,35 @@ def plot(curves: Curves, path: str) -> None:
     figure = plt.figure(figsize=(12, max(6.0, 2.0 * n)), constrained_layout=True)
     grid = figure.add_gridspec(n, 2)
     figure.suptitle(curves.title)
-    for index, state in enumerate(curves.states):
-        axes = figure.add_subplot(grid[index, 0])
-        for mode, trajectory in curves.trajectories.items():
-            axes.plot(trajectory.t, trajectory.x[:, index], color=COLOURS[mode],
-                      label=LABELS[mode], linewidth=1.0)
-        if curves.reference is not None:
-            axes.plot(curves.reference[0], curves.reference[1][:, index], "--",
-                      color=REFERENCE_COLOUR, label=r"reference $x^*(t)$", linewidth=1.2)
-        axes.set_ylabel(f"${_tex(state)}$")
-        axes.grid(alpha=0.3)
-        if index == n - 1:
-            axes.set_xlabel("$t$")
-        if index == 0:
-            axes.legend(fontsize=8, loc="best")
+    for index in range(n):
+        _state_panel(figure.add_subplot(grid[index, 0]), curves, index)
+    split = max(1, n // 2 + n % 2)
+    _plane_panel(figure.add_subplot(grid[:split, 1]), curves)
+    if n > 1:
+        _progress_panel(figure.add_subplot(grid[split:, 1]), curves)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def _state_panel(axes, curves: Curves, index: int) -> None:
+    """State component ``index`` against time, for every mode (and the reference)."""
+    for mode, trajectory in curves.trajectories.items():
+        axes.plot(trajectory.t, trajectory.x[:, index], color=COLOURS[mode],
+                  label=LABELS[mode], linewidth=1.0)
+    if curves.reference is not None:
+        axes.plot(curves.reference[0], curves.reference[1][:, index], "--",
+                  color=REFERENCE_COLOUR, label=r"reference $x^*(t)$", linewidth=1.2)
+    axes.set_ylabel(f"${_tex(curves.states[index])}$")
+    axes.grid(alpha=0.3)
+    if index == len(curves.states) - 1:
+        axes.set_xlabel("$t$")
+    if index == 0:
+        axes.legend(fontsize=8, loc="best")
+
+
+def _plane_panel(plane, curves: Curves) -> None:
+    """The (x_i, x_j) plane with the obstacles, the paths and their starting points."""
     i, j = curves.plane
-    plane = figure.add_subplot(grid[: max(1, n // 2 + n % 2), 1])
     if curves.obstacles is not None:
         _draw_obstacles(plane, curves.obstacles)
     for mode, trajectory in curves.trajectories.items():
@@ -70,30 +83,30 @@ def plot(curves: Curves, path: str) -> None:
     plane.set_aspect("equal", adjustable="datalim")
     plane.grid(alpha=0.3)
     plane.legend(fontsize=8, loc="best")
-    lower = figure.add_subplot(grid[max(1, n // 2 + n % 2):, 1]) if n > 1 else None
-    if lower is not None:
-        if curves.distance:
-            for mode, values in curves.distance.items():
-                lower.semilogy(curves.trajectories[mode].t, values, color=COLOURS[mode],
-                               label=LABELS[mode], linewidth=1.0)
-            if curves.bound is not None:
-                lower.semilogy(curves.bound[0], curves.bound[1], "--", color=REFERENCE_COLOUR,
-                               label=curves.bound[2], linewidth=1.2)
-            a, b = (_tex(curves.states[k]) for k in curves.plane)
-            lower.set_ylabel(r"$\|x(t) - x^*\|$" if curves.reference is None
-                             else f"$\\|({a}, {b}) - ({a}^*, {b}^*)\\|$")
-        else:
-            for mode, values in curves.potentials.items():
-                lower.plot(curves.trajectories[mode].t, values, color=COLOURS[mode],
+
+
+def _progress_panel(lower, curves: Curves) -> None:
+    """|x - x*| (with the paper's bound) when given, else P along each solution."""
+    if curves.distance:
+        for mode, values in curves.distance.items():
+            lower.semilogy(curves.trajectories[mode].t, values, color=COLOURS[mode],
                            label=LABELS[mode], linewidth=1.0)
-            if any(np.all(v > 0) for v in curves.potentials.values()):
-                lower.set_yscale("log")
-            lower.set_ylabel(r"$P(x(t), t)$")
-        lower.set_xlabel("$t$")
-        lower.grid(alpha=0.3)
-        lower.legend(fontsize=8, loc="best")
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+        if curves.bound is not None:
+            lower.semilogy(curves.bound[0], curves.bound[1], "--", color=REFERENCE_COLOUR,
+                           label=curves.bound[2], linewidth=1.2)
+        a, b = (_tex(curves.states[k]) for k in curves.plane)
+        lower.set_ylabel(r"$\|x(t) - x^*\|$" if curves.reference is None
+                         else f"$\\|({a}, {b}) - ({a}^*, {b}^*)\\|$")
+    else:
+        for mode, values in curves.potentials.items():
+            lower.plot(curves.trajectories[mode].t, values, color=COLOURS[mode],
+                       label=LABELS[mode], linewidth=1.0)
+        if any(np.all(v > 0) for v in curves.potentials.values()):
+            lower.set_yscale("log")
+        lower.set_ylabel(r"$P(x(t), t)$")
+    lower.set_xlabel("$t$")
+    lower.grid(alpha=0.3)
+    lower.legend(fontsize=8, loc="best")
 
 
 def _draw_obstacles(axes, obstacles) -> None:

@@ -76,6 +76,8 @@ def _dispatch(expr, symbols, memo):
         return ca.SX(1)
     if expr is sympy.false:
         return ca.SX(0)
+    if expr.is_number and expr.is_extended_real is False:  # I, 1 + I, zoo
+        raise TranslationError(f"the constant {expr} is not a finite real number")
     if isinstance(expr, sympy.Number):
         value = complex(expr)
         if value.imag != 0 or not abs(value.real) < float("inf"):
@@ -118,7 +120,7 @@ def _power(expr: sympy.Pow, base: ca.SX, exponent: ca.SX) -> ca.SX:
 def _piecewise(expr: sympy.Piecewise, symbols, memo) -> ca.SX:
     # Built from the last branch backwards. Outside all conditions a Piecewise is
     # undefined: NaN, as sympy's own lambdify gives.
-    result = ca.SX(ca.nan)
+    result = ca.SX(float("nan"))
     for value, condition in reversed(expr.args):
         translated = _translate(value, symbols, memo)
         if condition is sympy.true:

@@ -6,6 +6,7 @@ import csv
 import subprocess
 
 import pytest
+import sympy
 
 from gradflow_codegen.cli import main
 
@@ -44,18 +45,32 @@ def test_generate_prints_what_it_made(tmp_path, capsys):
     assert "unchanged, reused" in capsys.readouterr().out
 
 
-def test_report_shows_the_paper_unicycle_formulas(capsys):
-    assert main(["report", str(ROOT / "models" / "unicycle_stabilize.yaml")]) == 0
+def test_report_shows_the_paper_unicycle_formulas(capsys, derived):
+    """The paper's [f1, f2] and F^-1 of the unicycle, compared as expressions, and shown in
+    the report as the installed sympy prints them."""
+    path = ROOT / "models" / "unicycle_stabilize.yaml"
+    derivation = derived(path)
+    x3 = sympy.Symbol("x3", real=True)
+    bracket = sympy.Matrix([sympy.sin(x3), -sympy.cos(x3), 0])
+    inverse = sympy.Matrix([[sympy.cos(x3), sympy.sin(x3), 0], [0, 0, 1],
+                            [sympy.sin(x3), -sympy.cos(x3), 0]])
+    assert sympy.simplify(derivation.brackets - bracket) == sympy.zeros(3, 1)
+    assert sympy.simplify(derivation.F_inverse - inverse) == sympy.zeros(3, 3)
+    assert main(["report", str(path)]) == 0
     out = capsys.readouterr().out
-    assert r"[f1, f2] = \left[\begin{matrix}\sin{\left(x_{3} \right)}\\- \cos{\left(x_{3} \right)}\\0" in out
-    assert r"\mathcal F^{-1} = \left[\begin{matrix}\cos{\left(x_{3} \right)} & \sin{\left(x_{3} \right)} & 0" in out
+    assert f"[f1, f2] = {sympy.latex(derivation.brackets)}" in out
+    assert f"\\mathcal F^{{-1}} = {sympy.latex(derivation.F_inverse)}" in out
 
 
-def test_check_reports_a_chosen_basis_and_its_singular_set(capsys):
-    assert main(["check", str(ROOT / "tests" / "models" / "singular_at_t1.yaml")]) == 0
+def test_check_reports_a_chosen_basis_and_its_singular_set(capsys, derived):
+    path = ROOT / "tests" / "models" / "singular_at_t1.yaml"
+    determinant = derived(path).determinant
+    t = sympy.Symbol("t", real=True)
+    assert sympy.simplify(determinant - (t - 1) ** 2) == 0
+    assert main(["check", str(path)]) == 0
     out = capsys.readouterr().out
     assert "basis (chosen by the tool)" in out
-    assert "singular set of F: where (t - 1)**2 = 0" in out
+    assert f"singular set of F: where {sympy.sstr(determinant)} = 0" in out
 
 
 def test_simulation_faults_exit_2(tmp_path, capsys):
@@ -105,10 +120,17 @@ def test_loading_has_a_wall_clock_budget(command, tmp_path, capsys, monkeypatch)
 
 
 def test_the_package_exports_the_pipeline():
+    import importlib
+
     import gradflow_codegen
 
-    for name in gradflow_codegen.__all__:
-        assert getattr(gradflow_codegen, name) is not None
+    for name, module in gradflow_codegen._PUBLIC.items():  # the lazily imported stages
+        staged = importlib.import_module(f"gradflow_codegen.{module}")
+        assert getattr(gradflow_codegen, name) is getattr(staged, name)
+    assert gradflow_codegen.load_model is importlib.import_module("gradflow_codegen.model").load_model
+    assert set(gradflow_codegen._PUBLIC) <= set(gradflow_codegen.__all__)
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        gradflow_codegen.nothing  # noqa: B018
     from gradflow_codegen.derive import derive
 
     model = gradflow_codegen.load_model(str(ROOT / "models" / "unicycle_stabilize.yaml"))
