@@ -16,7 +16,7 @@ import pytest
 from gradflow_codegen.cli import main
 from gradflow_codegen.pipeline import generate
 
-from .conftest import PYTHON, ROOT, clean_env
+from .conftest import PYTHON, ROOT, assert_close, clean_env
 
 UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"
 
@@ -62,7 +62,7 @@ def test_package_imports_and_runs_without_gradflow_codegen(tmp_path):
         "r = u.simulate()\n"
         "print(r.x[-1].tolist())\n"))
     assert result.returncode == 0, result.stderr
-    assert np.allclose(eval(result.stdout), [1, -1, np.pi], atol=1e-4)  # our own output
+    assert_close(eval(result.stdout), [1, -1, np.pi], 1e-4, "final state")  # our own output
 
 
 def test_without_a_compiler_the_package_falls_back_and_says_so_once(tmp_path):
@@ -97,7 +97,7 @@ def test_without_a_compiler_the_package_falls_back_and_says_so_once(tmp_path):
         "print(u.SampledController()([0, 0, 0], 0.0).tolist())\n"))
     assert compiled.returncode == 0, compiled.stderr
     for fallback, fast in zip(lines[1:], compiled.stdout.splitlines()):
-        assert np.allclose(eval(fallback), eval(fast), atol=1e-9, rtol=1e-9)
+        assert_close(eval(fallback), eval(fast), 1e-12, "fallback against compiled")
 
 
 def variant_model(tmp_path: Path, target: float) -> Path:

@@ -52,7 +52,7 @@ def test_pi_eps_matches_dop853_at_the_sampling_instants(path, generated, derived
     x0, epsilon, gamma = np.asarray(d.model.x0), d.model.epsilon, d.model.gamma
     trajectory = package.simulate(x0, 0.0, 3.0, keep="samples")
     expected = Reference(d).pi_samples(x0, 0.0, 30, epsilon, gamma)
-    assert trajectory.t == pytest.approx(np.arange(31) * epsilon, abs=1e-12)
+    assert_close(trajectory.t, np.arange(31) * epsilon, 1e-12, "sampling instants")
     assert np.max(np.abs(trajectory.x - expected)) <= 1e-6
 
 
@@ -95,10 +95,10 @@ def test_trajectory_shapes_and_sampling_instants(generated):
     trajectory = package.simulate([0, 0, 0], 0.5, 1.5, epsilon=0.1, substeps=8)
     assert trajectory.t.shape == (10 * 8 + 1,)
     assert trajectory.x.shape == (81, 3) and trajectory.u.shape == (81, 2)
-    assert trajectory.t[::8] == pytest.approx(0.5 + 0.1 * np.arange(11), abs=1e-12)
+    assert_close(trajectory.t[::8], 0.5 + 0.1 * np.arange(11), 1e-12, "sampling instants")
     assert np.all(np.diff(trajectory.t) > 0)
     final = package.simulate([0, 0, 0], 0.5, 1.5, epsilon=0.1, substeps=8, keep="final")
-    assert final.x.shape == (1, 3) and final.x[0] == pytest.approx(trajectory.x[-1], abs=0)
+    assert final.x.shape == (1, 3) and np.array_equal(final.x[0], trajectory.x[-1])
 
 
 def test_recorded_controls_are_the_direct_formula_for_nonzero_t0(generated):
@@ -151,7 +151,7 @@ def test_batch_equals_single_runs_on_any_thread_count(generated, rng):
 def test_parameters_and_gains_change_at_run_time(generated):
     package = generated(UNICYCLE)
     trajectory = package.simulate(t_final=8, params={"xs1": -2.0, "xs3": 0.5}, gamma=1.5)
-    assert trajectory.x[-1] == pytest.approx([-2.0, -1.0, 0.5], abs=1e-3)
+    assert_close(trajectory.x[-1], [-2.0, -1.0, 0.5], 1e-3, "final state")
     with pytest.raises(ValueError, match="unknown parameter 'nope'"):
         package.simulate(params={"nope": 1})
     with pytest.raises(ValueError, match="parameter xs1 must be finite"):
@@ -174,7 +174,7 @@ def test_singular_F_on_the_path_names_time_and_state(generated):
     package = generated(TESTS / "singular_at_t1.yaml")
     with pytest.raises(package.SimulationError, match=r"singular.* at t = 1 \(state x1 = ") as info:
         package.simulate()
-    assert info.value.time == pytest.approx(1.0)
+    assert_close(info.value.time, 1.0, 1e-12, "fault time")
     assert info.value.state.shape == (3,)
     with pytest.raises(package.SimulationError, match="singular") as info:
         package.simulate_batch(np.zeros((3, 3)))
@@ -200,6 +200,6 @@ def test_overflowing_potential_is_reported_with_time_state_and_members(generated
                                                       r"\[1, 3\]\); member 1") as info:
         package.simulate_batch(X0, t_final=0.5)
     assert info.value.members == [1, 3]
-    assert info.value.state == pytest.approx([8.0, 0, 0])
+    assert_close(info.value.state, [8.0, 0, 0], 1e-12, "fault state")
     fine = package.simulate_batch(X0[[0, 2]], t_final=0.5)
     assert np.all(np.isfinite(fine.x))
