@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 BENCH_STAMP := $(VENV)/.bench-installed
 
-.PHONY: demo test bench figures fuzz clean
+.PHONY: demo test bench figures fuzz clean cross-compiler
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,13 +22,23 @@ demo: $(STAMP)
 	$(BIN)/gradflow-gen simulate models/unicycle_stabilize.yaml -o build --mode all \
 		--csv build/unicycle_stabilize.csv --plot build/unicycle_stabilize.png
 
+## cross-compiler: Debian's arm-none-eabi-gcc for the firmware tests, where root may install it
+cross-compiler:
+	@command -v arm-none-eabi-gcc >/dev/null || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q \
+	      gcc-arm-none-eabi libnewlib-arm-none-eabi; \
+	  else echo "arm-none-eabi-gcc is missing and this user cannot install it:" \
+	    "the cross-compile tests will be skipped"; fi; }
+
 ## test: set up if needed and run the whole suite
-test: $(STAMP)
+test: $(STAMP) cross-compiler
 	$(BIN)/python -m pytest -q -n 2
 
 ## bench: the benchmarks, written to benchmarks/RESULTS.md
-bench: $(BENCH_STAMP)
+bench: $(BENCH_STAMP) cross-compiler
 	$(BIN)/python benchmarks/run.py
+	$(BIN)/python benchmarks/controller.py
 
 ## figures: regenerate docs/figures/ (the README's gallery)
 figures: $(STAMP)

@@ -40,6 +40,7 @@ sys.path.insert(0, str(HERE))
 
 import baselines  # noqa: E402
 from gradflow_codegen.pipeline import generate, import_package  # noqa: E402
+from gradflow_codegen.emit import c_sources  # noqa: E402
 from gradflow_codegen.runtime import address, bind_library  # noqa: E402
 
 OUT = HERE / "out"
@@ -253,8 +254,10 @@ def optimisations(package_path: Path, lines: list[str]) -> None:
                                 address(t), address(x), address(u), address(fault))
 
     def build(flags: list[str], path: Path, c_source: Path = source) -> Path:
+        controller = package_path / c_sources(name)[1]
         subprocess.run(["gcc", *flags, "-fPIC", "-shared", "-std=c99", "-pthread",
-                        str(c_source), "-o", str(path), "-lm"], check=True)
+                        f"-I{package_path}", str(c_source), str(controller), "-o", str(path),
+                        "-lm"], check=True)
         return path
 
     variants = [("as generated: -O3, dither table, CSE", ["-O3"], source)]

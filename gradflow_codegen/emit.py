@@ -30,7 +30,7 @@ import jinja2
 
 from .derive import Derivation
 from .errors import UsageError
-from .functions import FUNCTION_NAMES, Functions
+from .functions import CONTROLLER_FUNCTIONS, FUNCTION_NAMES, Functions
 from .version import __version__
 
 HASH_FILE = "model.sha256"
@@ -137,7 +137,10 @@ def render_sources(derivation: Derivation, functions: Functions) -> dict[str, by
     """Every source file of the package, by name (pure: nothing is written)."""
     model, basis = derivation.model, derivation.basis
     name = model.name
-    casadi_c, casadi_h, serialized = _casadi_sources(name, functions)
+    simulation = [short for short in FUNCTION_NAMES if short not in CONTROLLER_FUNCTIONS]
+    casadi_c, casadi_h = _casadi_code(name, [functions[short] for short in simulation])
+    controller_c, _ = _casadi_code(f"{name}_controller",
+                                   [functions[short] for short in CONTROLLER_FUNCTIONS])
     environment = template_environment()
     values = _loop_values(derivation, functions)
     loop_header = environment.get_template("loop.h.j2").render(values)
@@ -158,34 +161,59 @@ def render_sources(derivation: Derivation, functions: Functions) -> dict[str, by
         RUNTIME_FILE: runtime_source(),
         f"{name}.c": (_quiet_unused_parameters(casadi_c) + loop_header + loop_c).encode(),
         f"{name}.h": (casadi_h + loop_header).encode(),
+        f"{name}_controller.c": environment.get_template("controller.c.j2").render(
+            values, casadi=_quiet_unused_parameters(controller_c)).encode(),
+        f"{name}_controller.h": environment.get_template("controller.h.j2").render(
+            values).encode(),
         MODEL_FILE: (json.dumps(normalized, indent=2, sort_keys=False) + "\n").encode(),
         HASH_FILE: (model.hash + "\n").encode(),
         BUILD_KEY_FILE: (build_key(model.hash) + "\n").encode(),
     }
-    files.update(serialized)
+    files.update(_serialized(functions))
     return files
 
 
-def _casadi_sources(name: str, functions: Functions) -> tuple[str, str, dict[str, bytes]]:
-    """CasADi's generated C and header of every function, and each function serialized."""
+def c_sources(name: str) -> list[str]:
+    """The C files of a package's library, in compile order."""
+    return [f"{name}.c", f"{name}_controller.c"]
+
+
+def _casadi_code(file_stem: str, functions: list) -> tuple[str, str]:
+    """CasADi's generated C and header of these functions (their names are their own; the
+    file stem prefixes CasADi's internal symbols)."""
     with tempfile.TemporaryDirectory(prefix="gradflow-casadi-") as scratch:
-        generator = casadi.CodeGenerator(f"{name}.c", {"with_header": True})
-        for short in FUNCTION_NAMES:
-            generator.add(functions[short])
+        generator = casadi.CodeGenerator(f"{file_stem}.c", {"with_header": True})
+        for function in functions:
+            generator.add(function)
         generator.generate(scratch + os.sep)
+        return (Path(scratch, f"{file_stem}.c").read_text(),
+                Path(scratch, f"{file_stem}.h").read_text())
+
+
+def _serialized(functions: Functions) -> dict[str, bytes]:
+    """Every function serialized (for the runtime without a compiler)."""
+    with tempfile.TemporaryDirectory(prefix="gradflow-casadi-") as scratch:
         serialized = {}
         for short in FUNCTION_NAMES:
             path = Path(scratch, f"{short}.casadi")
             functions[short].save(str(path))
             serialized[f"functions/{short}.casadi"] = path.read_bytes()
-        return (Path(scratch, f"{name}.c").read_text(), Path(scratch, f"{name}.h").read_text(),
-                serialized)
+        return serialized
+
+
+def _work_sizes(functions: list, prefix: str = "") -> dict:
+    """The work array sizes CasADi's functions need (one padding entry: no empty arrays)."""
+    return {f"{prefix}sz_arg": max(f.sz_arg() for f in functions),
+            f"{prefix}sz_res": max(f.sz_res() for f in functions),
+            f"{prefix}sz_iw": max(f.sz_iw() for f in functions) + 1,
+            f"{prefix}sz_w": max(f.sz_w() for f in functions) + 1}
 
 
 def _loop_values(derivation: Derivation, functions: Functions) -> dict:
     """The values the C templates fill in (sizes, the basis as indices, work arrays)."""
     model, basis = derivation.model, derivation.basis
-    used = [functions[short] for short in FUNCTION_NAMES]
+    simulation = [functions[short] for short in FUNCTION_NAMES
+                  if short not in CONTROLLER_FUNCTIONS]
     return {
         "prefix": model.name, "PREFIX": model.name.upper(),
         "n": model.n, "m": model.m, "nb": len(basis.brackets),
@@ -194,8 +222,8 @@ def _loop_values(derivation: Derivation, functions: Functions) -> dict:
         "s1": list(basis.fields), "j1": [j1 for j1, _ in basis.brackets],
         "j2": [j2 for _, j2 in basis.brackets], "kappa": list(basis.kappa),
         "has_feedforward": any(expr != 0 for expr in model.feedforward),
-        "sz_arg": max(f.sz_arg() for f in used), "sz_res": max(f.sz_res() for f in used),
-        "sz_iw": max(f.sz_iw() for f in used) + 1, "sz_w": max(f.sz_w() for f in used) + 1,
+        **_work_sizes(simulation),
+        **_work_sizes([functions[short] for short in CONTROLLER_FUNCTIONS], "controller_"),
     }
 
 
@@ -300,7 +328,7 @@ def _compile(folder: Path, name: str) -> tuple[bool, str]:
     if compiler is None:
         return False, ("no C compiler found ($CC, cc, gcc): the package uses CasADi's "
                        "serialized functions instead of compiled C")
-    command = [compiler, *COMPILE_FLAGS, "-o", library_name(name), f"{name}.c", "-lm"]
+    command = [compiler, *COMPILE_FLAGS, "-o", library_name(name), *c_sources(name), "-lm"]
     result = subprocess.run(command, cwd=folder, capture_output=True, text=True)
     if result.returncode != 0:
         detail = (result.stderr or result.stdout).strip().splitlines()[:3]

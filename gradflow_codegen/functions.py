@@ -20,6 +20,10 @@ FUNCTION_NAMES = (
     "rhs_pi", "rhs_classical", "rhs_gradient", "step_pi", "step_gradient",
 )
 
+#: The functions the sampled controller calls: they go into its own C file, the others into
+#: the simulation library's.
+CONTROLLER_FUNCTIONS = ("sampling", "feedforward")
+
 
 @dataclass(frozen=True)
 class Functions:

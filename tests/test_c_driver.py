@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gradflow_codegen.emit import c_sources
 from gradflow_codegen.runtime import address, bind_library
 
 from .conftest import MODEL_IDS, MODELS, ROOT, assert_close
@@ -26,9 +27,10 @@ STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 def test_generated_c_compiles_strictly_alone(path, options, generated, tmp_path):
     package = generated(path)
     folder = Path(package.__file__).parent
-    result = subprocess.run([GCC, *STRICT, *options, "-c", str(folder / f"{package.NAME}.c"),
-                             "-o", str(tmp_path / "alone.o")], capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr
+    for source in c_sources(package.NAME):
+        result = subprocess.run([GCC, *STRICT, *options, "-c", str(folder / source),
+                                 "-o", str(tmp_path / "alone.o")], capture_output=True, text=True)
+        assert result.returncode == 0, result.stderr
 
 
 def test_tabulated_dithers_equal_the_direct_formula(generated, tmp_path):
@@ -38,7 +40,8 @@ def test_tabulated_dithers_equal_the_direct_formula(generated, tmp_path):
     folder = Path(package.__file__).parent
     library = tmp_path / "direct.so"
     build = subprocess.run([GCC, "-O2", "-fPIC", "-shared", "-std=c99", "-pthread",
-                            "-DGRADFLOW_DIRECT_DITHERS", str(folder / f"{package.NAME}.c"),
+                            "-DGRADFLOW_DIRECT_DITHERS",
+                            *(str(folder / source) for source in c_sources(package.NAME)),
                             "-o", str(library), "-lm"], capture_output=True, text=True)
     assert build.returncode == 0, build.stderr
     direct = bind_library(ctypes.CDLL(str(library)), package.NAME)
@@ -62,7 +65,8 @@ def test_c_driver_reproduces_the_python_package(generated, tmp_path, rng):
     driver = tmp_path / "driver"
     build = subprocess.run([GCC, *STRICT, "-O2", "-pthread", f"-I{folder}",
                             str(ROOT / "tests" / "c" / "driver.c"),
-                            str(folder / f"{package.NAME}.c"), "-o", str(driver), "-lm"],
+                            *(str(folder / source) for source in c_sources(package.NAME)),
+                            "-o", str(driver), "-lm"],
                            capture_output=True, text=True)
     assert build.returncode == 0, build.stderr
     points = [(rng.standard_normal(3), float(rng.uniform(0, 5))) for _ in range(20)]

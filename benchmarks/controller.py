@@ -1,0 +1,145 @@
+"""The firmware controller: code size per shipped model for two Cortex-M builds, the size of
+its state, and the cost of one call on this machine (C only, no Python).
+
+Writes its section of benchmarks/RESULTS.md (between the markers below), so it can run on
+its own: ``python benchmarks/controller.py`` (``make bench`` runs it after run.py).
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(ROOT))
+
+from gradflow_codegen.pipeline import generate  # noqa: E402
+
+M4 = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard",
+      "-DGRADFLOW_REAL=float"]
+M7 = ["-mcpu=cortex-m7", "-mthumb", "-mfpu=fpv5-d16", "-mfloat-abi=hard"]
+BEGIN, END = "<!-- controller:begin -->", "<!-- controller:end -->"
+
+
+def sizes(arm: str, flags: list[str], package: Path, scratch: Path) -> tuple[int, int, int]:
+    """(.text, .bss of the controller object, bytes of one controller struct) at -O2."""
+    name = package.name
+    obj = scratch / f"{name}.o"
+    subprocess.run([arm, *flags, "-O2", "-c", str(package / f"{name}_controller.c"), "-o",
+                    str(obj)], check=True)
+    instance = scratch / "instance.c"
+    instance.write_text(f'#include "{name}_controller.h"\n{name}_controller instance;\n')
+    instance_obj = scratch / "instance.o"
+    subprocess.run([arm, *flags, "-O2", f"-I{package}", "-fno-common", "-c", str(instance),
+                    "-o", str(instance_obj)], check=True)
+    text, _, bss = _size(obj)
+    return text, bss, _size(instance_obj)[2]
+
+
+def _size(obj: Path) -> tuple[int, int, int]:
+    output = subprocess.run(["arm-none-eabi-size", str(obj)], capture_output=True, text=True,
+                            check=True).stdout.splitlines()[1].split()
+    return int(output[0]), int(output[1]), int(output[2])
+
+
+def instructions(package: Path, scratch: Path) -> dict[str, int]:
+    """Static instruction count of each function of the Cortex-M4 float object."""
+    obj = scratch / f"{package.name}.o"
+    listing = subprocess.run(["arm-none-eabi-objdump", "-d", str(obj)], capture_output=True,
+                             text=True, check=True).stdout
+    counts, current = {}, None
+    for line in listing.splitlines():
+        header = re.match(r"^[0-9a-f]+ <(.+)>:$", line)
+        if header:
+            current = header.group(1)
+            counts[current] = 0
+        elif current and re.match(r"^\s+[0-9a-f]+:\s", line):
+            counts[current] += 1
+    return counts
+
+
+def ns_per_call(package: Path, scratch: Path, tick: float, model) -> float:
+    name = package.name
+    binary = scratch / f"timing-{name}"
+    subprocess.run(["gcc", "-O2", "-std=c99", f"-DMODEL={name}",
+                    f"-DHEADER=\"{name}_controller.h\"", f"-I{package}",
+                    str(HERE / "controller_timing.c"), str(package / f"{name}_controller.c"),
+                    "-o", str(binary), "-lm"], check=True)
+    runs = []
+    for _ in range(7):
+        arguments = [repr(tick), "200000", str(len(model.parameters)),
+                     *(repr(value) for _, value in model.parameters), *map(repr, model.x0)]
+        out = subprocess.run(["taskset", "-c", "0", str(binary), *arguments],
+                             capture_output=True, text=True, check=True).stdout
+        runs.append(float(out.split()[1]))
+    return statistics.median(runs)
+
+
+def section() -> str:
+    arm = shutil.which("arm-none-eabi-gcc")
+    if arm is None:
+        return "arm-none-eabi-gcc is missing: `make cross-compiler` installs it.\n"
+    lines = ["## 7. The firmware controller (`<name>_controller.c`, -O2)", "",
+             "Cortex-M4F builds in float (`-DGRADFLOW_REAL=float`), Cortex-M7 in double. `.bss` "
+             "is the object's own static data (none: all state is in the caller's struct, "
+             "whose size is the last columns). Host timings: one `controller_step` on this "
+             "machine, median of 7 runs of 200,000 calls, pinned to one core; at 2 ms ticks "
+             "1 call in 50 samples a (eps = 0.1), at 100 ms ticks every call does.", "",
+             "| model | M4F .text | M4F .bss | M4F struct | M7 .text | M7 .bss | M7 struct | "
+             "ns/call (2 ms ticks) | ns/call (every call samples) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    estimates = []
+    with tempfile.TemporaryDirectory() as folder:
+        scratch = Path(folder)
+        for index, model in enumerate(sorted((ROOT / "models").glob("*.yaml"))):
+            out = scratch / f"out{index}"
+            out.mkdir()
+            loaded, result = generate(str(model), out)
+            package = result.path
+            m4 = sizes(arm, M4, package, scratch)
+            counts = instructions(package, scratch)
+            m7 = sizes(arm, M7, package, scratch)
+            fast = ns_per_call(package, scratch, 0.002, loaded)
+            slow = ns_per_call(package, scratch, 0.1, loaded)
+            lines.append(f"| {package.name} | {m4[0]} | {m4[1]} | {m4[2]} | {m7[0]} | {m7[1]} | "
+                         f"{m7[2]} | {fast:.0f} | {slow:.0f} |")
+            estimates.append((package.name, counts))
+    lines += ["", "Cycles on a Cortex-M4F, estimated from the float object's instruction "
+              "counts (static: every instruction of a function once, loops counted once, so a "
+              "lower bound for the code itself; libm's sinf/cosf/sqrtf and the clock's "
+              "double-precision helpers, some 50-150 cycles each in newlib, come on top; a model "
+              "with a feedforward also runs its feedforward code, counted in the second column, "
+              "in every call):", "",
+              "| model | instructions in a call between samples (dithers, frozen controls, step) "
+              "| in a sampling call (+ F, grad P, elimination) |", "|---|---|---|"]
+    for name, counts in estimates:
+        generated = rf"{name}_controller_f\d+(\.constprop\.\d+)?"  # CasADi's own functions
+        casadi = {k: v for k, v in counts.items() if re.fullmatch(generated, k)}
+        between = sum(counts.get(f"{name}_{f}", 0) for f in
+                      ("dithers", "frozen_controls", "controller_step", "feedforward"))
+        sampling = between + sum(casadi.values()) + sum(
+            counts.get(f"{name}_{f}", 0) for f in ("solve_coefficients", "freeze", "sampling"))
+        lines.append(f"| {name} | {between} | {sampling} |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    path = HERE / "RESULTS.md"
+    text = path.read_text() if path.exists() else ""
+    block = f"{BEGIN}\n{section()}{END}\n"
+    if BEGIN in text:
+        text = text[:text.index(BEGIN)] + block + text[text.index(END) + len(END) + 1:]
+    else:
+        text = text.rstrip("\n") + "\n\n" + block
+    path.write_text(text)
+    print(block)
+
+
+if __name__ == "__main__":
+    main()
