@@ -25,7 +25,7 @@ int main(int argc, char** argv) {
   if (count < 0 || count > 256 || argc != 4 + count + n) return 2;
   for (i = 0; i < count; ++i) p[i] = (REAL)atof(argv[4 + i]);
   for (i = 0; i < n; ++i) x[i] = (REAL)atof(argv[4 + count + i]);
-  if (API(_controller_init)(&c, p, 1, 0.1, 0.0)) return 3;
+  if (API(_controller_init)(&c, p, 1, 0.1, 0.0, NULL)) return 3;
   clock_gettime(CLOCK_MONOTONIC, &start);
   for (k = 0; k < calls; ++k) {
     x[0] += (REAL)1e-9;  /* a measurement that changes, so nothing is hoisted */

@@ -250,8 +250,9 @@ def optimisations(package_path: Path, lines: list[str]) -> None:
 
     def loaded(library: Path):
         function = bind_library(ctypes.CDLL(str(library)), name)["simulate"]
-        return lambda: function(address(x0), 0.0, 100, 50, 0.1, 1.0, address(p), 0, 2,
-                                address(t), address(x), address(u), address(fault))
+        return lambda: function(address(x0), 0.0, 100, 50, 0.1, 1.0, address(p), None, 0, 2,
+                                address(t), address(x), address(u), None, None, None,
+                                address(fault))
 
     def build(flags: list[str], path: Path, c_source: Path = source) -> Path:
         controller = package_path / c_sources(name)[1]

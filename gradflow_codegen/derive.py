@@ -23,6 +23,8 @@ MAX_SYMBOLIC_DET_N = 6
 
 GAMMA = sympy.Symbol("_gamma", positive=True)
 EPSILON = sympy.Symbol("_epsilon", positive=True)
+#: The dithers' clock: time since the sampling instant (pi_eps) or absolute time (classical).
+PHASE = sympy.Symbol("_tau", real=True)
 
 
 @dataclass(frozen=True)
@@ -42,7 +44,7 @@ class Derivation:
     F_inverse: sympy.Matrix | None        # simplified F^-1, when small enough
     coefficients: sympy.Matrix | None     # a(x, t) = -gamma F^-1 grad P, when F^-1 is kept
     a: sympy.Matrix                       # (n, 1) symbols standing for a in the control law
-    control_law: sympy.Matrix             # (m, 1) u^eps(a, t) in terms of the symbols ``a``
+    control_law: sympy.Matrix             # (m, 1) u^eps(a, t) in the symbols ``a`` and PHASE
     feedforward: sympy.Matrix             # (m, 1)
 
     def potential_matrix(self) -> sympy.Matrix:
@@ -54,10 +56,11 @@ class Derivation:
         return not self.basis.brackets
 
     def controls(self) -> sympy.Matrix | None:
-        """The classical feedback u^eps(a(x, t), t), when a is kept symbolically."""
+        """The classical feedback u^eps(a(x, t), t) (dithers on absolute time), when a is
+        kept symbolically."""
         if self.coefficients is None:
             return None
-        return self.control_law.subs(dict(zip(self.a, self.coefficients)))
+        return self.control_law.subs({**dict(zip(self.a, self.coefficients)), PHASE: self.t})
 
 
 def derive(model: Model) -> Derivation:
@@ -76,14 +79,16 @@ def derive(model: Model) -> Derivation:
     return Derivation(
         model=model, basis=basis, x=x, t=t, p=p, fields=fields, brackets=brackets, F=F,
         gradient=gradient, determinant=determinant, F_inverse=F_inverse,
-        coefficients=coefficients, a=a, control_law=control_law(model, basis, a, t),
+        coefficients=coefficients, a=a, control_law=control_law(model, basis, a),
         feedforward=sympy.Matrix(model.feedforward))
 
 
-def control_law(model: Model, basis: Basis, a: sympy.Matrix, t: sympy.Symbol) -> sympy.Matrix:
-    """u^eps_k(a, t) of eq. (4) with the dithers (6), plus the feedforward.
+def control_law(model: Model, basis: Basis, a: sympy.Matrix) -> sympy.Matrix:
+    """u^eps_k(a, t) of eq. (4) with the dithers (6), plus the feedforward (a function of t).
 
-    ``a`` holds one entry per column of F, in F's order (S1 then S2); ``t`` is absolute time.
+    ``a`` holds one entry per column of F, in F's order (S1 then S2). The dithers run on
+    the clock :data:`PHASE`: the time since the sampling instant t_j in a pi_eps-solution
+    (DESIGN 1c), absolute time in the classical feedback.
     """
     u = [sympy.Integer(0)] * model.m
     for position, field in enumerate(basis.fields):
@@ -93,7 +98,7 @@ def control_law(model: Model, basis: Basis, a: sympy.Matrix, t: sympy.Symbol) ->
         coefficient = a[offset + position]
         amplitude = sympy.sqrt(sympy.Abs(coefficient)) / sympy.sqrt(EPSILON) \
             * 2 * sympy.sqrt(sympy.pi * kappa)
-        phase = 2 * sympy.pi * kappa * t / EPSILON
+        phase = 2 * sympy.pi * kappa * PHASE / EPSILON
         u[j1] += amplitude * sympy.sign(coefficient) * sympy.cos(phase)
         u[j2] += amplitude * sympy.sin(phase)
     return sympy.Matrix(u) + sympy.Matrix(model.feedforward)

@@ -153,7 +153,10 @@ def render_sources(derivation: Derivation, functions: Functions) -> dict[str, by
         simulation={"x0": list(model.x0), "t0": model.t0, "t_final": model.t_final,
                     "substeps": model.substeps},
         s1=tuple(basis.fields), brackets=tuple(basis.brackets), kappa=tuple(basis.kappa),
-        model_hash=model.hash, library=library_name(name), function_names=FUNCTION_NAMES)
+        model_hash=model.hash, library=library_name(name), function_names=FUNCTION_NAMES,
+        limits=dict(model.limits), angles=list(model.angles),
+        target=None if model.target is None else list(model.target),
+        has_feedforward=values["has_feedforward"])
     normalized = {"tool": f"gradflow-codegen {__version__}", "hash": model.hash,
                   "basis": basis.names(model.controls), "model": json.loads(model.normalized)}
     files = {

@@ -10,14 +10,13 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from .derive import EPSILON, GAMMA, Derivation
+from .derive import EPSILON, GAMMA, PHASE, Derivation
 from .translate import TranslationError, matrix_to_casadi
 
 #: The functions every generated package has, in the order they are emitted.
 FUNCTION_NAMES = (
     "vector_fields", "brackets", "F", "potential", "gradient", "sampling", "coefficients",
-    "control", "control_law", "feedforward", "field_action",
-    "rhs_pi", "rhs_classical", "rhs_gradient", "step_pi", "step_gradient",
+    "control", "control_law", "feedforward", "field_action", "step_pi", "step_gradient",
 )
 
 #: The functions the sampled controller calls: they go into its own C file, the others into
@@ -67,6 +66,7 @@ class _Inputs:
     p: ca.SX
     gamma: ca.SX
     eps: ca.SX
+    tau: ca.SX
     a: ca.SX
     u: ca.SX
 
@@ -75,11 +75,13 @@ class _Inputs:
         model = derivation.model
         return cls(ca.SX.sym("x", model.n), ca.SX.sym("t"),
                    ca.SX.sym("p", len(model.parameters)), ca.SX.sym("gamma"),
-                   ca.SX.sym("eps"), ca.SX.sym("a", model.n), ca.SX.sym("u", model.m))
+                   ca.SX.sym("eps"), ca.SX.sym("tau"), ca.SX.sym("a", model.n),
+                   ca.SX.sym("u", model.m))
 
     def symbols(self, derivation: Derivation) -> dict:
         """The sympy symbols of the derivation -> these CasADi symbols."""
-        symbols = {derivation.t: self.t, GAMMA: self.gamma, EPSILON: self.eps}
+        symbols = {derivation.t: self.t, GAMMA: self.gamma, EPSILON: self.eps,
+                   PHASE: self.tau}
         symbols.update({symbol: self.x[i] for i, symbol in enumerate(derivation.x)})
         symbols.update({symbol: self.p[i] for i, symbol in enumerate(derivation.p)})
         symbols.update({symbol: self.a[i] for i, symbol in enumerate(derivation.a)})
@@ -108,7 +110,9 @@ def _expressions(derivation: Derivation, inputs: _Inputs) -> dict[str, ca.SX]:
     e["coefficients"] = translate(derivation.coefficients, "potential") \
         if derivation.coefficients is not None \
         else ca.solve(e["F"], -inputs.gamma * e["gradient"])
-    e["control"] = ca.substitute(e["law"], inputs.a, e["coefficients"])
+    # The classical feedback: a = a(x, t), the dithers on absolute time.
+    e["control"] = ca.substitute(ca.substitute(e["law"], inputs.a, e["coefficients"]),
+                                 inputs.tau, inputs.t)
     e["action"] = ca.mtimes(e["fields"], inputs.u)
     e["flow"] = -inputs.gamma * e["gradient"]
     return e
@@ -118,11 +122,11 @@ def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
     """All CasADi functions of a derivation (``cse=False`` only to measure what CSE buys)."""
     model = derivation.model
     i = _Inputs.of(derivation)
-    x, t, p, gamma, eps, a, u = i.x, i.t, i.p, i.gamma, i.eps, i.a, i.u
+    x, t, p, gamma, eps, tau, a, u = i.x, i.t, i.p, i.gamma, i.eps, i.tau, i.a, i.u
     e = _expressions(derivation, i)
     step_pi, step_gradient = _rk4_steps(x, t, p, u, gamma, e["action"], e["flow"])
     input_names = {id(x): "x", id(t): "t", id(p): "p", id(gamma): "gamma", id(eps): "eps",
-                   id(a): "a", id(u): "u"}
+                   id(tau): "tau", id(a): "a", id(u): "u"}
     input_names.update(zip(map(id, step_pi[0]), ("x", "t", "h", "p", "u1", "u2", "u4")))
 
     def function(name, inputs, outputs):
@@ -141,13 +145,9 @@ def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
         "sampling": function("sampling", [x, t, p], [e["F"], e["gradient"]]),
         "coefficients": function("coefficients", [x, t, p, gamma], [e["coefficients"]]),
         "control": function("control", [x, t, p, gamma, eps], [e["control"]]),
-        "control_law": function("control_law", [a, t, p, eps], [e["law"]]),
+        "control_law": function("control_law", [a, t, tau, p, eps], [e["law"]]),
         "feedforward": function("feedforward", [t, p], [e["feedforward"]]),
         "field_action": function("field_action", [x, t, p, u], [e["action"]]),
-        "rhs_pi": function("rhs_pi", [x, t, p, a, eps], [ca.mtimes(e["fields"], e["law"])]),
-        "rhs_classical": function("rhs_classical", [x, t, p, gamma, eps],
-                                  [ca.mtimes(e["fields"], e["control"])]),
-        "rhs_gradient": function("rhs_gradient", [x, t, p, gamma], [e["flow"]]),
         "step_pi": function("step_pi", *step_pi),
         "step_gradient": function("step_gradient", *step_gradient),
     }

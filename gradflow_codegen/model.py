@@ -34,10 +34,12 @@ RESERVED_PACKAGE_NAMES = frozenset(sys.stdlib_module_names) | {
 }
 
 _TOP_KEYS = {"name", "description", "states", "time", "parameters", "definitions",
-             "vector_fields", "potential", "basis", "controller", "simulation", "obstacles"}
+             "vector_fields", "potential", "basis", "controller", "simulation", "obstacles",
+             "angles", "target", "plot"}
 _REQUIRED_KEYS = ("name", "states", "vector_fields", "potential")
 _BASIS_KEYS = {"fields", "brackets", "kappa"}
-_CONTROLLER_KEYS = {"gamma", "epsilon", "feedforward"}
+_CONTROLLER_KEYS = {"gamma", "epsilon", "feedforward", "limits"}
+_PLOT_KEYS = {"position", "heading"}
 _SIMULATION_KEYS = {"x0", "t0", "t_final", "substeps"}
 
 
@@ -74,6 +76,10 @@ class Model:
     substeps: int
     normalized: str                                     # canonical JSON of the model
     obstacles: Obstacles | None = None                  # from the obstacles block
+    limits: tuple[tuple[str, float], ...] = ()          # (control, U): |u_k| <= U_k
+    angles: tuple[str, ...] = ()                        # 2 pi-periodic states
+    target: tuple[float, ...] | None = None             # x*, when declared
+    plot: tuple[tuple[int, ...], int | None] | None = None  # (position indices, heading)
 
     @property
     def n(self) -> int:
@@ -159,22 +165,31 @@ class _Builder(Reader):
         self.definitions(data.get("definitions", {}))
 
         controls, fields = self.vector_fields(data["vector_fields"], len(states))
-        obstacles = None
+        obstacles, target = None, None
         potential_value = data["potential"]
         if isinstance(potential_value, dict) or "obstacles" in data:
-            potential, obstacles = expand_potential_sugar(self, data, states)
+            potential, obstacles, target = expand_potential_sugar(self, data, states)
         else:
             potential = self.expression(potential_value, ("potential",))
+        if "target" in data:
+            if target is not None:
+                raise self.fail(("target",), "the potential already declares its target; "
+                                             "give it once")
+            target = self.numbers(data["target"], ("target",), len(states))
         basis = self.basis(data["basis"], controls) if "basis" in data else None
-        gamma, epsilon, feedforward = self.controller(data.get("controller", {}), controls)
+        gamma, epsilon, feedforward, limits = self.controller(data.get("controller", {}),
+                                                              controls)
         x0, t0, t_final, substeps = self.simulation(data.get("simulation", {}), len(states))
+        angles = self.angles(data.get("angles", []), states)
+        plot = self.plot(data["plot"], states) if "plot" in data else None
 
         return Model(
             file=self.doc.file, name=name, description=description, states=states, time=time,
             parameters=parameters, controls=controls, vector_fields=fields,
             potential=potential, basis=basis, gamma=gamma, epsilon=epsilon,
             feedforward=feedforward, x0=x0, t0=t0, t_final=t_final, substeps=substeps,
-            normalized=normalize_document(self.doc), obstacles=obstacles)
+            normalized=normalize_document(self.doc), obstacles=obstacles, limits=limits,
+            angles=angles, target=target, plot=plot)
 
     def states(self, value: object, time: str) -> tuple[str, ...]:
         items = self.sequence(value, ("states",), what="state names")
@@ -300,7 +315,50 @@ class _Builder(Reader):
                 if used:
                     raise self.fail(path + (index,), "the feedforward is a function of time "
                                                      f"and parameters only; it uses {used}")
-        return gamma, epsilon, feedforward
+        limits = ()
+        if "limits" in data:
+            path = ("controller", "limits")
+            if not isinstance(data["limits"], dict):
+                raise self.fail(path, "expected a mapping of control names to positive bounds, "
+                                      f"got {describe(data['limits'])}")
+            for control, bound in data["limits"].items():
+                if not isinstance(control, str) or control not in controls:
+                    raise self.fail(path + (str(control),), f"expected one of the controls "
+                                                            f"{list(controls)}, got "
+                                                            f"{describe(control)}")
+                limits += ((control, self.positive(bound, path + (control,))),)
+        return gamma, epsilon, feedforward, limits
+
+    def numbers(self, value: object, path: Path, n: int) -> tuple[float, ...]:
+        items = self.sequence(value, path, n, "numbers (one per state)")
+        return tuple(self.constant(item, path + (index,)) for index, item in enumerate(items))
+
+    def state_name(self, value: object, path: Path, states: tuple[str, ...]) -> int:
+        if not isinstance(value, str) or value not in states:
+            raise self.fail(path, f"expected one of the states {list(states)}, got "
+                                  f"{describe(value)}")
+        return states.index(value)
+
+    def angles(self, value: object, states: tuple[str, ...]) -> tuple[str, ...]:
+        items = self.sequence(value, ("angles",), what="state names")
+        indices = [self.state_name(item, ("angles", k), states) for k, item in enumerate(items)]
+        if len(set(indices)) != len(indices):
+            raise self.fail(("angles",), f"a state is listed twice: {items}")
+        return tuple(states[index] for index in sorted(indices))
+
+    def plot(self, value: object, states: tuple[str, ...]):
+        data = self.mapping(value, ("plot",), _PLOT_KEYS)
+        self.require(data, ("plot",), ("position",), " (the position states, e.g. [x1, x2])")
+        path = ("plot", "position")
+        items = self.sequence(data["position"], path, 2, "state names (x and y)")
+        position = tuple(self.state_name(item, path + (k,), states) for k, item in
+                         enumerate(items))
+        if position[0] == position[1]:
+            raise self.fail(path, f"the two position states must differ, got {items}")
+        heading = None
+        if "heading" in data:
+            heading = self.state_name(data["heading"], ("plot", "heading"), states)
+        return position, heading
 
     def simulation(self, value: object, n: int):
         data = self.mapping(value, ("simulation",), _SIMULATION_KEYS)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sympy
 
-from .derive import EPSILON, GAMMA, Derivation
+from .derive import EPSILON, GAMMA, PHASE, Derivation
 
 
 def _latex(expr: sympy.Basic) -> str:
@@ -55,9 +55,11 @@ def report_markdown(derivation: Derivation) -> str:
     else:
         out.append("Solved numerically at each sampling instant.")
     out += ["", "## Controls", "",
-            "With $a$ frozen at the sampling instants $t_j$ for $\\pi_\\varepsilon$-solutions, "
-            "or evaluated at $(x(t), t)$ for classical solutions:", ""]
+            "With $a$ frozen at the sampling instants $t_j$ for $\\pi_\\varepsilon$-solutions "
+            "($\\tau = t - t_j$), or evaluated at $(x(t), t)$ for classical solutions "
+            "($\\tau = t$):", ""]
     symbols = dict(zip(derivation.a, [sympy.Symbol(label) for label in a_labels]))
+    symbols[PHASE] = sympy.Symbol("tau")
     for name, value in zip(model.controls, derivation.control_law):
         out.append(f"$$ u_{{{name}}} = {_latex(value.subs(symbols))} $$")
     return "\n".join(out) + "\n"

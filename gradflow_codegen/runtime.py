@@ -18,7 +18,7 @@ import ctypes
 import math
 import os
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -44,14 +44,17 @@ _P, _D, _I, _L = ctypes.c_void_p, ctypes.c_double, ctypes.c_int, ctypes.c_long
 #: The C API of a generated library, ``<name>_<key>``: (result type, argument types). Every
 #: pointer is passed as a raw address of a float64 (or intc) array the caller made itself.
 C_SIGNATURES = {
-    # x0, t0, intervals, substeps, eps, gamma, p, mode, store, t_out, x_out, u_out, fault
-    "simulate": (_I, [_P, _D, _L, _I, _D, _D, _P, _I, _I, _P, _P, _P, _P]),
-    # B, X0, t0, intervals, substeps, eps, gamma, p, mode, store, threads, t_out, x_out,
-    # u_out, status, fault
-    "simulate_batch": (_L, [_L, _P, _D, _L, _I, _D, _D, _P, _I, _I, _I, _P, _P, _P, _P, _P]),
+    # x0, t0, intervals, substeps, eps, gamma, p, limits, mode, store, t_out, x_out, u_out,
+    # t_samples, stretch, used, fault
+    "simulate": (_I, [_P, _D, _L, _I, _D, _D, _P, _P, _I, _I, _P, _P, _P, _P, _P, _P, _P]),
+    # B, X0, t0, intervals, substeps, eps, gamma, p, limits, mode, store, threads,
+    # t_per_member, t_out, x_out, u_out, t_samples, stretch, used, status, fault
+    "simulate_batch": (_L, [_L, _P, _D, _L, _I, _D, _D, _P, _P, _I, _I, _I, _I, _P, _P, _P,
+                            _P, _P, _P, _P, _P]),
     "coefficients_checked": (_I, [_P, _D, _P, _D, _P]),  # x, t, p, gamma, a
     "controller_size": (ctypes.c_size_t, []),
-    "controller_init": (_I, [_P, _P, _D, _D, _D]),       # controller, p, gamma, eps, t0
+    # controller, p, gamma, eps, t0, limits
+    "controller_init": (_I, [_P, _P, _D, _D, _D, _P]),
     "controller_step": (_I, [_P, _P, _D, _P]),            # controller, x, t, u
     "controller_reset": (None, [_P]),
     "dimensions": (None, [_P]),
@@ -136,11 +139,15 @@ class Trajectory:
     """A simulated solution: ``t`` (N,), ``x`` (N, n), ``u`` (N, m), in mode ``mode``.
 
     ``u[i]`` is the control applied at ``t[i]`` (the last row continues the last interval);
-    in mode ``"gradient"`` there is no control system and ``u`` is NaN.
+    in mode ``"gradient"`` there is no control system and ``u`` is NaN. ``t_samples`` (J + 1,)
+    are the sampling instants used (the last one is where the run ends) and ``stretch`` (J,)
+    each interval's factor c_j (all 1 without limits; under limits interval j lasts
+    c_j eps and every control is divided by c_j, DESIGN 1c).
     """
 
-    def __init__(self, t, x, u, mode: str):
+    def __init__(self, t, x, u, mode: str, t_samples=None, stretch=None):
         self.t, self.x, self.u, self.mode = t, x, u, mode
+        self.t_samples, self.stretch = t_samples, stretch
 
     def __repr__(self) -> str:
         return (f"Trajectory(mode={self.mode!r}, N={len(self.t)}, "
@@ -148,11 +155,20 @@ class Trajectory:
 
 
 class TrajectoryBatch(Trajectory):
-    """Solutions from B initial states: ``t`` (N,), ``x`` (B, N, n), ``u`` (B, N, m) or None."""
+    """Solutions from B initial states: ``t`` (N,), ``x`` (B, N, n), ``u`` (B, N, m) or None.
+
+    Under limits in mode ``"pi"`` every member keeps its own clock: ``t`` is (B, N), members
+    that needed fewer intervals are padded with NaN, and ``intervals`` (B,) says how many
+    each ran. ``t_samples`` is (B, J + 1) and ``stretch`` (B, J), padded alike.
+    """
+
+    def __init__(self, t, x, u, mode: str, t_samples=None, stretch=None, intervals=None):
+        super().__init__(t, x, u, mode, t_samples, stretch)
+        self.intervals = intervals
 
     def __repr__(self) -> str:
-        return (f"TrajectoryBatch(mode={self.mode!r}, B={self.x.shape[0]}, N={len(self.t)}, "
-                f"t=[{self.t[0]:g}, {self.t[-1]:g}])")
+        return (f"TrajectoryBatch(mode={self.mode!r}, B={self.x.shape[0]}, N={self.x.shape[1]}, "
+                f"t=[{np.nanmin(self.t):g}, {np.nanmax(self.t):g}])")
 
 
 @dataclass(frozen=True)
@@ -172,6 +188,8 @@ class Spec:
     kappa: tuple
     functions: tuple     # the short names of the CasADi functions
     library: str         # the file name of the compiled library
+    limits: dict = field(default_factory=dict)   # control name -> U
+    feedforward: bool = False                    # whether the model has a feedforward
 
 
 @dataclass(frozen=True)
@@ -186,14 +204,20 @@ class _Run:
     p: np.ndarray        # the parameter vector with one padding entry (C has no empty arrays)
     mode: str
     keep: str
+    limits: np.ndarray   # one bound per control (inf for none) and one padding entry
 
     @property
     def h(self) -> float:
         return self.epsilon / self.substeps
 
-    def rows(self) -> int:
-        return {"all": self.intervals * self.substeps + 1, "samples": self.intervals + 1,
-                "final": 1}[self.keep]
+    @property
+    def limited(self) -> bool:
+        return bool(np.any(np.isfinite(self.limits[:-1])))
+
+    def rows(self, intervals: int | None = None) -> int:
+        """Rows of output for ``intervals`` intervals (default: the unlimited run's)."""
+        j = self.intervals if intervals is None else intervals
+        return {"all": j * self.substeps + 1, "samples": j + 1, "final": 1}[self.keep]
 
 
 def _finite(value, what: str) -> float:
@@ -339,11 +363,38 @@ class Runtime:
         p = self.params(params)
         epsilon = _positive(epsilon, self.spec.epsilon, "epsilon")
         a = self.coefficients(x, t, params, gamma)  # raises where F is singular
-        return self.call("control_law", a, _finite(t, "t"), p[:-1], epsilon).reshape(self.m)
+        t = _finite(t, "t")
+        return self.call("control_law", a, t, t, p[:-1], epsilon).reshape(self.m)
+
+    def control_law(self, a, t: float, t_sample: float, epsilon: float | None = None,
+                    params: dict | None = None) -> np.ndarray:
+        """u^eps(a, t) with a frozen at the sampling instant ``t_sample`` (the dithers' phase
+        runs from it), an array (m,): the law a user integrating pi_eps in their own solver
+        needs. ``a`` has one entry per column of F, as :func:`coefficients` returns it."""
+        a = self.state(a, "a")
+        p = self.params(params)
+        epsilon = _positive(epsilon, self.spec.epsilon, "epsilon")
+        t, t_sample = _finite(t, "t"), _finite(t_sample, "t_sample")
+        return self.call("control_law", a, t, t - t_sample, p[:-1], epsilon).reshape(self.m)
+
+    def limits(self, limits) -> np.ndarray:
+        """The bound per control (inf for none) and one padding entry, from ``limits`` (a
+        dict naming controls; None: the model's :data:`LIMITS`; {}: none)."""
+        chosen = self.spec.limits if limits is None else limits
+        if not isinstance(chosen, dict):
+            raise ArgumentError(f"limits must be a dict of control names to bounds, got "
+                                f"{limits!r}")
+        bounds = np.full(self.m + 1, np.inf)
+        for key, value in chosen.items():
+            if key not in self.spec.controls:
+                raise ArgumentError(f"limits: unknown control {key!r}; the controls are "
+                                    f"{list(self.spec.controls)}")
+            bounds[self.spec.controls.index(key)] = _positive(value, None, f"limits[{key!r}]")
+        return bounds
 
     # -- simulation ------------------------------------------------------------------------
 
-    def run(self, t0, t_final, epsilon, gamma, substeps, mode, keep, params) -> _Run:
+    def run(self, t0, t_final, epsilon, gamma, substeps, mode, keep, params, limits) -> _Run:
         """Check a run's settings (defaults from the model's ``simulation``)."""
         simulation = self.spec.simulation
         if mode not in MODES:
@@ -368,71 +419,91 @@ class Runtime:
                           f"dither (kappa = {kappa_max}); use substeps >= {8 * kappa_max}",
                           RuntimeWarning, stacklevel=4)
         return _Run(t0, intervals, int(substeps), epsilon, gamma, self.params(params), mode,
-                    keep)
+                    keep, self.limits(limits))
 
     def simulate(self, x0=None, t0: float | None = None, t_final: float | None = None, *,
                  mode: str = "pi", params: dict | None = None, gamma: float | None = None,
                  epsilon: float | None = None, substeps: int | None = None,
-                 keep: str = "all") -> Trajectory:
+                 keep: str = "all", limits: dict | None = None) -> Trajectory:
         """Integrate the closed loop with fixed-step RK4, h = eps / substeps, in compiled code.
 
-        mode ``"pi"``: the pi_eps-solution (a and sign(a) frozen at t_j = t0 + j eps);
+        mode ``"pi"``: the pi_eps-solution (a and sign(a) frozen at the sampling instants);
         ``"classical"``: a evaluated at (x(t), t); ``"gradient"``: xdot = -gamma grad_x P.
         intervals = round((t_final - t0) / eps); N = intervals * substeps + 1 rows with
         ``keep="all"`` (``t[::substeps]`` are the sampling instants), intervals + 1 with
         ``"samples"``, 1 with ``"final"``. Defaults come from :data:`SIMULATION`.
-        Raises SimulationError naming the time and state if F turns singular or a state
-        becomes NaN/Inf.
+
+        ``limits`` (default :data:`LIMITS`; ``{}`` for none) bounds |u_k| by local time
+        scaling (DESIGN 1c): in mode ``"pi"`` interval j lasts c_j eps and the run ends at the
+        first sampling instant at or after the unlimited run's end (so it may have fewer
+        rows); classical and gradient runs keep the time grid and run their dither clock
+        1/c(x, t) times slower. Raises SimulationError naming the time and state if F turns
+        singular or a state becomes NaN/Inf.
         """
         x0 = self.state(self.spec.simulation["x0"] if x0 is None else x0, "x0")
-        run = self.run(t0, t_final, epsilon, gamma, substeps, mode, keep, params)
+        run = self.run(t0, t_final, epsilon, gamma, substeps, mode, keep, params, limits)
         rows = run.rows()
         t, x, u = np.empty(rows), np.empty((rows, self.n)), np.empty((rows, self.m))
-        fault = np.empty(self.n + 1)
+        t_samples, stretch = np.empty(run.intervals + 1), np.empty(run.intervals + 1)
+        used, fault = np.zeros(1, dtype=np.int_), np.empty(self.n + 1)
         if self.compiled:
             status = self.c["simulate"](
                 address(x0), run.t0, run.intervals, run.substeps, run.epsilon, run.gamma,
-                address(run.p), MODES.index(mode), KEEP.index(keep), address(t), address(x),
-                address(u), address(fault))
+                address(run.p), address(run.limits), MODES.index(mode), KEEP.index(keep),
+                address(t), address(x), address(u), address(t_samples), address(stretch),
+                address(used), address(fault))
         else:
-            status = _Loop(self, run).integrate(x0, t, x, u, fault)
+            status = _Loop(self, run).integrate(x0, t, x, u, fault, t_samples, stretch, used)
         if status:
             raise self.fault(status, float(fault[0]), fault[1:])
-        return Trajectory(t, x, u, mode)
+        j = int(used[0])
+        rows = run.rows(j)
+        return Trajectory(t[:rows], x[:rows], u[:rows], mode, t_samples[:j + 1], stretch[:j])
 
     def simulate_batch(self, X0, t0: float | None = None, t_final: float | None = None, *,
                        mode: str = "pi", params: dict | None = None,
                        gamma: float | None = None, epsilon: float | None = None,
                        substeps: int | None = None, threads: int | None = None,
-                       keep: str = "all", controls: bool = True) -> TrajectoryBatch:
+                       keep: str = "all", controls: bool = True,
+                       limits: dict | None = None) -> TrajectoryBatch:
         """Simulate from every row of X0 (B, n) on ``threads`` threads (default: all cores).
 
         The threads run inside the compiled code, which releases the GIL. Returns ``t`` (N,),
-        ``x`` (B, N, n) and ``u`` (B, N, m) (``None`` with ``controls=False``, to save memory).
-        Raises SimulationError listing the members that failed.
+        ``x`` (B, N, n) and ``u`` (B, N, m) (``None`` with ``controls=False``, to save memory);
+        under limits in mode ``"pi"`` each member has its own clock (see
+        :class:`TrajectoryBatch`). Raises SimulationError listing the members that failed.
         """
         X0 = np.ascontiguousarray(X0, dtype=np.float64)
         if X0.ndim != 2 or X0.shape[1] != self.n:
             raise ArgumentError(f"X0 must have shape (B, {self.n}), got {X0.shape}")
-        run = self.run(t0, t_final, epsilon, gamma, substeps, mode, keep, params)
+        if not np.all(np.isfinite(X0)):
+            raise ArgumentError("X0 must hold finite numbers")
+        run = self.run(t0, t_final, epsilon, gamma, substeps, mode, keep, params, limits)
         threads = min(os.cpu_count() or 1, MAX_THREADS) if threads is None else threads
         if isinstance(threads, bool) or int(threads) != threads or not 1 <= threads <= MAX_THREADS:
             raise ArgumentError(f"threads must be a whole number from 1 to {MAX_THREADS}, "
                                 f"got {threads!r}")
-        B, rows = X0.shape[0], run.rows()
-        t, x = np.empty(rows), np.empty((B, rows, self.n))
-        u = np.empty((B, rows, self.m)) if controls else None
+        own_clock = run.limited and mode == "pi"
+        B, rows, J = X0.shape[0], run.rows(), run.intervals
+        t = np.full((B, rows) if own_clock else rows, np.nan)
+        x = np.full((B, rows, self.n), np.nan)
+        u = np.full((B, rows, self.m), np.nan) if controls else None
+        t_samples, stretch = np.full((B, J + 1), np.nan), np.full((B, J + 1), np.nan)
+        used = np.zeros(B, dtype=np.int_)
         status, fault = np.zeros(B, dtype=np.intc), np.empty((B, self.n + 1))
         if self.compiled:
             self.c["simulate_batch"](
                 B, address(X0), run.t0, run.intervals, run.substeps, run.epsilon, run.gamma,
-                address(run.p), MODES.index(mode), KEEP.index(keep), int(threads), address(t),
-                address(x), address(u), address(status), address(fault))
+                address(run.p), address(run.limits), MODES.index(mode), KEEP.index(keep),
+                int(threads), int(own_clock), address(t), address(x), address(u),
+                address(t_samples), address(stretch), address(used), address(status),
+                address(fault))
         else:
             loop, scratch = _Loop(self, run), np.empty((rows, self.m))
             for b in range(B):
-                status[b] = loop.integrate(X0[b], t, x[b], scratch if u is None else u[b],
-                                           fault[b])
+                status[b] = loop.integrate(X0[b], t[b] if own_clock else t, x[b],
+                                           scratch if u is None else u[b], fault[b],
+                                           t_samples[b], stretch[b], used[b:b + 1])
         members = [int(b) for b in np.flatnonzero(status)]
         if members:
             first = members[0]
@@ -441,20 +512,31 @@ class Runtime:
                 f"{len(members)} of {B} batch members failed (members {members[:10]}"
                 f"{'...' if len(members) > 10 else ''}); member {first}: {error}",
                 time=error.time, state=error.state, members=members)
-        return TrajectoryBatch(t, x, u, mode)
+        longest = int(used.max(initial=0))
+        rows = run.rows(longest)
+        return TrajectoryBatch(t[..., :rows], x[:, :rows], None if u is None else u[:, :rows],
+                               mode, t_samples[:, :longest + 1], stretch[:, :longest],
+                               used.copy())
 
     def _solve(self, x: np.ndarray, t: float, p: np.ndarray, gamma: float):
         """(status, a): the C loop's solve_coefficients over the serialized functions."""
         F, g = (np.asarray(v, dtype=np.float64) for v in
-                self.functions["sampling"](x, t, p[:-1]))
+                self.functions["sampling"](x[:self.n], t, p[:-1]))
         if not (np.all(np.isfinite(F)) and np.all(np.isfinite(g))):
             return NONFINITE, None
         a = solve_checked(F.reshape(self.n, self.n, order="F"), -gamma * g.reshape(-1))
         return (SINGULAR, None) if a is None else (OK, a)
 
+    def _feedforward(self, t: float, p: np.ndarray) -> np.ndarray | None:
+        """The feedforward at t (None for a model without one), as C's feedforward_at."""
+        if not self.spec.feedforward:
+            return None
+        return self.call("feedforward", t, p[:-1]).reshape(self.m)
+
 
 class _Frozen:
-    """u^eps(a, t) with a frozen, split into its parts that do not change (C's frozen_t)."""
+    """u^eps(a, t) with a frozen, split into its parts that do not change (C's frozen_t),
+    stretched ``stretch`` times under limits."""
 
     def __init__(self, runtime: Runtime, a: np.ndarray, epsilon: float):
         spec = runtime.spec
@@ -466,117 +548,214 @@ class _Frozen:
         self.amp_sin = amplitude
         self.j1 = [j1 for j1, _ in spec.brackets]
         self.j2 = [j2 for _, j2 in spec.brackets]
+        self.stretch = 1.0
 
-    def controls(self, cosines: np.ndarray, sines: np.ndarray) -> np.ndarray:
-        u = self.slow.copy()
+    def bound(self, feedforward_bound: np.ndarray | None) -> np.ndarray:
+        """The largest |u_k| the unstretched law can reach, per input (DESIGN 1c)."""
+        bound = np.abs(self.slow) + (0.0 if feedforward_bound is None else feedforward_bound)
+        np.add.at(bound, self.j1, np.abs(self.amp_cos))
+        np.add.at(bound, self.j2, self.amp_sin)
+        return bound
+
+    def limit(self, limits: np.ndarray, feedforward_bound: np.ndarray | None) -> None:
+        """c = max(1, max_k bound_k / U_k): the stretch that keeps every |u_k| <= U_k."""
+        self.stretch = max(1.0, float(np.max(self.bound(feedforward_bound) / limits[:-1])))
+
+    def controls(self, cosines: np.ndarray, sines: np.ndarray,
+                 feedforward: np.ndarray | None = None) -> np.ndarray:
+        u = self.slow.copy() if feedforward is None else self.slow + feedforward
         np.add.at(u, self.j1, self.amp_cos * cosines)
         np.add.at(u, self.j2, self.amp_sin * sines)
-        return u
+        return u if self.stretch == 1.0 else u * (1.0 / self.stretch)
+
+
+def _dithers(kappa: np.ndarray, tau, epsilon: float):
+    """The cosines and sines at phase time tau (C's dithers: one turn reduced by fmod)."""
+    turns = np.fmod(kappa * tau / epsilon, 1.0)
+    return np.cos(2 * math.pi * turns), np.sin(2 * math.pi * turns)
 
 
 class _Loop:
-    """The C loop (``integrate`` in loop.c.j2) in Python over the serialized functions."""
+    """The C loop (``integrate_pi``, ``integrate_continuous`` in loop.c.j2) in Python over the
+    serialized functions."""
 
     def __init__(self, runtime: Runtime, run: _Run):
         self.rt, self.run = runtime, run
         self.p = run.p[:-1]
-        # The dither table: the cosines and sines at the stage times t0 + i h / 2, the same
-        # in every interval (as in C: the phase of t0 modulo one turn, plus i / (2 substeps)).
+        # The dither table: the cosines and sines at tau_i = i h / 2 after a sampling instant.
         stages = np.arange(2 * run.substeps + 1)[:, None]
-        turns = np.fmod(runtime.kappa * run.t0 / run.epsilon, 1.0) \
-            + runtime.kappa * stages / (2.0 * run.substeps)
+        turns = np.fmod(runtime.kappa * stages / (2.0 * run.substeps), 1.0)
         self.cosines, self.sines = np.cos(2 * math.pi * turns), np.sin(2 * math.pi * turns)
 
-    def controls(self, frozen: _Frozen, t: float, i: int) -> np.ndarray:
-        u = frozen.controls(self.cosines[i], self.sines[i])
-        return u + self.rt.call("feedforward", t, self.p).reshape(-1)
+    def limit(self, frozen: _Frozen, feedforward) -> None:
+        if self.run.limited:
+            bound = None if feedforward is None else np.max(np.abs(feedforward), axis=0)
+            frozen.limit(self.run.limits, bound)
 
-    def rhs(self, x, t, i):
-        """(status, xdot, u) of the closed loop at stage time t (dither table row i)."""
+    def sample(self, x, t, theta):
+        """(status, frozen, feedforward rows along the schedule from theta), as C's sample."""
         rt, run = self.rt, self.run
-        if run.mode == "gradient":
-            g = rt.call("gradient", x, t, self.p).reshape(-1)
-            return OK, -run.gamma * g, np.full(rt.m, np.nan)
-        if run.mode == "classical":
-            status, a = rt._solve(x, t, run.p, run.gamma)
-            if status:
-                return status, None, None
-            self.frozen = _Frozen(rt, a, run.epsilon)
-        u = self.controls(self.frozen, t, i)
-        return OK, rt.call("field_action", x, t, self.p, u).reshape(-1), u
-
-    def step(self, x, t, i):
-        """(status, next state, u at t): one RK4 step, as classical_step / fused_step."""
-        rt, run, h = self.rt, self.run, self.run.h
-        if run.mode == "gradient":
-            return OK, rt.call("step_gradient", x, t, h, self.p, run.gamma).reshape(-1), \
-                np.full(rt.m, np.nan)
-        if run.mode == "pi":
-            u = self.controls(self.frozen, t, i)
-            u2 = self.controls(self.frozen, t + 0.5 * h, i + 1)
-            u4 = self.controls(self.frozen, t + h, i + 2)
-            return OK, rt.call("step_pi", x, t, h, self.p, u, u2, u4).reshape(-1), u
-        status, k1, u = self.rhs(x, t, i)
-        k2 = k3 = k4 = None
-        if not status:
-            status, k2, _ = self.rhs(x + 0.5 * h * k1, t + 0.5 * h, i + 1)
-        if not status:
-            status, k3, _ = self.rhs(x + 0.5 * h * k2, t + 0.5 * h, i + 1)
-        if not status:
-            status, k4, _ = self.rhs(x + h * k3, t + h, i + 2)
+        status, a = rt._solve(x, t, run.p, run.gamma)
         if status:
             return status, None, None
-        return OK, x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), u
+        frozen = _Frozen(rt, a, run.epsilon)
+        feedforward = None
+        if rt.spec.feedforward:
+            feedforward = np.array([rt._feedforward(theta + 0.5 * run.h * i, run.p)
+                                    for i in range(2 * run.substeps + 1)])
+        self.limit(frozen, feedforward)
+        return OK, frozen, feedforward
 
-    def integrate(self, x0, t_out, x_out, u_out, fault) -> int:
-        """Fill the outputs as the C loop does; returns its status (fault: time, state)."""
+    def stage_controls(self, frozen, feedforward, i):
+        return frozen.controls(self.cosines[i], self.sines[i],
+                               None if feedforward is None else feedforward[i])
+
+    def rhs(self, y, t):
+        """(status, ydot, u, stretch) of the classical solution or the gradient flow at
+        (y, t), y = (x, tau), as C's rhs."""
         rt, run = self.rt, self.run
-        x, row, t_end = np.array(x0, dtype=np.float64), 0, run.t0 + run.intervals * run.epsilon
+        tau = y[-1] if run.limited else t
+        ydot = np.empty(rt.n + 1)
+        stretch, frozen, feedforward = 1.0, None, None
+        if run.mode == "classical" or run.limited:
+            status, a = rt._solve(y, t, run.p, run.gamma)
+            if status:
+                return status, None, None, None
+            frozen = _Frozen(rt, a, run.epsilon)
+            feedforward = rt._feedforward(tau, run.p)
+            self.limit(frozen, None if feedforward is None else feedforward[None, :])
+            stretch = frozen.stretch
+        ydot[-1] = 1.0 / stretch
+        if run.mode == "gradient":
+            ydot[:-1] = -run.gamma * rt.call("gradient", y[:-1], t, self.p).reshape(-1) / stretch
+            return OK, ydot, np.full(rt.m, np.nan), stretch
+        u = frozen.controls(*_dithers(rt.kappa, tau, run.epsilon), feedforward)
+        ydot[:-1] = rt.call("field_action", y[:-1], t, self.p, u).reshape(-1)
+        return OK, ydot, u, stretch
 
-        def failed(status, t, state):
-            fault[0], fault[1:] = t, state
-            return status
+    def rk4_step(self, y, t):
+        """(status, next y, u at t, stretch at t), as C's rk4_step."""
+        h = self.run.h
+        status, k1, u, stretch = self.rhs(y, t)
+        k2 = k3 = k4 = None
+        if not status:
+            status, k2, _, _ = self.rhs(y + 0.5 * h * k1, t + 0.5 * h)
+        if not status:
+            status, k3, _, _ = self.rhs(y + 0.5 * h * k2, t + 0.5 * h)
+        if not status:
+            status, k4, _, _ = self.rhs(y + h * k3, t + h)
+        if status:
+            return status, None, None, None
+        return OK, y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), u, stretch
 
-        def record(row, t, state, u):
-            t_out[row], x_out[row], u_out[row] = t, state, u
+    def integrate(self, x0, t_out, x_out, u_out, fault, t_samples, stretch, used) -> int:
+        """Fill the outputs as the C loop does; returns its status (fault: time, state)."""
+        if self.run.mode == "pi":
+            return self.integrate_pi(x0, t_out, x_out, u_out, fault, t_samples, stretch, used)
+        return self.integrate_continuous(x0, t_out, x_out, u_out, fault, t_samples, stretch,
+                                         used)
 
-        for j in range(run.intervals):
-            tj = run.t0 + j * run.epsilon
-            if run.mode == "pi":
-                status, a = rt._solve(x, tj, run.p, run.gamma)  # frozen at t_j
-                if status:
-                    return failed(status, tj, x)
-                self.frozen = _Frozen(rt, a, run.epsilon)
+    def keeps(self, s: int) -> bool:
+        return self.run.keep == "all" or (self.run.keep == "samples" and s == 0)
+
+    def integrate_pi(self, x0, t_out, x_out, u_out, fault, t_samples, stretch, used) -> int:
+        rt, run = self.rt, self.run
+        x, row, elapsed = np.array(x0, dtype=np.float64), 0, 0.0
+        t_end = run.t0 + run.intervals * run.epsilon
+        frozen = feedforward = None
+        j = 0
+        for j in range(run.intervals + 1):
+            tj = run.t0 + elapsed * run.epsilon
+            if j == run.intervals or (run.limited and tj >= t_end - 1e-9 * run.epsilon):
+                break
+            status, frozen, feedforward = self.sample(x, tj, run.t0 + j * run.epsilon)
+            if status:
+                return _failed(fault, status, tj, x)
+            h = frozen.stretch * run.h
+            t_samples[j], stretch[j] = tj, frozen.stretch
             for s in range(run.substeps):
-                t = tj + s * run.h
-                status, following, u = self.step(x, t, 2 * s)
-                if status:
-                    return failed(status, t, x)
-                if run.keep == "all" or (run.keep == "samples" and s == 0):
-                    record(row, t, x, u)
+                t = tj + s * h
+                u = self.stage_controls(frozen, feedforward, 2 * s)
+                u2 = self.stage_controls(frozen, feedforward, 2 * s + 1)
+                u4 = self.stage_controls(frozen, feedforward, 2 * s + 2)
+                following = rt.call("step_pi", x, t, h, self.p, u, u2, u4).reshape(-1)
+                if self.keeps(s):
+                    t_out[row], x_out[row], u_out[row] = t, x, u
                     row += 1
                 if not np.all(np.isfinite(following)):
-                    return failed(NONFINITE, t + run.h, x)
+                    return _failed(fault, NONFINITE, t + h, x)
                 x = following
-        if run.mode == "pi" and run.intervals == 0:
-            status, a = rt._solve(x, t_end, run.p, run.gamma)
+            elapsed += frozen.stretch
+        tj = run.t0 + elapsed * run.epsilon
+        if j == 0:
+            status, frozen, feedforward = self.sample(x, tj, run.t0)
             if status:
-                return failed(status, t_end, x)
-            self.frozen = _Frozen(rt, a, run.epsilon)
-        status, _, u = self.rhs(x, t_end, 2 * run.substeps if run.intervals else 0)
-        if status:
-            return failed(status, t_end, x)
-        record(0 if run.keep == "final" else row, t_end, x, u)
+                return _failed(fault, status, tj, x)
+        row = 0 if run.keep == "final" else row
+        t_out[row], x_out[row] = tj, x
+        u_out[row] = self.stage_controls(frozen, feedforward, 2 * run.substeps if j else 0)
+        t_samples[j], used[0] = tj, j
         return OK
+
+    def integrate_continuous(self, x0, t_out, x_out, u_out, fault, t_samples, stretch,
+                             used) -> int:
+        rt, run, h = self.rt, self.run, self.run.h
+        y, row = np.append(np.asarray(x0, dtype=np.float64), run.t0), 0
+        t_end = run.t0 + run.intervals * run.epsilon
+        fused = run.mode == "gradient" and not run.limited
+        c = 1.0
+        for j in range(run.intervals):
+            tj = run.t0 + j * run.epsilon
+            for s in range(run.substeps):
+                t = tj + s * h
+                if fused:
+                    following = np.append(rt.call("step_gradient", y[:-1], t, h, self.p,
+                                                  run.gamma).reshape(-1), t + h)
+                    status, u = OK, np.full(rt.m, np.nan)
+                else:
+                    status, following, u, c = self.rk4_step(y, t)
+                if status:
+                    return _failed(fault, status, t, y[:-1])
+                if s == 0:
+                    t_samples[j], stretch[j] = t, c
+                if self.keeps(s):
+                    t_out[row], x_out[row], u_out[row] = t, y[:-1], u
+                    row += 1
+                if not np.all(np.isfinite(following[:-1])):
+                    return _failed(fault, NONFINITE, t + h, y[:-1])
+                y = following
+        if fused:
+            u = np.full(rt.m, np.nan)
+        else:
+            status, _, u, _ = self.rhs(y, t_end)
+            if status:
+                return _failed(fault, status, t_end, y[:-1])
+        row = 0 if run.keep == "final" else row
+        t_out[row], x_out[row], u_out[row] = t_end, y[:-1], u
+        t_samples[run.intervals], used[0] = t_end, run.intervals
+        return OK
+
+
+def _failed(fault: np.ndarray, status: int, t: float, state) -> int:
+    fault[0], fault[1:] = t, state
+    return status
+
+
+#: How far before a sampling instant a call still samples, in units of eps (a controller
+#: ticking at k * dt must not fall a tick late because k * dt is one ulp short).
+SAMPLE_TOLERANCE = 1e-9
 
 
 class SampledController:
     """``ctrl(x, t) -> u`` for a robot's own loop (the pi_eps feedback).
 
-    a is recomputed at each sampling instant t_j = t0 + j eps, from the state given at the
-    first call at or after t_j (evaluated at that call's time); between sampling instants
-    the control is u^eps(a, t) with a frozen. Time must not go backwards: call ``reset()``
-    to start over. The same controller exists in the generated C
+    a is recomputed at each sampling instant t_j, from the state given at the first call at
+    or after t_j (within 1e-9 eps; evaluated at that call's time); between sampling instants
+    the control is u^eps(a, t) with a frozen and the dithers' phase running from t_j. Without
+    limits t_j = t0 + j eps; under ``limits`` (default :data:`LIMITS`) interval j lasts c_j eps
+    and every control is divided by c_j (DESIGN 1c). Time must not go backwards: call
+    ``reset()`` to start over. ``a``, ``t_sample``, ``next_sample`` and ``stretch`` describe
+    the current interval. The same controller exists in the generated C
     (``<name>_controller_step``) for firmware.
     """
 
@@ -584,17 +763,18 @@ class SampledController:
     runtime: Runtime
 
     def __init__(self, params: dict | None = None, gamma: float | None = None,
-                 epsilon: float | None = None, t0: float = 0.0):
+                 epsilon: float | None = None, t0: float = 0.0, limits: dict | None = None):
         rt = self.runtime
         self.params = dict(params or {})
         self._p = rt.params(params)
         self.gamma = _positive(gamma, rt.spec.gamma, "gamma")
         self.epsilon = _positive(epsilon, rt.spec.epsilon, "epsilon")
         self.t0 = _finite(t0, "t0")
+        self.limits = rt.limits(limits)
         if rt.compiled:
             self._state = ctypes.create_string_buffer(rt.c["controller_size"]())
             status = rt.c["controller_init"](self._state, address(self._p), self.gamma,
-                                             self.epsilon, self.t0)
+                                             self.epsilon, self.t0, address(self.limits))
             if status:
                 raise ArgumentError(f"the controller refused its settings: {STATUS[status]}")
         self.reset()
@@ -603,25 +783,73 @@ class SampledController:
         """Forget the frozen coefficients: the next call samples again."""
         if self.runtime.compiled:
             self.runtime.c["controller_reset"](self._state)
-        self._a, self._t_next, self._t_last = None, -math.inf, -math.inf
+        self._frozen, self._a, self._j, self._elapsed = None, None, 0, 0.0
+        self._t_sample = self._t_next = math.nan
+        self._t_last = -math.inf
+
+    @property
+    def a(self) -> np.ndarray | None:
+        """The coefficients frozen at the current sampling instant (None before the first call)."""
+        return None if self._a is None else self._a.copy()
+
+    @property
+    def t_sample(self) -> float:
+        """The current interval's sampling instant t_j (NaN before the first call)."""
+        return self._t_sample
+
+    @property
+    def next_sample(self) -> float:
+        """When the next sampling instant is due (NaN before the first call)."""
+        return self._t_next
+
+    @property
+    def stretch(self) -> float:
+        """The current interval's stretch c_j (1 without limits; NaN before the first call)."""
+        return math.nan if self._frozen is None else self._frozen.stretch
 
     def __call__(self, x, t: float) -> np.ndarray:
         rt = self.runtime
         x, t = rt.state(x), _finite(t, "t")
-        if t < self.t0 or t < self._t_last:
+        tolerance = SAMPLE_TOLERANCE * self.epsilon
+        if t < self.t0 - tolerance or t < self._t_last:
             raise ArgumentError(f"t = {t:g} is before t0 = {self.t0:g} or before the previous "
                                 f"call (t = {self._t_last:g}); call reset() to start over")
         self._t_last = t
+        if self._frozen is None or t >= self._t_next - tolerance:
+            self._sample(x, t, tolerance)
         if rt.compiled:
             u = np.empty(rt.m)
             status = rt.c["controller_step"](self._state, address(x), t, address(u))
             if status:
                 raise rt.fault(status, t, x)
             return u
-        if self._a is None or t >= self._t_next:
-            j = math.floor((t - self.t0) / self.epsilon)
-            if self.t0 + (j + 1) * self.epsilon <= t:
-                j += 1
-            self._a = rt.coefficients(x, t, self.params, self.gamma)
-            self._t_next = self.t0 + (j + 1) * self.epsilon
-        return rt.call("control_law", self._a, t, self._p[:-1], self.epsilon).reshape(rt.m)
+        tau = (t - self._t_sample) / self._frozen.stretch
+        feedforward = rt._feedforward(self.t0 + self._j * self.epsilon + tau, self._p)
+        return self._frozen.controls(*_dithers(rt.kappa, tau, self.epsilon), feedforward)
+
+    def _sample(self, x: np.ndarray, t: float, tolerance: float) -> None:
+        """Start the interval due at t (C's controller_step does the same for itself)."""
+        rt, eps = self.runtime, self.epsilon
+        started = self._frozen is not None
+        elapsed = self._elapsed + self._frozen.stretch if started else 0.0
+        j = self._j + 1 if started else 0
+        skipped = math.floor((t - (self.t0 + elapsed * eps) + tolerance) / eps)
+        if skipped > 0:
+            elapsed, j = elapsed + skipped, j + skipped
+        a = rt.coefficients(x, t, self.params, self.gamma)  # raises where F is singular
+        frozen = _Frozen(rt, a, eps)
+        if np.any(np.isfinite(self.limits[:-1])):
+            bound = None
+            if rt.spec.feedforward:
+                points = self.t0 + j * eps + eps * np.arange(FEEDFORWARD_POINTS) \
+                    / (FEEDFORWARD_POINTS - 1)
+                bound = np.max(np.abs([rt._feedforward(point, self._p) for point in points]),
+                               axis=0)
+            frozen.limit(self.limits, bound)
+        self._frozen, self._a, self._j, self._elapsed = frozen, a, j, elapsed
+        self._t_sample = self.t0 + elapsed * eps
+        self._t_next = self.t0 + (elapsed + frozen.stretch) * eps
+
+
+#: Where the controller bounds the feedforward of an interval (C's GRADFLOW_FEEDFORWARD_POINTS).
+FEEDFORWARD_POINTS = 33

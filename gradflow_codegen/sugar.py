@@ -25,13 +25,14 @@ MAX_DISKS = 200
 
 
 def expand_potential_sugar(reader: Reader, data: dict, states: tuple[str, ...]):
-    """The potential expression and the :class:`Obstacles` of a model using the sugar."""
+    """The potential expression, the :class:`Obstacles` and the target (None for a plain
+    potential) of a model using the sugar."""
     obstacles = None
     if "obstacles" in data:
         obstacles = read_obstacles(reader, data["obstacles"], states)
     value = data["potential"]
     if not isinstance(value, dict):
-        return reader.expression(value, ("potential",)), obstacles
+        return reader.expression(value, ("potential",)), obstacles, None
     spec = reader.mapping(value, ("potential",), _KINDS)
     if len(spec) != 1:
         raise reader.fail(("potential",), "expected exactly one of 'navigation' or "
@@ -48,11 +49,11 @@ def expand_potential_sugar(reader: Reader, data: dict, states: tuple[str, ...]):
     K = reader.positive(body["K"], path + ("K",))
     x = [sympy.Symbol(name, real=True) for name in states]
     if kind == "artificial":
-        return artificial_potential(obstacles, x, target, K), obstacles
+        return artificial_potential(obstacles, x, target, K), obstacles, tuple(target)
     if K != int(K):
         raise reader.fail(path + ("K",), f"the navigation function needs a whole K, got "
                                          f"{body['K']!r}")
-    return navigation_function(obstacles, x, target, int(K)), obstacles
+    return navigation_function(obstacles, x, target, int(K)), obstacles, tuple(target)
 
 
 def read_obstacles(reader: Reader, value: object, states: tuple[str, ...]) -> Obstacles:

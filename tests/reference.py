@@ -6,7 +6,7 @@ import numpy as np
 import sympy
 from scipy.integrate import solve_ivp
 
-from gradflow_codegen.derive import EPSILON
+from gradflow_codegen.derive import EPSILON, PHASE
 
 
 class Reference:
@@ -21,7 +21,7 @@ class Reference:
         self._F = sympy.lambdify(args, d.F, modules="numpy", dummify=True)
         self._gradient = sympy.lambdify(args, d.gradient, modules="numpy", dummify=True)
         self._potential = sympy.lambdify(args, d.model.potential, modules="numpy", dummify=True)
-        self._law = sympy.lambdify([list(d.a), d.t, list(d.p), EPSILON], d.control_law,
+        self._law = sympy.lambdify([list(d.a), d.t, PHASE, list(d.p), EPSILON], d.control_law,
                                    modules="numpy", dummify=True)
         self._brackets = sympy.lambdify(args, d.brackets, modules="numpy", dummify=True)
 
@@ -48,9 +48,11 @@ class Reference:
     def coefficients(self, x, t, gamma, p=None):
         return np.linalg.solve(self.F(x, t, p), -gamma * self.gradient(x, t, p))
 
-    def law(self, a, t, epsilon, p=None):
+    def law(self, a, t, epsilon, p=None, t_sample=None):
+        """u^eps(a, t): the dithers' phase runs from t_sample (pi_eps), or from 0 (classical)."""
         p = self.params if p is None else p
-        return np.asarray(self._law(a, t, p, epsilon), dtype=float).reshape(self.m)
+        tau = t if t_sample is None else t - t_sample
+        return np.asarray(self._law(a, t, tau, p, epsilon), dtype=float).reshape(self.m)
 
     def pi_samples(self, x0, t0, intervals, epsilon, gamma, rtol=1e-10, atol=1e-12):
         """x(t_j) of the pi_eps-solution, integrated by DOP853 interval by interval."""
@@ -59,7 +61,8 @@ class Reference:
         for j in range(intervals):
             tj = t0 + j * epsilon
             a = self.coefficients(x, tj, gamma)
-            solution = solve_ivp(lambda t, y: self.fields(y, t) @ self.law(a, t, epsilon),
+            solution = solve_ivp(lambda t, y: self.fields(y, t) @ self.law(a, t, epsilon,
+                                                                           t_sample=tj),
                                  (tj, tj + epsilon), x, method="DOP853", rtol=rtol, atol=atol)
             x = solution.y[:, -1]
             samples.append(x)

@@ -48,15 +48,22 @@ def test_the_fallback_fails_with_the_compiled_loops_error_at_the_same_time(
 @pytest.mark.parametrize("model", ["unicycle_stabilize", "nonholonomic_integrator_3",
                                    "unicycle_track_kitty_feasible"])
 @pytest.mark.parametrize("mode", ["pi", "classical", "gradient"])
-def test_the_fallback_runs_the_compiled_loops_steps(model, mode, generated, monkeypatch):
+@pytest.mark.parametrize("limited", [False, True], ids=["unlimited", "limited"])
+def test_the_fallback_runs_the_compiled_loops_steps(model, mode, limited, generated,
+                                                    monkeypatch):
     package = generated(MODELS / f"{model}.yaml")
     fallback = fallback_of(package, monkeypatch)
     settings = dict(t0=0.3, t_final=0.3 + 12 * 0.1, epsilon=0.1, gamma=0.7, substeps=24)
+    if limited:  # a third of the unlimited peaks: the limits bind
+        peaks = np.max(np.abs(package.simulate(mode="pi", limits={}, **settings).u), axis=0)
+        settings["limits"] = dict(zip(package.CONTROLS, peaks / 3))
     compiled = package.simulate(mode=mode, **settings)
     python = fallback.simulate(mode=mode, **settings)
-    assert np.array_equal(python.t, compiled.t)
+    assert (compiled.stretch.max() > 1.5) == limited
+    assert_close(python.t, compiled.t, 1e-13, "times")
     assert_close(python.x, compiled.x, 1e-12, "states")
     assert_close(python.u, compiled.u, 1e-12, "controls")
+    assert_close(python.stretch, compiled.stretch, 1e-12, "stretch")
     X0 = np.asarray(package.SIMULATION["x0"]) + np.array([[0.0], [0.2]])
     batch = fallback.simulate_batch(X0, mode=mode, keep="samples", controls=False, **settings)
     assert batch.u is None

@@ -28,8 +28,8 @@ int main(void) {
     p[k] = (REAL)value;
   }
   if (scanf("%lf %lf %lf %d %d", &gamma, &eps, &t0, &m, &count) != 5) return 2;
-  if (API(_controller_init)(&a, p, (REAL)gamma, eps, t0)) return 3;
-  if (API(_controller_init)(&b, p, (REAL)gamma, eps, t0)) return 3;
+  if (API(_controller_init)(&a, p, (REAL)gamma, eps, t0, NULL)) return 3;
+  if (API(_controller_init)(&b, p, (REAL)gamma, eps, t0, NULL)) return 3;
   for (k = 0; k < count; ++k) {
     if (scanf("%lf", &t) != 1) return 2;
     for (i = 0; i < n; ++i) {

@@ -33,11 +33,12 @@ int main(void) {
     unicycle_stabilize_controller controller;
     if (!t || !x || !u) return 4;
     status = unicycle_stabilize_simulate(x0, t0, intervals, substeps, eps, gamma, p,
-                                         UNICYCLE_STABILIZE_MODE_PI,
-                                         UNICYCLE_STABILIZE_STORE_SAMPLES, t, x, u, fault);
+                                         NULL, UNICYCLE_STABILIZE_MODE_PI,
+                                         UNICYCLE_STABILIZE_STORE_SAMPLES, t, x, u, NULL, NULL,
+                                         NULL, fault);
     if (status != UNICYCLE_STABILIZE_OK) return 5;
     for (k = 0; k < rows; ++k) printf("x %.17g %.17g %.17g %.17g\n", t[k], x[3 * k], x[3 * k + 1], x[3 * k + 2]);
-    if (unicycle_stabilize_controller_init(&controller, p, gamma, eps, t0)) return 6;
+    if (unicycle_stabilize_controller_init(&controller, p, gamma, eps, t0, NULL)) return 6;
     for (k = 0; k + 1 < rows; ++k) {
       double control[2];
       if (unicycle_stabilize_controller_step(&controller, &x[3 * k], t[k], control)) return 7;

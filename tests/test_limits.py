@@ -1,0 +1,248 @@
+"""Actuator limits by local time scaling (DESIGN 1c): exact bounds, the same sampled path,
+faster than one global slow-down, and the sampling-instant bookkeeping of the controller."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gradflow_codegen import runtime
+from gradflow_codegen.errors import ModelError
+from gradflow_codegen.model import load_model
+
+from .conftest import MODELS, ROOT, assert_close
+from .reference import Reference
+
+UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"
+FEASIBLE = ROOT / "models" / "unicycle_track_kitty_feasible.yaml"
+
+
+def time_invariant(path: Path) -> bool:
+    model = load_model(str(path))
+    t = model.time_symbol
+    return not any(t in expr.free_symbols
+                   for expr in (model.potential, *model.feedforward,
+                                *(e for column in model.vector_fields for e in column)))
+
+
+INVARIANT = [path for path in MODELS if time_invariant(path)]
+
+
+def stage_controls(package, trajectory, substeps, epsilon):
+    """u at every RK4 stage of a limited pi run, rebuilt from the package's own functions:
+    on interval j the law frozen at t_j, on the nominal clock, divided by c_j."""
+    rows = []
+    tau = np.arange(2 * substeps + 1) * epsilon / (2 * substeps)
+    for j, (tj, c) in enumerate(zip(trajectory.t_samples[:-1], trajectory.stretch)):
+        a = package.coefficients(trajectory.x[j * substeps], tj)
+        theta = package.SIMULATION["t0"] + j * epsilon  # the schedule the law follows
+        rows += [package.control_law(a, theta + s, theta, epsilon) / c for s in tau]
+    return np.array(rows)
+
+
+def nominal_limits(package, fraction):
+    """Limits at a fraction of the unlimited run's largest |u_k|."""
+    peak = np.max(np.abs(package.simulate(limits={}).u), axis=0)
+    return {name: float(fraction * value) for name, value in zip(package.CONTROLS, peak)}
+
+
+@pytest.mark.parametrize("path", INVARIANT, ids=[path.stem for path in INVARIANT])
+def test_limits_hold_at_every_stage_and_keep_the_sampled_path(path, generated):
+    package = generated(path)
+    limits = nominal_limits(package, 0.3)
+    bound = np.array(list(limits.values()))
+    substeps, epsilon = package.SIMULATION["substeps"], package.EPSILON
+    limited = package.simulate(limits=limits)
+    stages = stage_controls(package, limited, substeps, epsilon)
+    assert np.all(np.abs(stages) <= bound * (1 + 1e-12)), "a stage exceeds its limit"
+    # the stored rows are the first stage of each step
+    J = len(limited.stretch)
+    m = len(package.CONTROLS)
+    assert_close(limited.u[:-1], stages.reshape(J, 2 * substeps + 1, m)[:, :-1:2]
+                 .reshape(-1, m), 1e-10, "stored controls")
+    assert limited.stretch.max() > 1.5, "the limits should bind"
+    nominal = package.simulate(limits={})
+    assert J < len(nominal.stretch) and np.all(nominal.stretch == 1)
+    assert_close(limited.x[::substeps], nominal.x[::substeps][:J + 1], 1e-9, "sampled states")
+    assert_close(np.diff(limited.t_samples), epsilon * limited.stretch, 1e-12, "schedule")
+
+
+def test_local_stretch_beats_one_global_slow_down(generated):
+    package = generated(UNICYCLE)
+    target = np.array([1.0, -1.0, np.pi])
+    limits = {"f1": 1.0, "f2": 3.0}
+
+    def reach(trajectory):
+        distance = np.linalg.norm(trajectory.x - target, axis=1)
+        assert distance[-1] < 0.05, "the run must reach the target"
+        return trajectory.t[np.argmax(distance < 0.05)]
+
+    local = package.simulate(t_final=60, limits=limits)
+    slow = float(local.stretch.max())  # the one factor that meets the limits on this path
+    globally = package.simulate(t_final=60 * slow, gamma=package.GAMMA / slow,
+                                epsilon=package.EPSILON * slow, limits={})
+    peak = np.max(np.abs(globally.u), axis=0)
+    assert np.all(peak <= np.array([1.0, 3.0]) * (1 + 1e-9))
+    assert reach(local) <= 0.6 * reach(globally)
+
+
+def test_the_slow_down_leaves_the_path_and_shrinks_the_controls(generated):
+    package = generated(UNICYCLE)
+    slow = 3.0
+    nominal = package.simulate(limits={})
+    slowed = package.simulate(t_final=package.SIMULATION["t_final"] * slow,
+                              gamma=package.GAMMA / slow, epsilon=package.EPSILON * slow,
+                              limits={})
+    assert_close(slowed.x, nominal.x, 1e-12, "path")
+    assert_close(slowed.u * slow, nominal.u, 1e-12, "controls")
+    assert_close(slowed.t, nominal.t * slow, 1e-12, "time")
+
+
+def test_time_varying_models_keep_the_bound_and_lag(generated):
+    package = generated(FEASIBLE)
+    limits = {"f1": 1.5, "f2": 4.0}
+    substeps, epsilon = package.SIMULATION["substeps"], package.EPSILON
+    limited = package.simulate(t_final=10, limits=limits)
+    stages = stage_controls(package, limited, substeps, epsilon)
+    assert np.all(np.abs(stages) <= np.array([1.5, 4.0]) * (1 + 1e-12))
+    assert limited.t[-1] >= 10 - 1e-9
+    # the schedule lags the model's clock by eps * sum(c_j - 1)
+    lag = limited.t_samples[-1] - (package.SIMULATION["t0"] + len(limited.stretch) * epsilon)
+    assert_close(lag, epsilon * np.sum(limited.stretch - 1), 1e-9, "lag")
+    classical = package.simulate(t_final=10, mode="classical", limits=limits)
+    assert np.all(np.abs(classical.u) <= np.array([1.5, 4.0]) * (1 + 1e-12))
+
+
+@pytest.mark.parametrize("mode", ["classical", "gradient"])
+def test_continuous_modes_run_the_dither_clock_slower(mode, generated):
+    package = generated(UNICYCLE)
+    limits = {"f1": 1.0, "f2": 3.0}
+    limited = package.simulate(t_final=40, mode=mode, limits=limits)
+    assert np.array_equal(limited.t, package.simulate(t_final=40, mode=mode, limits={}).t)
+    if mode == "classical":
+        assert np.all(np.abs(limited.u) <= np.array([1.0, 3.0]) * (1 + 1e-12))
+    assert limited.stretch.max() > 2
+    assert np.linalg.norm(limited.x[-1] - [1, -1, np.pi]) < 0.05
+
+
+def test_the_controller_honours_limits_like_the_loop(generated, monkeypatch):
+    package = generated(UNICYCLE)
+    limits = {"f1": 1.0, "f2": 3.0}
+    trajectory = package.simulate(t_final=5, limits=limits)
+    controller = package.SampledController(limits=limits)
+    for t, x, u in zip(trajectory.t[:-1], trajectory.x[:-1], trajectory.u[:-1]):
+        assert_close(controller(x, t), u, 1e-9, f"controller at t = {t}")
+    assert controller.stretch == trajectory.stretch[-1]
+    assert controller.t_sample == trajectory.t_samples[-2]
+    assert_close(controller.next_sample, trajectory.t_samples[-1], 1e-12)
+    assert_close(controller.a, package.coefficients(trajectory.x[-51], trajectory.t_samples[-2]),
+                 1e-12, "a")
+    monkeypatch.setenv("GRADFLOW_FORCE_FALLBACK", "1")
+    with pytest.warns(RuntimeWarning, match="serialized"):
+        fallback = runtime.Runtime(package._RUNTIME.spec, Path(package.__file__).parent)
+
+    class Python(runtime.SampledController):
+        runtime = fallback
+
+    python = Python(limits=limits)
+    for t, x, u in list(zip(trajectory.t, trajectory.x, trajectory.u))[:-1][:600]:
+        assert_close(python(x, t), u, 1e-9, f"Python controller at t = {t}")
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_controller_ticking_at_k_dt_samples_on_time(compiled, generated, monkeypatch):
+    package = generated(UNICYCLE)
+    if compiled:
+        controller = package.SampledController()
+    else:
+        monkeypatch.setenv("GRADFLOW_FORCE_FALLBACK", "1")
+        with pytest.warns(RuntimeWarning):
+            fallback = runtime.Runtime(package._RUNTIME.spec, Path(package.__file__).parent)
+
+        class Python(runtime.SampledController):
+            runtime = fallback
+
+        controller = Python()
+    late = 0
+    resampled_at = []
+    previous = None
+    for k in range(3000):  # 2 ms ticks; 12 of the 60 instants k * 0.002 are an ulp short
+        controller([0.1, 0.2, 0.3], k * 0.002)
+        if controller.t_sample != previous:
+            resampled_at.append(k)
+            previous = controller.t_sample
+        late += k % 50 == 0 and k * 0.002 < controller.t_sample
+    assert resampled_at == list(range(0, 3000, 50))
+    assert sum(k * 0.002 < (k // 50) * 0.1 for k in range(0, 3000, 50)) > 0, \
+        "the test must include ticks that fall an ulp short"
+    assert late > 0  # ... and those sampled anyway
+
+
+def test_control_law_is_the_frozen_law_with_its_phase_from_t_sample(generated, derived, rng):
+    package, reference = generated(FEASIBLE), Reference(derived(FEASIBLE))
+    for _ in range(10):
+        a, t_sample = rng.standard_normal(3), float(rng.uniform(0, 5))
+        t = t_sample + float(rng.uniform(0, 0.1))
+        assert_close(package.control_law(a, t, t_sample), reference.law(
+            a, t, package.EPSILON, t_sample=t_sample), 1e-12, "law")
+
+
+def test_batches_keep_one_clock_per_member(generated):
+    package = generated(UNICYCLE)
+    limits = {"f1": 1.0, "f2": 3.0}
+    X0 = np.array([[0.0, 0.0, 0.0], [0.8, -0.9, 3.0], [-1.0, 1.0, 0.5]])
+    batch = package.simulate_batch(X0, t_final=6, limits=limits, threads=2)
+    assert batch.t.shape == batch.x.shape[:2]
+    for b, x0 in enumerate(X0):
+        single = package.simulate(x0, t_final=6, limits=limits)
+        rows = len(single.t)
+        assert batch.intervals[b] == len(single.stretch)
+        assert np.array_equal(batch.t[b, :rows], single.t)
+        assert np.array_equal(batch.x[b, :rows], single.x)
+        assert np.all(np.isnan(batch.x[b, rows:]))
+    assert len(set(batch.intervals)) > 1
+
+
+def test_bad_limits_at_run_time(generated):
+    package = generated(UNICYCLE)
+    for limits, message in [({"f9": 1.0}, "unknown control 'f9'"), ({"f1": 0}, "positive"),
+                            ({"f1": -1}, "positive"), ({"f1": float("nan")}, "finite"),
+                            ([1, 2], "dict")]:
+        with pytest.raises(package.ArgumentError, match=message):
+            package.simulate(limits=limits)
+        with pytest.raises(package.ArgumentError, match=message):
+            package.SampledController(limits=limits)
+
+
+@pytest.mark.parametrize("limits, field, message", [
+    ("{f1: -1}", "controller.limits.f1", "positive"),
+    ("{f1: 0}", "controller.limits.f1", "positive"),
+    ("{f1: .inf}", "controller.limits.f1", "finite number"),
+    ("{f9: 1}", "controller.limits.f9", "one of the controls"),
+    ("[1, 2]", "controller.limits", "mapping"),
+])
+def test_bad_limits_in_the_model_file(limits, field, message, tmp_path):
+    text = UNICYCLE.read_text().replace("controller: {gamma: 1.0, epsilon: 0.1}",
+                                        f"controller: {{gamma: 1.0, epsilon: 0.1, limits: {limits}}}")
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(ModelError) as error:
+        load_model(str(path))
+    assert field in str(error.value) and message in str(error.value)
+
+
+def test_declared_limits_are_the_default(tmp_path, generated):
+    text = UNICYCLE.read_text().replace("controller: {gamma: 1.0, epsilon: 0.1}",
+                                        "controller: {gamma: 1.0, epsilon: 0.1, "
+                                        "limits: {f1: 1.0, f2: 2*1.5}}").replace(
+        "name: unicycle_stabilize", "name: unicycle_limited")
+    path = tmp_path / "unicycle_limited.yaml"
+    path.write_text(text)
+    package = generated(path)
+    assert package.LIMITS == {"f1": 1.0, "f2": 3.0}
+    trajectory = package.simulate()
+    assert np.all(np.abs(trajectory.u) <= np.array([1.0, 3.0]) * (1 + 1e-12))
+    assert trajectory.stretch.max() > 1
+    assert np.all(package.simulate(limits={}).stretch == 1)
