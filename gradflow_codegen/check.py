@@ -46,7 +46,36 @@ def check_text(derivation: Derivation) -> str:
     lines.append("rank condition: " + ("holds at every sample point" if not singular
                                        else f"FAILS at {len(singular)} of {len(where)} "
                                             "sample points"))
+    lines += angle_warnings(derivation)
     return "\n".join(lines)
+
+
+def angle_warnings(derivation: Derivation) -> list[str]:
+    """A warning per declared angle in which P is not 2 pi-periodic at the sample points
+    (a controller fed angles in another branch would then steer elsewhere)."""
+    model = derivation.model
+    if not model.angles:
+        return []
+    evaluate = sympy.lambdify([list(derivation.x), derivation.t, list(derivation.p)],
+                              model.potential, modules="numpy", dummify=True)
+    warnings = []
+    for name in model.angles:
+        k = model.states.index(name)
+        for point, time, params in sample_points(model):
+            shifted = np.array(point, dtype=float)
+            shifted[k] += 2 * np.pi
+            with np.errstate(all="ignore"):
+                here, there = float(evaluate(point, time, params)), \
+                    float(evaluate(shifted, time, params))
+            if np.isfinite(here) and not abs(there - here) <= 1e-9 * max(abs(here), 1.0):
+                warnings.append(
+                    f"warning: angles: P is not 2 pi-periodic in {name} (P changes by "
+                    f"{there - here:.4g} when {name} grows by 2 pi at x = "
+                    f"{np.array2string(np.asarray(point), precision=4)}): measured angles in "
+                    f"another branch steer elsewhere; write it with periodic terms, e.g. "
+                    f"2 - 2*cos({name} - {name}_target) instead of ({name} - {name}_target)**2")
+                break
+    return warnings
 
 
 def sampled_singular_values(derivation: Derivation):

@@ -47,10 +47,24 @@ def _parser(command: str | None) -> argparse.ArgumentParser:
         parser.add_argument("--epsilon", type=float)
         parser.add_argument("--gamma", type=float)
         parser.add_argument("--substeps", type=int)
+        parser.add_argument("--limit", action="append", default=[], metavar="CONTROL=U",
+                            help="bound |u_CONTROL| <= U by local time scaling (repeatable; "
+                                 "adds to or overrides the model's controller.limits)")
+        parser.add_argument("--no-limits", action="store_true",
+                            help="ignore the model's controller.limits")
+        parser.add_argument("--slow-down", type=float, dest="slow_down", metavar="C",
+                            help="run the whole controller C times slower (gamma/C, C eps, "
+                                 "C t_final): the same path, every control C times smaller")
+        parser.add_argument("--animate", metavar="F.gif",
+                            help="write an animation of the robot along its path")
         parser.add_argument("-o", "--outdir", default="build",
                             help="where the generated package is kept (default: build)")
     if command == "report":
         parser.add_argument("-o", "--output", help="write the Markdown here (default: stdout)")
+    if command == "check":
+        parser.add_argument("-o", "--outdir", default="build",
+                            help="where the package for the nominal run is kept "
+                                 "(default: build)")
     return parser
 
 
@@ -113,8 +127,27 @@ def _derivation(path: str):
 
 def _check(args) -> int:
     from .check import check_text
+    from .pipeline import generate_model, import_package
 
-    print(check_text(_derivation(args.model)))
+    derivation = _derivation(args.model)
+    print(check_text(derivation))
+    model = derivation.model
+    package = import_package(generate_model(model, args.outdir).path)
+    print(f"feasibility along the nominal pi_eps run (eps = {model.epsilon:g}, "
+          f"t_final = {model.t_final:g}):")
+    try:
+        nominal = package.simulate(limits={})
+    except package.SimulationError as error:
+        print(f"  the run fails: {error}")
+        return 0
+    for line in _feasibility(package, model, nominal, limits={}):
+        print(line)
+    if model.limits:
+        limited = package.simulate()
+        print(f"with the model's limits {dict(model.limits)}:")
+        for line in _feasibility(package, model, limited, limits=dict(model.limits),
+                                 unlimited=nominal):
+            print(line)
     return 0
 
 
@@ -164,15 +197,20 @@ def _simulate(args) -> int:
 
     start = time.perf_counter()
     model = _load(args.model)
+    settings = _run_settings(args, model)  # checked before anything is written
+    if args.animate and _position(model) is None:
+        raise UsageError("--animate needs the position states: declare obstacles.coordinates "
+                         "or plot: {position: [x, y]} in the model", file=args.model,
+                         field="--animate")
     result = generate_model(model, args.outdir)
     package = import_package(result.path)
     modes = ("pi", "classical", "gradient") if args.mode == "all" else (args.mode,)
-    trajectories = {}
+    trajectories, unlimited = {}, {}
     try:
         for mode in modes:
-            trajectories[mode] = package.simulate(mode=mode, t_final=args.t_final,
-                                                  epsilon=args.epsilon, gamma=args.gamma,
-                                                  substeps=args.substeps)
+            trajectories[mode] = package.simulate(mode=mode, **settings)
+            if settings["limits"]:
+                unlimited[mode] = package.simulate(mode=mode, **{**settings, "limits": {}})
     except package.ArgumentError as error:  # a bad option value; other errors are bugs
         raise UsageError(str(error), file=args.model, field="simulate") from None
     except package.SimulationError as error:
@@ -184,6 +222,9 @@ def _simulate(args) -> int:
         final = ", ".join(f"{s} = {v:.6g}" for s, v in zip(model.states, trajectory.x[-1]))
         print(f"{mode}: {len(trajectory.t)} points on [{trajectory.t[0]:g}, "
               f"{trajectory.t[-1]:g}]; final {final}; P = {potentials[mode][-1]:.6g}")
+        for line in _feasibility(package, model, trajectory, settings["limits"],
+                                 unlimited.get(mode), settings):
+            print(line)
     if args.csv:
         _write_csv(args.csv, model, trajectories, potentials)
         print(f"wrote {args.csv}")
@@ -193,8 +234,97 @@ def _simulate(args) -> int:
         plot(Curves(title=f"{model.name}", states=model.states, trajectories=trajectories,
                     potentials=potentials, obstacles=model.obstacles), args.plot)
         print(f"wrote {args.plot}")
+    if args.animate:
+        from .animate import animate
+
+        animate(model, trajectories[modes[0]], args.animate, position=_position(model))
+        print(f"wrote {args.animate}")
     print(f"done in {time.perf_counter() - start:.2f} s")
     return 0
+
+
+def _run_settings(args, model) -> dict:
+    """simulate's keyword arguments from the options, checked (exit 2 naming the option)."""
+    import math
+
+    def fail(option: str, message: str):
+        return UsageError(message, file=args.model, field=option)
+
+    limits = {} if args.no_limits else dict(model.limits)
+    for item in args.limit:
+        name, equals, text = item.partition("=")
+        if not equals or name not in model.controls:
+            raise fail("--limit", f"expected CONTROL=U with CONTROL one of "
+                                  f"{list(model.controls)}, got {item!r}")
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and value > 0):
+            raise fail("--limit", f"expected a positive number for {name}, got {text!r}")
+        limits[name] = value
+    settings = {"t_final": args.t_final, "epsilon": args.epsilon, "gamma": args.gamma,
+                "substeps": args.substeps, "limits": limits}
+    if args.slow_down is not None:
+        slow = args.slow_down
+        if not (math.isfinite(slow) and slow > 0):
+            raise fail("--slow-down", f"expected a positive number, got {slow:g}")
+        settings["t_final"] = (model.t_final if args.t_final is None else args.t_final) * slow
+        settings["epsilon"] = (model.epsilon if args.epsilon is None else args.epsilon) * slow
+        settings["gamma"] = (model.gamma if args.gamma is None else args.gamma) / slow
+    return settings
+
+
+def _feasibility(package, model, trajectory, limits, unlimited=None, settings=None):
+    """The lines that say what a run asks of the actuators and what limits cost in time."""
+    from .feasibility import control_statistics, format_statistics, reach_time, schedule_lag
+
+    settings = settings or {}
+    epsilon = settings.get("epsilon") or model.epsilon
+    substeps = settings.get("substeps") or model.substeps
+    lines = format_statistics(control_statistics(package, trajectory, substeps, epsilon,
+                                                 limits))
+    if trajectory.mode == "gradient":
+        return lines
+    if not limits:
+        lines.append("  no actuator limits: declare controller.limits or give "
+                     "--limit CONTROL=U")
+    reached = reach_time(package, trajectory)
+    if package.TARGET is not None:
+        text = "never" if reached != reached else f"at t = {reached:.4g}"
+        if unlimited is not None:
+            free = reach_time(package, unlimited)
+            text += " with the limits, " + ("never" if free != free else f"at t = {free:.4g}") \
+                + " without them"
+        lines.append(f"  within 0.05 of the target: {text}")
+    if limits and trajectory.mode == "pi":
+        stretched = int(sum(trajectory.stretch > 1))
+        lines.append(f"  limits stretched {stretched} of {len(trajectory.stretch)} intervals "
+                     f"(largest factor {trajectory.stretch.max(initial=1):.3g})")
+        if _time_varying(model):
+            lag = schedule_lag(trajectory, trajectory.t_samples[0], epsilon)
+            lines.append(f"  time-varying model: the controller's schedule lags the model's "
+                         f"clock by {lag:.4g} at t = {trajectory.t[-1]:.4g} (the limits cannot "
+                         "keep up with the reference there)")
+    return lines
+
+
+def _time_varying(model) -> bool:
+    t = model.time_symbol
+    expressions = [model.potential, *model.feedforward,
+                   *(e for column in model.vector_fields for e in column)]
+    return any(t in expr.free_symbols for expr in expressions)
+
+
+def _position(model):
+    """(x index, y index, heading index or None) for drawing the robot, or None."""
+    if model.plot is not None:
+        (first, second), heading = model.plot
+        return first, second, heading
+    if model.obstacles is not None and len(model.obstacles.coordinates) == 2:
+        first, second = model.obstacles.coordinates
+        return first, second, None
+    return None
 
 
 def _write_csv(path: str, model, trajectories, potentials) -> None:

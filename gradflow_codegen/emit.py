@@ -156,7 +156,7 @@ def render_sources(derivation: Derivation, functions: Functions) -> dict[str, by
         model_hash=model.hash, library=library_name(name), function_names=FUNCTION_NAMES,
         limits=dict(model.limits), angles=list(model.angles),
         target=None if model.target is None else list(model.target),
-        has_feedforward=values["has_feedforward"])
+        has_feedforward=values["has_feedforward"], angle_indices=tuple(values["angles"]))
     normalized = {"tool": f"gradflow-codegen {__version__}", "hash": model.hash,
                   "basis": basis.names(model.controls), "model": json.loads(model.normalized)}
     files = {
@@ -225,6 +225,8 @@ def _loop_values(derivation: Derivation, functions: Functions) -> dict:
         "s1": list(basis.fields), "j1": [j1 for j1, _ in basis.brackets],
         "j2": [j2 for _, j2 in basis.brackets], "kappa": list(basis.kappa),
         "has_feedforward": any(expr != 0 for expr in model.feedforward),
+        "angles": [model.states.index(name) for name in model.angles],
+        "angle_names": list(model.angles),
         **_work_sizes(simulation),
         **_work_sizes([functions[short] for short in CONTROLLER_FUNCTIONS], "controller_"),
     }

@@ -32,6 +32,12 @@ MAX_SYMBOLIC_EXPONENT = 100
 #: Largest magnitude a constant may reach (the largest finite double).
 MAX_MAGNITUDE = 1.7976931348623157e308
 
+def wrap(angle: sympy.Expr) -> sympy.Expr:
+    """An angle wrapped to (-pi, pi] (up to rounding at +-pi): atan2(sin a, cos a), smooth
+    with derivative 1 away from the cut, so gradients stay exact."""
+    return sympy.atan2(sympy.sin(angle), sympy.cos(angle))
+
+
 #: Function name -> (sympy constructor, number of arguments; None: two or more).
 FUNCTIONS: dict[str, tuple[object, int | None]] = {
     "sin": (sympy.sin, 1), "cos": (sympy.cos, 1), "tan": (sympy.tan, 1),
@@ -41,6 +47,7 @@ FUNCTIONS: dict[str, tuple[object, int | None]] = {
     "exp": (sympy.exp, 1), "log": (sympy.log, 1), "sqrt": (sympy.sqrt, 1),
     "Abs": (sympy.Abs, 1), "abs": (sympy.Abs, 1), "sign": (sympy.sign, 1),
     "min": (sympy.Min, None), "max": (sympy.Max, None),
+    "wrap": (wrap, 1),
 }
 CONSTANTS: dict[str, sympy.Expr] = {"pi": sympy.pi, "E": sympy.E}
 #: Names a model may not declare: they already mean something in expressions.

@@ -189,6 +189,7 @@ class Spec:
     functions: tuple     # the short names of the CasADi functions
     library: str         # the file name of the compiled library
     limits: dict = field(default_factory=dict)   # control name -> U
+    angles: tuple = ()                           # the 2 pi-periodic states, as indices
     feedforward: bool = False                    # whether the model has a feedforward
 
 
@@ -755,7 +756,8 @@ class SampledController:
     limits t_j = t0 + j eps; under ``limits`` (default :data:`LIMITS`) interval j lasts c_j eps
     and every control is divided by c_j (DESIGN 1c). Time must not go backwards: call
     ``reset()`` to start over. ``a``, ``t_sample``, ``next_sample`` and ``stretch`` describe
-    the current interval. The same controller exists in the generated C
+    the current interval. Angles (:data:`ANGLES`) may be measured in any branch (atan2's
+    (-pi, pi]): each call unwraps them against the previous call. The same controller exists in the generated C
     (``<name>_controller_step``) for firmware.
     """
 
@@ -785,7 +787,7 @@ class SampledController:
             self.runtime.c["controller_reset"](self._state)
         self._frozen, self._a, self._j, self._elapsed = None, None, 0, 0.0
         self._t_sample = self._t_next = math.nan
-        self._t_last = -math.inf
+        self._t_last, self._last = -math.inf, None
 
     @property
     def a(self) -> np.ndarray | None:
@@ -815,6 +817,7 @@ class SampledController:
             raise ArgumentError(f"t = {t:g} is before t0 = {self.t0:g} or before the previous "
                                 f"call (t = {self._t_last:g}); call reset() to start over")
         self._t_last = t
+        x = self._unwrap(x)
         if self._frozen is None or t >= self._t_next - tolerance:
             self._sample(x, t, tolerance)
         if rt.compiled:
@@ -826,6 +829,16 @@ class SampledController:
         tau = (t - self._t_sample) / self._frozen.stretch
         feedforward = rt._feedforward(self.t0 + self._j * self.epsilon + tau, self._p)
         return self._frozen.controls(*_dithers(rt.kappa, tau, self.epsilon), feedforward)
+
+    def _unwrap(self, x: np.ndarray) -> np.ndarray:
+        """The angles of x moved to the branch nearest the previous call's (C's unwrap)."""
+        angles = list(self.runtime.spec.angles)
+        if angles and self._last is not None:
+            x = x.copy()
+            x[angles] += 2 * math.pi * np.floor((self._last[angles] - x[angles])
+                                                / (2 * math.pi) + 0.5)
+        self._last = x
+        return x
 
     def _sample(self, x: np.ndarray, t: float, tolerance: float) -> None:
         """Start the interval due at t (C's controller_step does the same for itself)."""

@@ -16,9 +16,10 @@ from .conftest import MODEL_IDS, MODELS, PYTHON, ROOT, clean_env
 @pytest.mark.parametrize("path", MODELS, ids=MODEL_IDS)
 def test_every_shipped_model_checks_reports_generates_simulates_and_plots(path, tmp_path,
                                                                           capsys):
-    assert main(["check", str(path)]) == 0
+    assert main(["check", str(path), "-o", str(tmp_path / "out")]) == 0
     check = capsys.readouterr().out
     assert "rank condition: holds" in check and "basis" in check
+    assert "feasibility along the nominal pi_eps run" in check and "max |u|" in check
     report = tmp_path / "report.md"
     assert main(["report", str(path), "-o", str(report)]) == 0
     text = report.read_text()
@@ -137,3 +138,89 @@ def test_the_package_exports_the_pipeline():
     assert isinstance(derive(model), gradflow_codegen.Derivation)
     functions = gradflow_codegen.build_functions(derive(model))
     assert "step_pi" in functions.by_name
+
+
+DIFFDRIVE = ROOT / "models" / "diffdrive.yaml"
+
+
+@pytest.mark.parametrize("options, field, message", [
+    (["--limit", "f9=1"], "--limit", "CONTROL=U with CONTROL one of"),
+    (["--limit", "v=0"], "--limit", "positive number"),
+    (["--limit", "v=-2"], "--limit", "positive number"),
+    (["--limit", "v=nan"], "--limit", "positive number"),
+    (["--limit", "v"], "--limit", "CONTROL=U"),
+    (["--slow-down", "0"], "--slow-down", "positive number"),
+    (["--slow-down", "-1"], "--slow-down", "positive number"),
+    (["--slow-down", "inf"], "--slow-down", "positive number"),
+])
+def test_bad_run_options_exit_2_and_write_nothing(options, field, message, tmp_path, capsys):
+    out = tmp_path / "out"
+    status = main(["simulate", str(DIFFDRIVE), "-o", str(out), *options])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1
+    assert "diffdrive.yaml" in err[0] and field in err[0] and message in err[0], err[0]
+    assert not out.exists()
+
+
+def test_animate_needs_position_states(tmp_path, capsys):
+    path = ROOT / "models" / "nonholonomic_integrator_3.yaml"
+    status = main(["simulate", str(path), "-o", str(tmp_path / "out"), "--animate",
+                   str(tmp_path / "a.gif")])
+    assert status == 2 and "--animate" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists() and not (tmp_path / "a.gif").exists()
+
+
+def test_limits_on_the_command_line_report_their_cost_in_time(tmp_path, capsys):
+    path = ROOT / "models" / "unicycle_stabilize.yaml"
+    text = path.read_text().replace("name: unicycle_stabilize",
+                                    "name: unicycle_target\ntarget: [1, -1, pi]")
+    model = tmp_path / "unicycle_target.yaml"
+    model.write_text(text)
+    assert main(["simulate", str(model), "-o", str(tmp_path / "out"), "--t-final", "30",
+                 "--limit", "f1=1", "--limit", "f2=3"]) == 0
+    out = capsys.readouterr().out
+    assert "f1: max |u| 1 (limit 1)" in out
+    assert "with the limits" in out and "without them" in out
+    assert "limits stretched" in out
+    assert main(["simulate", str(model), "-o", str(tmp_path / "out"), "--t-final", "30"]) == 0
+    assert "no actuator limits" in capsys.readouterr().out
+
+
+def test_time_varying_models_say_how_far_the_schedule_lags(tmp_path, capsys):
+    path = ROOT / "models" / "unicycle_track_kitty_feasible.yaml"
+    assert main(["simulate", str(path), "-o", str(tmp_path / "out"), "--t-final", "6",
+                 "--limit", "f1=0.3"]) == 0
+    out = capsys.readouterr().out
+    assert "the controller's schedule lags the model's clock by" in out
+
+
+def test_slow_down_runs_the_same_path_with_smaller_controls(tmp_path, capsys):
+    nominal, slowed = tmp_path / "nominal.csv", tmp_path / "slowed.csv"
+    common = ["simulate", str(DIFFDRIVE), "-o", str(tmp_path / "out"), "--no-limits",
+              "--t-final", "4"]
+    assert main([*common, "--csv", str(nominal)]) == 0
+    assert main([*common, "--slow-down", "2.5", "--csv", str(slowed)]) == 0
+    capsys.readouterr()
+
+    def table(path):
+        with open(path) as handle:
+            rows = list(csv.reader(handle))
+        return [[float(v) for v in row[1:]] for row in rows[1:]]
+
+    import numpy as np
+    a, b = np.array(table(nominal)), np.array(table(slowed))
+    assert a.shape == b.shape
+    assert np.max(np.abs(b[:, 1:4] - a[:, 1:4])) <= 1e-12 * max(1, np.max(np.abs(a[:, 1:4])))
+    assert np.max(np.abs(2.5 * b[:, 4:6] - a[:, 4:6])) <= 1e-12 * np.max(np.abs(a[:, 4:6]))
+    assert np.max(np.abs(b[:, 0] - 2.5 * a[:, 0])) <= 1e-12 * 10
+
+
+def test_animate_writes_a_gif_with_the_robot(tmp_path, capsys):
+    gif = tmp_path / "robot.gif"
+    assert main(["simulate", str(DIFFDRIVE), "-o", str(tmp_path / "out"), "--t-final", "3",
+                 "--animate", str(gif)]) == 0
+    assert f"wrote {gif}" in capsys.readouterr().out
+    from PIL import Image
+
+    with Image.open(gif) as image:
+        assert image.format == "GIF" and image.n_frames > 50

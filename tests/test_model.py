@@ -154,6 +154,18 @@ BAD_MODELS = [
      "3 arguments"),
     ("keyword-argument", variant((("potential",), "sin(x=x1)")), r"potential",
      "keyword arguments"),
+    ("negative-limit", variant((("controller", "limits"), {"f1": -1})),
+     r"controller\.limits\.f1", "positive"),
+    ("limit-of-unknown-control", variant((("controller", "limits"), {"f9": 1})),
+     r"controller\.limits\.f9", "one of the controls"),
+    ("angle-not-a-state", variant((("angles",), ["xs1"])), r"angles\[0\]", "one of the states"),
+    ("target-too-short", variant((("target",), [1, 2])), r"target", "expected 3 numbers"),
+    ("target-not-constant", variant((("target",), [1, 2, "x1"])), r"target\[2\]",
+     "undeclared name"),
+    ("plot-one-coordinate", variant((("plot",), {"position": ["x1"]})), r"plot\.position",
+     "expected 2 state names"),
+    ("plot-heading-unknown", variant((("plot",), {"position": ["x1", "x2"], "heading": "q"})),
+     r"plot\.heading", "one of the states"),
 ]
 
 
