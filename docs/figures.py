@@ -97,8 +97,8 @@ def figure(outdir: Path, name, modes, reference, target, bound, bound_label, tit
         ok = np.all(np.linalg.norm(samples, axis=1)[ts >= 0.1] <= bound(ts[ts >= 0.1], d0))
         line += f" pi_eps under the bound at every sampling instant: {ok};"
     else:
-        curves.potentials = {mode: np.array([package.potential(x, t) for t, x in
-                                             zip(tr.t, tr.x)]) for mode, tr in trajectories.items()}
+        curves.potentials = {mode: package.potential(tr.x, tr.t)
+                             for mode, tr in trajectories.items()}
     if model.obstacles is not None:
         for mode, tr in trajectories.items():
             clearance = model.obstacles.clearances(tr.x[:, list(model.obstacles.coordinates)])

@@ -191,8 +191,6 @@ def _print_generated(model, result, seconds: float) -> None:
 
 
 def _simulate(args) -> int:
-    import numpy as np
-
     from .pipeline import generate_model, import_package
 
     start = time.perf_counter()
@@ -216,8 +214,7 @@ def _simulate(args) -> int:
     except package.SimulationError as error:
         raise ModelError(f"simulation failed ({mode}): {error}", file=args.model,
                          field="simulation") from None
-    potentials = {mode: np.array([package.potential(x, t) for t, x in zip(tr.t, tr.x)])
-                  for mode, tr in trajectories.items()}
+    potentials = {mode: package.potential(tr.x, tr.t) for mode, tr in trajectories.items()}
     for mode, trajectory in trajectories.items():
         final = ", ".join(f"{s} = {v:.6g}" for s, v in zip(model.states, trajectory.x[-1]))
         print(f"{mode}: {len(trajectory.t)} points on [{trajectory.t[0]:g}, "

@@ -250,6 +250,7 @@ class Runtime:
         self.c = self._load_library()
         self.compiled = self.c is not None
         self.functions = self._load_functions(folder)
+        self._maps: dict = {}  # (function, N) -> its CasADi map over N points
 
     # -- loading ---------------------------------------------------------------------------
 
@@ -315,39 +316,89 @@ class Runtime:
                                f"(state {described})", time=time, state=state)
 
     # -- the model's functions -------------------------------------------------------------
+    #
+    # Each takes one state (n,) and a time, or a stack of states (N, n) with one time or N
+    # times (N,), and then returns the stacked result (N, ...) through CasADi's map.
+
+    def points(self, x, t, name: str = "x"):
+        """(states, times, stacked): one state (n,) and a float, or (N, n) and (N,)."""
+        try:
+            array = np.ascontiguousarray(x, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ArgumentError(f"{name} must be {self.n} numbers or a stack (N, {self.n}), "
+                                f"got {x!r}") from None
+        if array.ndim < 2:
+            return self.state(array, name), _finite(t, "t"), False
+        if array.ndim != 2 or array.shape[1] != self.n or not len(array):
+            raise ArgumentError(f"a stack of {name} must have shape (N, {self.n}), got "
+                                f"{array.shape}")
+        if not np.all(np.isfinite(array)):
+            raise ArgumentError(f"{name} must hold finite numbers")
+        try:
+            times = np.broadcast_to(np.asarray(t, dtype=np.float64), (len(array),)).copy()
+        except (TypeError, ValueError):
+            raise ArgumentError(f"t must be one number or {len(array)} numbers (one per "
+                                f"state), got shape {np.shape(t)}") from None
+        if not np.all(np.isfinite(times)):
+            raise ArgumentError("t must hold finite numbers")
+        return array, times, True
+
+    def _mapped(self, short: str, count: int):
+        key = (short, count)
+        if key not in self._maps:
+            if len(self._maps) > 64:
+                self._maps.clear()
+            self._maps[key] = self.functions[short].map(count)
+        return self._maps[key]
+
+    def evaluate(self, short: str, x, t, p: np.ndarray, shape: tuple, name: str = "x",
+                 *extra) -> np.ndarray:
+        """A model function at one point (result ``shape``) or a stack (N, *shape)."""
+        x, t, stacked = self.points(x, t, name)
+        if not stacked:
+            return self.call(short, x, t, p, *extra).reshape(shape)
+        count = len(x)
+        out = np.asarray(self._mapped(short, count)(x.T, t[None, :], p, *extra),
+                         dtype=np.float64)
+        rows = shape[0] if shape else 1
+        return out.reshape(rows, count, -1).transpose(1, 0, 2).reshape((count, *shape))
 
     def vector_fields(self, x, t: float = 0.0, params: dict | None = None) -> np.ndarray:
         """The fields as an array (n, m): column k is f_k(x, t)."""
-        return self.call("vector_fields", self.state(x), t,
-                         self.params(params)[:-1]).reshape(self.n, self.m)
+        return self.evaluate("vector_fields", x, t, self.params(params)[:-1], (self.n, self.m))
 
     def brackets(self, x, t: float = 0.0, params: dict | None = None) -> np.ndarray:
         """The basis brackets [f_j1, f_j2](x, t) as an array (n, |S2|), in BASIS order."""
-        return self.call("brackets", self.state(x), t,
-                         self.params(params)[:-1]).reshape(self.n, self.nb)
+        return self.evaluate("brackets", x, t, self.params(params)[:-1], (self.n, self.nb))
 
     def F(self, x, t: float = 0.0, params: dict | None = None) -> np.ndarray:
         """F(x, t) = (f_i, i in S1 | [f_j1, f_j2], (j1, j2) in S2), an array (n, n)."""
-        return self.call("F", self.state(x), t, self.params(params)[:-1]).reshape(self.n, self.n)
+        return self.evaluate("F", x, t, self.params(params)[:-1], (self.n, self.n))
 
-    def potential(self, x, t: float = 0.0, params: dict | None = None) -> float:
-        """P(x, t)."""
-        return float(self.call("potential", self.state(x), t,
-                               self.params(params)[:-1]).reshape(()))
+    def potential(self, x, t: float = 0.0, params: dict | None = None):
+        """P(x, t): a float, or an array (N,) for a stack."""
+        value = self.evaluate("potential", x, t, self.params(params)[:-1], ())
+        return float(value) if value.ndim == 0 else value
 
     def gradient(self, x, t: float = 0.0, params: dict | None = None) -> np.ndarray:
         """grad_x P(x, t), an array (n,)."""
-        return self.call("gradient", self.state(x), t, self.params(params)[:-1]).reshape(self.n)
+        return self.evaluate("gradient", x, t, self.params(params)[:-1], (self.n,))
 
     def coefficients(self, x, t: float = 0.0, params: dict | None = None,
                      gamma: float | None = None) -> np.ndarray:
         """a(x, t) = -gamma F(x, t)^-1 grad_x P(x, t), one entry per column of F (paper eq. (5)).
 
-        Raises SimulationError where F is singular or ill-conditioned.
+        Raises SimulationError where F is singular or ill-conditioned (for a stack: at the
+        first such row).
         """
-        x, p = self.state(x), self.params(params)
+        x, t, stacked = self.points(x, t)
+        p = self.params(params)
         gamma = _positive(gamma, self.spec.gamma, "gamma")
-        t = _finite(t, "t")
+        if not stacked:
+            return self._coefficients(x, t, p, gamma)
+        return np.array([self._coefficients(row, time, p, gamma) for row, time in zip(x, t)])
+
+    def _coefficients(self, x: np.ndarray, t: float, p: np.ndarray, gamma: float):
         if self.compiled:
             a = np.empty(self.n)
             status = self.c["coefficients_checked"](address(x), t, address(p), gamma,
@@ -361,22 +412,34 @@ class Runtime:
     def control(self, x, t: float = 0.0, params: dict | None = None,
                 gamma: float | None = None, epsilon: float | None = None) -> np.ndarray:
         """The classical feedback u^eps(a(x, t), t), an array (m,) (paper eqs. (4), (6))."""
-        p = self.params(params)
         epsilon = _positive(epsilon, self.spec.epsilon, "epsilon")
         a = self.coefficients(x, t, params, gamma)  # raises where F is singular
-        t = _finite(t, "t")
-        return self.call("control_law", a, t, t, p[:-1], epsilon).reshape(self.m)
+        _, t, _ = self.points(x, t)
+        return self._law(a, t, t, self.params(params), epsilon)
 
     def control_law(self, a, t: float, t_sample: float, epsilon: float | None = None,
                     params: dict | None = None) -> np.ndarray:
         """u^eps(a, t) with a frozen at the sampling instant ``t_sample`` (the dithers' phase
         runs from it), an array (m,): the law a user integrating pi_eps in their own solver
-        needs. ``a`` has one entry per column of F, as :func:`coefficients` returns it."""
-        a = self.state(a, "a")
-        p = self.params(params)
+        needs. ``a`` has one entry per column of F, as :func:`coefficients` returns it; a
+        stack (N, n) with times (N,) gives (N, m)."""
+        a, t, stacked = self.points(a, t, "a")
         epsilon = _positive(epsilon, self.spec.epsilon, "epsilon")
-        t, t_sample = _finite(t, "t"), _finite(t_sample, "t_sample")
-        return self.call("control_law", a, t, t - t_sample, p[:-1], epsilon).reshape(self.m)
+        if stacked:
+            t_sample = np.broadcast_to(np.asarray(t_sample, dtype=np.float64), t.shape)
+            if not np.all(np.isfinite(t_sample)):
+                raise ArgumentError("t_sample must hold finite numbers")
+        else:
+            t_sample = _finite(t_sample, "t_sample")
+        return self._law(a, t, t - t_sample, self.params(params), epsilon)
+
+    def _law(self, a, t, tau, p: np.ndarray, epsilon: float) -> np.ndarray:
+        """control_law at checked arguments (one point, or a stack with times (N,))."""
+        if np.ndim(a) == 1:
+            return self.call("control_law", a, t, tau, p[:-1], epsilon).reshape(self.m)
+        out = np.asarray(self._mapped("control_law", len(a))(
+            a.T, np.asarray(t)[None, :], np.asarray(tau)[None, :], p[:-1], epsilon))
+        return out.T.copy()
 
     def limits(self, limits) -> np.ndarray:
         """The bound per control (inf for none) and one padding entry, from ``limits`` (a

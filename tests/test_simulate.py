@@ -203,3 +203,27 @@ def test_overflowing_potential_is_reported_with_time_state_and_members(generated
     assert_close(info.value.state, [8.0, 0, 0], 1e-12, "fault state")
     fine = package.simulate_batch(X0[[0, 2]], t_final=0.5)
     assert np.all(np.isfinite(fine.x))
+
+
+@pytest.mark.parametrize("path", [UNICYCLE, VARYING, ROOT / "models" / "nonholonomic_integrator_3.yaml"],
+                         ids=["unicycle", "time-varying", "n6"])
+def test_every_model_function_takes_a_stack_of_states(path, generated, rng):
+    package = generated(path)
+    n = len(package.STATES)
+    X = np.asarray(package.SIMULATION["x0"]) + 0.3 * rng.standard_normal((7, n))
+    T = rng.uniform(0, 2, 7)
+    for name in ("vector_fields", "brackets", "F", "potential", "gradient", "coefficients",
+                 "control"):
+        function = getattr(package, name)
+        stacked = function(X, T)
+        assert stacked.shape[0] == 7
+        assert_close(stacked, np.array([function(x, t) for x, t in zip(X, T)]), 1e-13, name)
+        assert_close(function(X, 0.5), np.array([function(x, 0.5) for x in X]), 1e-13, name)
+    A = package.coefficients(X, T)
+    law = package.control_law(A, T + 0.03, T)
+    assert_close(law, np.array([package.control_law(a, t + 0.03, t) for a, t in zip(A, T)]),
+                 1e-13, "control_law")
+    with pytest.raises(package.ArgumentError, match="one number or 7 numbers"):
+        package.potential(X, np.zeros(3))
+    with pytest.raises(package.ArgumentError, match=r"shape \(N, "):
+        package.potential(np.zeros((7, n + 1)))
