@@ -697,20 +697,46 @@ class _Loop:
         ydot[:-1] = rt.call("field_action", y[:-1], t, self.p, u).reshape(-1)
         return OK, ydot, u, stretch
 
-    def rk4_step(self, y, t):
-        """(status, next y, u at t, stretch at t), as C's rk4_step."""
-        h = self.run.h
-        status, k1, u, stretch = self.rhs(y, t)
-        k2 = k3 = k4 = None
-        if not status:
-            status, k2, _, _ = self.rhs(y + 0.5 * h * k1, t + 0.5 * h)
-        if not status:
-            status, k3, _, _ = self.rhs(y + 0.5 * h * k2, t + 0.5 * h)
-        if not status:
-            status, k4, _, _ = self.rhs(y + h * k3, t + h)
+    def dopri_attempt(self, y, t, dt, k0):
+        """(status, next, (k, u, stretch) at the end, error): C's dopri_attempt."""
+        k = [k0]
+        for i in range(1, 6):
+            stage = y + dt * sum(DP_A[i][j] * k[j] for j in range(i))
+            status, slope, _, _ = self.rhs(stage, t + DP_C[i] * dt)
+            if status:
+                return status, None, None, None
+            k.append(slope)
+        following = y + dt * sum(DP_B[j] * k[j] for j in range(6))
+        status, k_end, u_end, c_end = self.rhs(following, t + dt)
         if status:
             return status, None, None, None
-        return OK, y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), u, stretch
+        k.append(k_end)
+        estimate = np.abs(dt * sum(DP_E[j] * k[j] for j in range(7)))
+        scale = CLASSICAL_ATOL + CLASSICAL_RTOL * np.maximum(np.abs(y), np.abs(following))
+        ratios = estimate / scale
+        error = math.nan if np.any(np.isnan(ratios)) else float(np.max(ratios))
+        return OK, following, (k_end, u_end, c_end), error
+
+    def continuous_step(self, y, t, slope):
+        """(status, y at t + h, slope there): C's continuous_step (error-controlled
+        Dormand-Prince 5(4) sub-steps through one grid step)."""
+        h = self.run.h
+        done, dt, last, now = 0.0, h, False, y
+        while not last:
+            last = dt >= h - done
+            if last:
+                dt = h - done
+            status, trial, end, error = self.dopri_attempt(now, t + done, dt, slope[0])
+            if status:
+                return status, None, None
+            factor = 0.9 * error ** -0.2 if error > 0.0 else 5.0
+            factor = min(factor, 5.0) if factor >= 0.2 else 0.2
+            if error <= 1.0 or dt <= SMALLEST_SUBSTEP * h:
+                done, now, slope = done + dt, trial, end
+            else:
+                last = False
+            dt *= factor
+        return OK, now, slope
 
     def integrate(self, x0, t_out, x_out, u_out, fault, t_samples, stretch, used) -> int:
         """Fill the outputs as the C loop does; returns its status (fault: time, state)."""
@@ -767,35 +793,34 @@ class _Loop:
         y, row = np.append(np.asarray(x0, dtype=np.float64), run.t0), 0
         t_end = run.t0 + run.intervals * run.epsilon
         fused = run.mode == "gradient" and not run.limited
-        c = 1.0
+        slope = (None, np.full(rt.m, np.nan), 1.0)
+        if not fused:
+            status, k, u, c = self.rhs(y, run.t0)
+            if status:
+                return _failed(fault, status, run.t0, y[:-1])
+            slope = (k, u, c)
         for j in range(run.intervals):
             tj = run.t0 + j * run.epsilon
             for s in range(run.substeps):
                 t = tj + s * h
+                if s == 0:
+                    t_samples[j], stretch[j] = t, slope[2]
+                if self.keeps(s):
+                    t_out[row], x_out[row], u_out[row] = t, y[:-1], slope[1]
+                    row += 1
                 if fused:
+                    status = OK
                     following = np.append(rt.call("step_gradient", y[:-1], t, h, self.p,
                                                   run.gamma).reshape(-1), t + h)
-                    status, u = OK, np.full(rt.m, np.nan)
                 else:
-                    status, following, u, c = self.rk4_step(y, t)
+                    status, following, slope = self.continuous_step(y, t, slope)
                 if status:
                     return _failed(fault, status, t, y[:-1])
-                if s == 0:
-                    t_samples[j], stretch[j] = t, c
-                if self.keeps(s):
-                    t_out[row], x_out[row], u_out[row] = t, y[:-1], u
-                    row += 1
                 if not np.all(np.isfinite(following[:-1])):
                     return _failed(fault, NONFINITE, t + h, y[:-1])
                 y = following
-        if fused:
-            u = np.full(rt.m, np.nan)
-        else:
-            status, _, u, _ = self.rhs(y, t_end)
-            if status:
-                return _failed(fault, status, t_end, y[:-1])
         row = 0 if run.keep == "final" else row
-        t_out[row], x_out[row], u_out[row] = t_end, y[:-1], u
+        t_out[row], x_out[row], u_out[row] = t_end, y[:-1], slope[1]
         t_samples[run.intervals], used[0] = t_end, run.intervals
         return OK
 
@@ -803,6 +828,18 @@ class _Loop:
 def _failed(fault: np.ndarray, status: int, t: float, state) -> int:
     fault[0], fault[1:] = t, state
     return status
+
+
+#: The classical solution's error control (C's CLASSICAL_RTOL, CLASSICAL_ATOL,
+#: SMALLEST_SUBSTEP) and the Dormand-Prince 5(4) tableau.
+CLASSICAL_RTOL, CLASSICAL_ATOL, SMALLEST_SUBSTEP = 1e-11, 1e-13, 1e-9
+DP_C = (0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0)
+DP_A = ((), (0.2,), (3.0 / 40.0, 9.0 / 40.0), (44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0),
+        (19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0),
+        (9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0))
+DP_B = (35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0)
+DP_E = (71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0,
+        22.0 / 525.0, -1.0 / 40.0)
 
 
 #: How far before a sampling instant a call still samples, in units of eps (a controller

@@ -59,16 +59,19 @@ def test_the_fallback_runs_the_compiled_loops_steps(model, mode, limited, genera
         settings["limits"] = dict(zip(package.CONTROLS, peaks / 3))
     compiled = package.simulate(mode=mode, **settings)
     python = fallback.simulate(mode=mode, **settings)
+    # the error-controlled sub-steps of the continuous modes may choose differently where
+    # rounding puts an error estimate at its threshold: they agree to their tolerance there
+    tolerance = 1e-12 if mode == "pi" or not (limited or mode == "classical") else 1e-9
     assert (compiled.stretch.max() > 1.5) == limited
     assert_close(python.t, compiled.t, 1e-13, "times")
-    assert_close(python.x, compiled.x, 1e-12, "states")
-    assert_close(python.u, compiled.u, 1e-12, "controls")
-    assert_close(python.stretch, compiled.stretch, 1e-12, "stretch")
+    assert_close(python.x, compiled.x, tolerance, "states")
+    assert_close(python.u, compiled.u, tolerance, "controls")
+    assert_close(python.stretch, compiled.stretch, tolerance, "stretch")
     X0 = np.asarray(package.SIMULATION["x0"]) + np.array([[0.0], [0.2]])
     batch = fallback.simulate_batch(X0, mode=mode, keep="samples", controls=False, **settings)
     assert batch.u is None
     assert_close(batch.x, package.simulate_batch(X0, mode=mode, keep="samples", **settings).x,
-                 1e-12, "batch states")
+                 tolerance, "batch states")
 
 
 def test_the_fallback_controller_and_coefficients_agree(generated, monkeypatch, rng):

@@ -6,6 +6,7 @@ import warnings
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 from .conftest import MODEL_IDS, MODELS, ROOT, assert_close
 from .reference import Reference
@@ -69,25 +70,27 @@ def test_gradient_mode_is_fourth_order(generated, derived):
     assert all(3.6 <= order <= 4.4 for order in observed_order(errors)), errors
 
 
-@pytest.mark.parametrize("path, x0, horizon", [
-    (VARYING, [0.0, 0.0, 0.0], 1.0),
-    (UNICYCLE, [0.0, 0.5, 0.3], 0.2),
-], ids=["time-varying", "unicycle"])
-def test_classical_mode_is_fourth_order(path, x0, horizon, generated, derived):
+@pytest.mark.parametrize("path, crosses", [(VARYING, False), (UNICYCLE, True)],
+                         ids=["time-varying", "unicycle"])
+def test_classical_solutions_are_within_1e_7_of_dop853_at_default_settings(path, crosses,
+                                                                           generated, derived):
+    """sqrt|a| has a kink of unbounded slope where a bracket coefficient changes sign: fixed
+    RK4 steps lost their order there (1.4e-5 on the unicycle); the error-controlled
+    sub-steps do not."""
     package, reference = generated(path), Reference(derived(path))
-    x0 = np.asarray(x0)
-    exact = reference.classical(x0, 0.0, horizon, 0.1, 1.0)
-    errors = []
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # the coarse steps are the point here
-        for substeps in (10, 20, 40):
-            trajectory = package.simulate(x0, 0.0, horizon, mode="classical",
-                                          substeps=substeps)
-            errors.append(np.max(np.abs(trajectory.x[-1] - exact)))
-    # sqrt|a_12| is not smooth where a_12 changes sign: the premise of the order test
-    a12 = [package.coefficients(x, t)[-1] for t, x in zip(trajectory.t, trajectory.x)]
-    assert np.all(np.sign(a12) == np.sign(a12[0]))
-    assert all(3.5 <= order <= 4.5 for order in observed_order(errors)), errors
+    model = derived(path).model
+    trajectory = package.simulate(mode="classical")
+    samples = trajectory.t[::model.substeps]
+    a_bracket = package.coefficients(trajectory.x[::model.substeps], samples)[:, -1]
+    assert np.any(np.sign(a_bracket) != np.sign(a_bracket[0])) == crosses
+
+    def rhs(t, y):
+        return reference.fields(y, t) @ reference.law(
+            reference.coefficients(y, t, model.gamma), t, model.epsilon)
+
+    exact = solve_ivp(rhs, (model.t0, samples[-1]), np.asarray(model.x0, dtype=float),
+                      method="DOP853", rtol=1e-11, atol=1e-13, t_eval=samples).y.T
+    assert np.max(np.abs(trajectory.x[::model.substeps] - exact)) <= 1e-7
 
 
 def test_trajectory_shapes_and_sampling_instants(generated):
