@@ -53,7 +53,9 @@ def test_the_fallback_runs_the_compiled_loops_steps(model, mode, limited, genera
                                                     monkeypatch):
     package = generated(MODELS / f"{model}.yaml")
     fallback = fallback_of(package, monkeypatch)
-    settings = dict(t0=0.3, t_final=0.3 + 12 * 0.1, epsilon=0.1, gamma=0.7, substeps=24)
+    # the Python Dormand-Prince sub-steps of classical runs are slow: fewer intervals there
+    intervals = 4 if mode == "classical" else 12
+    settings = dict(t0=0.3, t_final=0.3 + intervals * 0.1, epsilon=0.1, gamma=0.7, substeps=24)
     if limited:  # a third of the unlimited peaks: the limits bind
         peaks = np.max(np.abs(package.simulate(mode="pi", limits={}, **settings).u), axis=0)
         settings["limits"] = dict(zip(package.CONTROLS, peaks / 3))
