@@ -39,6 +39,7 @@ test: $(STAMP) cross-compiler
 bench: $(BENCH_STAMP) cross-compiler
 	$(BIN)/python benchmarks/run.py
 	$(BIN)/python benchmarks/controller.py
+	$(BIN)/python benchmarks/robots.py
 
 ## figures: regenerate docs/figures/ (the README's gallery)
 figures: $(STAMP)

@@ -20,11 +20,11 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
 from gradflow_codegen.pipeline import generate  # noqa: E402
+from sections import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
 
 M4 = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard",
       "-DGRADFLOW_REAL=float"]
 M7 = ["-mcpu=cortex-m7", "-mthumb", "-mfpu=fpv5-d16", "-mfloat-abi=hard"]
-BEGIN, END = "<!-- controller:begin -->", "<!-- controller:end -->"
 
 
 def sizes(arm: str, flags: list[str], package: Path, scratch: Path) -> tuple[int, int, int]:
@@ -130,15 +130,7 @@ def section() -> str:
 
 
 def main() -> None:
-    path = HERE / "RESULTS.md"
-    text = path.read_text() if path.exists() else ""
-    block = f"{BEGIN}\n{section()}{END}\n"
-    if BEGIN in text:
-        text = text[:text.index(BEGIN)] + block + text[text.index(END) + len(END) + 1:]
-    else:
-        text = text.rstrip("\n") + "\n\n" + block
-    path.write_text(text)
-    print(block)
+    print(replace_section("controller", section()))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,147 @@
+"""Section 8 of benchmarks/RESULTS.md: what the real-robot features cost and buy.
+
+    python benchmarks/robots.py            (make bench runs it after run.py)
+
+Each timing is a ratio to a baseline measured in the same run (medians of interleaved
+rounds): classical solutions with error-controlled sub-steps against the pi_eps run of the
+same model; a stacked evaluation of P over 10,000 states against a per-row loop; one tick of
+the MuJoCo example (controller call and physics) against the physics step alone. And two
+results that are not timings: the reach times with limits (local stretch against one global
+slow-down) and the classical solutions' accuracy against DOP853.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(ROOT))
+
+from gradflow_codegen.pipeline import generate, import_package  # noqa: E402
+from sections import replace_section  # noqa: E402
+
+ROUNDS = 7
+
+
+def interleaved(functions: dict, rounds: int = ROUNDS) -> dict:
+    """Median seconds per call of each function, the functions taking turns each round."""
+    times: dict = {name: [] for name in functions}
+    for _ in range(rounds):
+        for name, function in functions.items():
+            start = time.perf_counter()
+            function()
+            times[name].append(time.perf_counter() - start)
+    return {name: statistics.median(values) for name, values in times.items()}
+
+
+def classical_accuracy(package, path: Path) -> float:
+    """Largest error of the classical run at its sampling instants against DOP853."""
+    from scipy.integrate import solve_ivp
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from gradflow_codegen.derive import derive
+    from gradflow_codegen.model import load_model
+    from reference import Reference
+
+    model = load_model(str(path))
+    reference = Reference(derive(model))
+    trajectory = package.simulate(mode="classical")
+    samples = trajectory.t[::model.substeps]
+
+    def rhs(t, y):
+        a = reference.coefficients(y, t, model.gamma)
+        return reference.fields(y, t) @ reference.law(a, t, model.epsilon)
+
+    exact = solve_ivp(rhs, (model.t0, samples[-1]), np.asarray(model.x0, dtype=float),
+                      method="DOP853", rtol=1e-11, atol=1e-13, t_eval=samples).y.T
+    return float(np.max(np.abs(trajectory.x[::model.substeps] - exact)))
+
+
+def main() -> None:
+    out = Path(tempfile.mkdtemp(prefix="gradflow-robots-"))
+    lines = ["## 8. Real robots: limits, classical accuracy, stacks, the MuJoCo loop", ""]
+    unicycle_path = ROOT / "models" / "unicycle_stabilize.yaml"
+    unicycle = import_package(generate(str(unicycle_path), out / "a")[1].path)
+
+    medians = interleaved({
+        "pi": lambda: unicycle.simulate(mode="pi", keep="final"),
+        "classical": lambda: unicycle.simulate(mode="classical", keep="final")})
+    error = classical_accuracy(unicycle, unicycle_path)
+    lines += ["| unicycle, 3,000 steps | median | ratio |", "|---|---|---|",
+              f"| pi_eps (fused RK4) | {medians['pi'] * 1e3:.2f} ms | 1 |",
+              f"| classical (Dormand-Prince 5(4) sub-steps under error control) | "
+              f"{medians['classical'] * 1e3:.2f} ms | {medians['classical'] / medians['pi']:.1f} |",
+              "", f"Classical accuracy against DOP853 (rtol 1e-11) at the sampling instants: "
+              f"{error:.2g} (fixed RK4 steps gave 1.4e-5 before).", ""]
+
+    states = np.random.default_rng(1).standard_normal((10_000, 3))
+    times = np.linspace(0, 5, 10_000)
+    medians = interleaved({
+        "rows": lambda: [unicycle.potential(x, t) for x, t in zip(states, times)],
+        "stack": lambda: unicycle.potential(states, times)})
+    lines += [f"P at 10,000 states: a per-row loop {medians['rows'] * 1e3:.1f} ms, one stacked "
+              f"call (CasADi map) {medians['stack'] * 1e3:.2f} ms: "
+              f"{medians['rows'] / medians['stack']:.0f} x faster.", ""]
+
+    limits = {"f1": 1.0, "f2": 3.0}
+    local = unicycle.simulate(t_final=60, limits=limits)
+    slow = float(local.stretch.max())
+    globally = unicycle.simulate(t_final=60 * slow, gamma=unicycle.GAMMA / slow,
+                                 epsilon=unicycle.EPSILON * slow, limits={})
+
+    def reach(trajectory) -> float:  # the unicycle model declares no target: x* by hand
+        close = np.linalg.norm(trajectory.x - [1.0, -1.0, np.pi], axis=1) <= 0.05
+        return float(trajectory.t[np.argmax(close)])
+
+    lines += [f"Limits (1, 3) on the unicycle: 0.05 of x* reached at t = {reach(local):.1f} "
+              f"with the local stretch (largest factor {slow:.1f}), {reach(globally):.1f} with "
+              f"one global slow-down by that factor (ratio {reach(local) / reach(globally):.2f};"
+              " DESIGN 1c's prototype: 14.7 and 35.7).", ""]
+
+    try:
+        import mujoco
+    except ImportError:
+        lines += ["MuJoCo is not installed: the plant's timing is skipped.", ""]
+    else:
+        import importlib.util
+
+        spec = importlib.util.spec_from_file_location("drive", ROOT / "examples" / "diffdrive" / "drive.py")
+        drive = importlib.util.module_from_spec(spec)
+        sys.modules["drive"] = drive
+        spec.loader.exec_module(drive)
+        diffdrive = import_package(generate(str(ROOT / "models" / "diffdrive.yaml"), out / "b")[1].path)
+        model = mujoco.MjModel.from_xml_path(str(drive.MJCF))
+        data = mujoco.MjData(model)
+        controller = diffdrive.SampledController()
+        ticks = 2_000
+        state = {"k": 0}
+
+        def with_controller():
+            for _ in range(ticks):
+                u = controller(drive.measure(data), state["k"] / drive.RATE)
+                data.ctrl[:] = drive.wheel_rates(*u)
+                mujoco.mj_step(model, data, nstep=2)
+                state["k"] += 1
+
+        def physics_only():
+            for _ in range(ticks):
+                mujoco.mj_step(model, data, nstep=2)
+
+        medians = interleaved({"physics": physics_only, "loop": with_controller}, rounds=5)
+        lines += [f"The MuJoCo example at 500 Hz: one tick (measure, controller, wheel rates, "
+                  f"two 1 ms physics steps) costs {medians['loop'] / ticks * 1e6:.0f} us, "
+                  f"{medians['loop'] / medians['physics']:.1f} x the physics alone "
+                  f"({medians['physics'] / ticks * 1e6:.0f} us); a 40 s run is "
+                  f"{medians['loop'] / ticks * 20_000:.2f} s.", ""]
+    print(replace_section("robots", "\n".join(lines)))
+
+
+if __name__ == "__main__":
+    main()
