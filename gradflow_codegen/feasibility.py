@@ -43,15 +43,15 @@ def control_statistics(package, trajectory, substeps: int, epsilon: float,
     rates = np.abs(np.diff(u, axis=0))[inside] / steps[inside, None]
     rate = np.max(rates, axis=0, initial=0.0)
     jump = np.zeros(len(package.CONTROLS))
-    if trajectory.mode == "pi":
-        t0 = trajectory.t_samples[0]  # the schedule starts where the run does
-        for j in range(1, len(trajectory.stretch)):
-            # u just before t_j: the law frozen at t_{j-1} at the end of its interval
-            a = package.coefficients(trajectory.x[(j - 1) * substeps], trajectory.t_samples[j - 1])
-            theta = t0 + (j - 1) * epsilon
-            left = package.control_law(a, theta + epsilon, theta, epsilon) \
-                / trajectory.stretch[j - 1]
-            jump = np.maximum(jump, np.abs(u[j * substeps] - left))
+    intervals = len(trajectory.stretch)
+    if trajectory.mode == "pi" and intervals > 1:
+        # u just before t_j: the law frozen at t_{j-1} at the end of its interval (stacked)
+        before = np.arange(intervals - 1)
+        a = package.coefficients(trajectory.x[before * substeps], trajectory.t_samples[before])
+        theta = trajectory.t_samples[0] + before * epsilon  # the schedule starts with the run
+        left = package.control_law(a, theta + epsilon, theta, epsilon) \
+            / trajectory.stretch[before, None]
+        jump = np.max(np.abs(u[(before + 1) * substeps] - left), axis=0)
     return [ControlStatistics(name, float(peak[k]), float(jump[k]), float(rate[k]),
                               float(limits.get(name, math.inf)))
             for k, name in enumerate(package.CONTROLS)]

@@ -94,3 +94,33 @@ def test_bad_angles(angles, field, message, tmp_path):
     with pytest.raises(ModelError) as error:
         load_model(str(path))
     assert f": {field}:" in str(error.value) and message in str(error.value)
+
+
+def test_the_c_controller_unwraps_angles_itself(angled, generated):
+    """The firmware path: controller_step called directly, without the Python wrapper."""
+    import ctypes
+
+    package = generated(angled)
+    c = package._RUNTIME.c
+    trajectory = package.simulate(t_final=3)
+
+    def controller():
+        state = ctypes.create_string_buffer(c["controller_size"]())
+        p = package._RUNTIME.params(None)
+        assert c["controller_init"](state, runtime.address(p), package.GAMMA, package.EPSILON,
+                                    0.0, None) == 0
+        return state
+
+    continuous, branch = controller(), controller()
+    u_continuous, u_branch = np.empty(2), np.empty(2)
+    jumps = 0
+    for t, x in zip(trajectory.t[:-1:3], trajectory.x[:-1:3]):
+        measured = np.array([x[0], x[1], wrapped(x[2])])
+        jumps += measured[2] < 0
+        x = np.ascontiguousarray(x)
+        assert c["controller_step"](continuous, runtime.address(x), t,
+                                    runtime.address(u_continuous)) == 0
+        assert c["controller_step"](branch, runtime.address(measured), t,
+                                    runtime.address(u_branch)) == 0
+        assert_close(u_branch, u_continuous, 1e-9, f"u at t = {t}")
+    assert jumps > 0

@@ -3,6 +3,7 @@ faster than one global slow-down, and the sampling-instant bookkeeping of the co
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -151,33 +152,29 @@ def test_the_controller_honours_limits_like_the_loop(generated, monkeypatch):
         assert_close(python(x, t), u, 1e-9, f"Python controller at t = {t}")
 
 
-@pytest.mark.parametrize("compiled", [True, False])
-def test_a_controller_ticking_at_k_dt_samples_on_time(compiled, generated, monkeypatch):
+def test_a_controller_ticking_at_k_dt_samples_on_time(generated, monkeypatch):
     package = generated(UNICYCLE)
-    if compiled:
-        controller = package.SampledController()
-    else:
-        monkeypatch.setenv("GRADFLOW_FORCE_FALLBACK", "1")
-        with pytest.warns(RuntimeWarning):
-            fallback = runtime.Runtime(package._RUNTIME.spec, Path(package.__file__).parent)
+    compiled = package.SampledController()
+    monkeypatch.setenv("GRADFLOW_FORCE_FALLBACK", "1")
+    with pytest.warns(RuntimeWarning):
+        fallback = runtime.Runtime(package._RUNTIME.spec, Path(package.__file__).parent)
 
-        class Python(runtime.SampledController):
-            runtime = fallback
+    class Python(runtime.SampledController):
+        runtime = fallback
 
-        controller = Python()
-    late = 0
-    resampled_at = []
-    previous = None
+    python = Python()
+    resampled_at, previous = [], None
     for k in range(3000):  # 2 ms ticks; 12 of the 60 instants k * 0.002 are an ulp short
-        controller([0.1, 0.2, 0.3], k * 0.002)
-        if controller.t_sample != previous:
+        t = k * 0.002
+        x = [0.1 + 1e-3 * k, 0.2, 0.3]  # a late sample would freeze another state
+        # the C controller decides for itself: a tick late would shift its dither phase
+        assert_close(compiled(x, t), python(x, t), 1e-12, f"u at tick {k}")
+        if python.t_sample != previous:
             resampled_at.append(k)
-            previous = controller.t_sample
-        late += k % 50 == 0 and k * 0.002 < controller.t_sample
+            previous = python.t_sample
     assert resampled_at == list(range(0, 3000, 50))
     assert sum(k * 0.002 < (k // 50) * 0.1 for k in range(0, 3000, 50)) > 0, \
         "the test must include ticks that fall an ulp short"
-    assert late > 0  # ... and those sampled anyway
 
 
 def test_control_law_is_the_frozen_law_with_its_phase_from_t_sample(generated, derived, rng):
@@ -246,3 +243,23 @@ def test_declared_limits_are_the_default(tmp_path, generated):
     assert np.all(np.abs(trajectory.u) <= np.array([1.0, 3.0]) * (1 + 1e-12))
     assert trajectory.stretch.max() > 1
     assert np.all(package.simulate(limits={}).stretch == 1)
+
+
+def test_feasibility_statistics_of_a_run(generated):
+    from gradflow_codegen.feasibility import control_statistics
+
+    package = generated(UNICYCLE)
+    substeps, epsilon = package.SIMULATION["substeps"], package.EPSILON
+    trajectory = package.simulate(limits={})
+    statistics = control_statistics(package, trajectory, substeps, epsilon, limits={})
+    u, h = trajectory.u, epsilon / substeps
+    instants = np.arange(substeps, len(trajectory.t) - 1, substeps)
+    for k, s in enumerate(statistics):
+        assert s.peak == np.max(np.abs(u[:, k]))
+        # one step before t_j the control is within rate * h of its value just before t_j
+        nearby = np.max(np.abs(u[instants, k] - u[instants - 1, k]))
+        assert abs(s.jump - nearby) <= s.rate * h * 1.01 and s.jump > 0.1
+        assert math.isinf(s.limit)
+    limited = package.simulate(limits={"f1": 1.0, "f2": 3.0})
+    for s in control_statistics(package, limited, substeps, epsilon, {"f1": 1.0, "f2": 3.0}):
+        assert s.peak <= s.limit * (1 + 1e-12)
