@@ -1,12 +1,16 @@
-"""The basis S1 (fields) and S2 (ordered bracket pairs) of F (paper Assumption 2, eq. (4)).
+"""The basis of F: S1 (fields), S2 (ordered bracket pairs, paper Assumption 2, eq. (4)) and
+S3 (degree-3 brackets [f_i, [f_i, f_j]], DESIGN 1b).
 
-A given basis is checked: sizes, and that F is not singular at x0 nor at every sample point
-(with the column that is zero or dependent named). Without one, the tool chooses: all
-fields in S1 as the paper does (m < n), then the n - m brackets [f_i, f_j], i < j, whose F
-is nonsingular at every sample point and best conditioned, scored by the worst ratio
-sigma_min / sigma_max of F over the samples (:func:`sample_points`). Fields are dropped from
-S1 only when no choice with all of them is nonsingular. "Singular" is the runtime's one
-test (:func:`.runtime.is_singular`), the same as the generated code's.
+A bracket entry is ``(j1, j2)`` for [f_j1, f_j2] or ``(i, (a, b))`` for [f_i, [f_a, f_b]]
+with i one of a, b (indices into the controls). A given basis is checked: sizes, that F is
+not singular at x0 nor at every sample point (with the column that is zero or dependent
+named), and that its frequencies do not resonate. Without one, the tool chooses: all fields
+in S1 as the paper does (m < n), then the n - m brackets whose F is nonsingular at every
+sample point and best conditioned, scored by the worst ratio sigma_min / sigma_max of F over
+the samples (:func:`sample_points`): degree 2 first, degree-3 brackets only when no degree-2
+choice works, as few as possible. Fields are dropped from S1 only when no choice with all of
+them is nonsingular. "Singular" is the runtime's one test (:func:`.runtime.is_singular`), the
+same as the generated code's.
 """
 
 from __future__ import annotations
@@ -30,10 +34,11 @@ SAMPLE_SEED = 20240607
 
 @dataclass(frozen=True)
 class Basis:
-    """Indices into the model's controls: S1, S2 (ordered pairs), kappa, and how it was made."""
+    """Indices into the model's controls: S1, the bracket entries (S2 pairs and S3 triples,
+    in F's column order), one frequency number each, and how it was made."""
 
     fields: tuple[int, ...]
-    brackets: tuple[tuple[int, int], ...]
+    brackets: tuple[tuple, ...]
     kappa: tuple[int, ...]
     chosen: bool                 # True when the tool chose it (no basis in the model)
     score: float                 # worst sigma_min / sigma_max of F over the samples
@@ -41,13 +46,136 @@ class Basis:
     def names(self, controls: tuple[str, ...]) -> dict:
         """The basis with control names, as the generated package's ``BASIS``."""
         return {"fields": [controls[i] for i in self.fields],
-                "brackets": [[controls[i], controls[j]] for i, j in self.brackets],
+                "brackets": [entry_names(entry, controls) for entry in self.brackets],
                 "kappa": list(self.kappa)}
+
+    def summary(self, controls: tuple[str, ...]) -> str:
+        """``S1 = [...], S2 = [...], kappa = [...]`` (and ``S3``, the degree, when used)."""
+        names = self.names(controls)
+        square = [name for name, e in zip(names["brackets"], self.brackets) if entry_degree(e) == 2]
+        cubic = [name for name, e in zip(names["brackets"], self.brackets) if entry_degree(e) == 3]
+        text = f"S1 = {names['fields']}, S2 = {square}"
+        if cubic:
+            text += f", S3 = {cubic}"
+        text += f", kappa = {names['kappa']}"
+        return text + (f" (degree {self.degree})" if cubic else "")
+
+    @property
+    def degree(self) -> int:
+        """The highest bracket degree used (1: fully actuated)."""
+        return max((entry_degree(entry) for entry in self.brackets), default=1)
+
+
+def entry_degree(entry) -> int:
+    return 3 if isinstance(entry[1], tuple) else 2
+
+
+def entry_inputs(entry) -> tuple[int, int, int]:
+    """(first input, second input, sign) of an entry's dithers: for [f_j1, f_j2] the cosine
+    goes to j1 and the sine to j2 (sign 1); for [f_i, [f_a, f_b]] the cos(W t) to i and the
+    cos(2 W t) to the other field j, with sign -1 when the entry is [f_i, [f_j, f_i]] =
+    -[f_i, [f_i, f_j]]."""
+    first, second = entry
+    if not isinstance(second, tuple):
+        return first, second, 1
+    a, b = second
+    return (first, b, 1) if a == first else (first, a, -1)
+
+
+def entry_label(entry, controls) -> str:
+    first, second = entry
+    if isinstance(second, tuple):
+        return f"[{controls[first]}, [{controls[second[0]]}, {controls[second[1]]}]]"
+    return f"[{controls[first]}, {controls[second]}]"
+
+
+def entry_names(entry, controls) -> list:
+    first, second = entry
+    if isinstance(second, tuple):
+        return [controls[first], [controls[second[0]], controls[second[1]]]]
+    return [controls[first], controls[second]]
 
 
 def lie_bracket(f: sympy.Matrix, g: sympy.Matrix, x: sympy.Matrix) -> sympy.Matrix:
     """[f, g](x) = (dg/dx) f - (df/dx) g, derivatives in x at fixed t (the paper's convention)."""
     return g.jacobian(x) * f - f.jacobian(x) * g
+
+
+def entry_field(entry, fields: sympy.Matrix, x: sympy.Matrix, inner: dict) -> sympy.Matrix:
+    """The vector field of a bracket entry (``inner`` caches the degree-2 brackets)."""
+    first, second = entry
+    if not isinstance(second, tuple):
+        if entry not in inner:
+            inner[entry] = lie_bracket(fields[:, first], fields[:, second], x)
+        return inner[entry]
+    return lie_bracket(fields[:, first], entry_field(second, fields, x, inner), x)
+
+
+# -- frequencies (DESIGN 1b) --------------------------------------------------------------
+
+def _components(entries, kappa):
+    """Per dither component: (entry index, input, kind, frequency): degree 2 gives a cos
+    and a sin at kappa, degree 3 a cos at k and a cos at 2k."""
+    components = []
+    for index, (entry, k) in enumerate(zip(entries, kappa)):
+        first, second, _ = entry_inputs(entry)
+        if entry_degree(entry) == 2:
+            components += [(index, first, "cos", k), (index, second, "sin", k)]
+        else:
+            components += [(index, first, "cos", k), (index, second, "cos", 2 * k)]
+    return components
+
+
+def resonance(entries, kappa) -> tuple[int, int, str] | None:
+    """The first pair of entries whose frequencies resonate, as (i, j, why), or None.
+
+    Rules: degree-2 frequencies pairwise distinct; a degree-2 kappa differs from the k of
+    every degree-3 entry that shares an input with it; no cos and sin at one frequency on
+    two different inputs from two entries (a Levy area of order eps^(5/6)); among degree-3
+    entries no two frequencies sum to a third (their third-order products are as large as
+    the wanted effect), except an entry's own k + k = 2k.
+    """
+    degree = [entry_degree(entry) for entry in entries]
+    inputs = [set(entry_inputs(entry)[:2]) for entry in entries]
+    for i, j in itertools.combinations(range(len(entries)), 2):
+        if degree[i] == degree[j] == 2 and kappa[i] == kappa[j]:
+            return i, j, f"both use kappa = {kappa[i]}"
+        if {degree[i], degree[j]} == {2, 3} and kappa[i] == kappa[j] and inputs[i] & inputs[j]:
+            return i, j, (f"a degree-2 kappa equal to the k of a degree-3 entry sharing an "
+                          f"input (both {kappa[i]})")
+    components = _components(entries, kappa)
+    for (i, p, kind, w), (j, q, other, v) in itertools.combinations(components, 2):
+        if i != j and p != q and w == v and kind != other:
+            return min(i, j), max(i, j), (f"a cosine and a sine at frequency {w} on two inputs "
+                                          "(a Levy area that does not average out)")
+    cubic = [(i, w) for i, _, _, w in components if degree[i] == 3]
+    for (i, a), (j, b) in itertools.combinations_with_replacement(cubic, 2):
+        for k, c in cubic:
+            if a + b == c and not (i == j == k and a == b):
+                others = sorted({i, j, k})
+                return others[0], others[-1], (f"the degree-3 frequencies {a} + {b} = {c} "
+                                               "resonate")
+    return None
+
+
+def default_frequencies(entries) -> tuple[int, ...]:
+    """Degree-2 entries 1, 2, 3, ...; each degree-3 entry the smallest k that resonates with
+    nothing before it (DESIGN 1b's rule: kappa 1 and k = 2 for the car)."""
+    kappa: list[int] = []
+    chosen: list = []
+    next_kappa = 1
+    for entry in sorted(entries, key=entry_degree):
+        if entry_degree(entry) == 2:
+            value = next_kappa
+            next_kappa += 1
+        else:
+            value = 1
+            while resonance(chosen + [entry], kappa + [value]) is not None:
+                value += 1
+        chosen.append(entry)
+        kappa.append(value)
+    by_entry = dict(zip(chosen, kappa))
+    return tuple(by_entry[entry] for entry in entries)
 
 
 def sample_points(model: Model) -> list[tuple]:
@@ -102,70 +230,121 @@ def singular_samples(matrices: list[np.ndarray]) -> list[int]:
 def resolve_basis(model: Model, fields: sympy.Matrix, x: sympy.Matrix) -> tuple[Basis, sympy.Matrix]:
     """Check the model's basis or choose one; returns it and the matrix of its brackets."""
     m, n = model.m, model.n
-    pairs = [(i, j) for i in range(m) for j in range(i + 1, m)]
+    samples = sample_points(model)
+    inner: dict = {}
+
+    def evaluated(entries):
+        columns = {entry: entry_field(entry, fields, x, inner) for entry in entries}
+        columns_of = _column_evaluator(model, fields, columns, x)
+        return columns, [columns_of(*sample) for sample in samples]
+
+    def matrices_over(values):
+        def matrices(s1, s2):
+            return [np.column_stack([f[:, i] for i in s1] + [b[entry] for entry in s2])
+                    for f, b in values]
+        return matrices
+
     if model.basis is not None:
         index = {name: k for k, name in enumerate(model.controls)}
         s1 = tuple(index[name] for name in model.basis.fields)
-        s2 = tuple((index[a], index[b]) for a, b in model.basis.brackets)
-        pairs = list(s2)
-    brackets = {pair: lie_bracket(fields[:, pair[0]], fields[:, pair[1]], x) for pair in pairs}
-
-    columns_of = _column_evaluator(model, fields, brackets, x)
-    samples = sample_points(model)
-    values = [columns_of(*sample) for sample in samples]  # each: (fields (n,m), {pair: (n,)})
-
-    def matrices(s1, s2):
-        return [np.column_stack([f[:, i] for i in s1] + [b[pair] for pair in s2])
-                for f, b in values]
-
-    if model.basis is not None:
-        kappa = model.basis.kappa or tuple(range(1, len(s2) + 1))
+        s2 = tuple(_indexed(entry, index) for entry in model.basis.brackets)
+        kappa = model.basis.kappa or default_frequencies(s2)
         if len(s1) + len(s2) != n:
-            raise BasisError(f"|S1| + |S2| = {len(s1)} + {len(s2)} = {len(s1) + len(s2)}, "
-                             f"expected n = {n}", file=model.file, field="basis")
+            cubic = sum(entry_degree(entry) == 3 for entry in s2)
+            raise BasisError(f"|S1| + |S2| + |S3| = {len(s1)} + {len(s2) - cubic} + {cubic} = "
+                             f"{len(s1) + len(s2)}, expected n = {n}", file=model.file,
+                             field="basis")
+        clash = resonance(s2, kappa)
+        if clash is not None:
+            i, j, why = clash
+            raise BasisError(f"the frequencies of {entry_label(s2[i], model.controls)} and "
+                             f"{entry_label(s2[j], model.controls)} resonate: {why}; choose "
+                             "other kappa (or leave kappa out for the tool's choice)",
+                             file=model.file, field=f"basis.brackets[{j}]")
+        brackets, values = evaluated(s2)
+        matrices = matrices_over(values)
         singular = singular_samples(matrices(s1, s2))
         if singular and (singular[0] == 0 or len(singular) == len(samples)):
             raise BasisError(_singular_reason(model, s1, s2, brackets, values, samples,
                                               singular), file=model.file, field="basis")
         basis = Basis(s1, s2, tuple(kappa), chosen=False, score=conditioning(matrices(s1, s2)))
     else:
-        basis = _choose(model, pairs, matrices)
-    matrix = sympy.Matrix.hstack(*[brackets[pair] for pair in basis.brackets]) \
+        pairs = [(i, j) for i in range(m) for j in range(i + 1, m)]
+        triples = [(i, (i, j)) for i in range(m) for j in range(m) if i != j]
+        brackets, values = evaluated(pairs)
+        basis, scored, capped = _choose(model, pairs, [], matrices_over(values))
+        if basis is None:
+            brackets, values = evaluated(pairs + triples)
+            basis, more, capped_too = _choose(model, pairs, triples, matrices_over(values))
+            scored, capped = scored + more, capped or capped_too
+        if basis is None:
+            searched = (f"the search was capped at {MAX_CANDIDATES} candidates per size, "
+                        f"{scored} scored" if capped else f"none of the {scored} choices")
+            raise BasisError(
+                f"the system is not bracket-generating of degree 2 or 3 at the sample points: "
+                f"{searched} of fields, of the {len(pairs)} brackets [f_i, f_j] and of the "
+                f"{len(triples)} brackets [f_i, [f_i, f_j]] gives an F that is nonsingular at "
+                f"all {SAMPLES} sample points (the method needs them to span R^n along the "
+                "path; brackets [f_i, [f_j, f_l]] of three fields and degree 4 have no law "
+                "here; give 'basis' to choose one yourself)", file=model.file,
+                field="vector_fields")
+    matrix = sympy.Matrix.hstack(*[brackets[entry] for entry in basis.brackets]) \
         if basis.brackets else sympy.zeros(n, 0)
     return basis, matrix
 
 
-def _choose(model: Model, pairs, matrices) -> Basis:
-    """The best conditioned candidate that is nonsingular at every sample point."""
+def _indexed(entry, index: dict):
+    first, second = entry
+    if isinstance(second, tuple):
+        return (index[first], (index[second[0]], index[second[1]]))
+    return (index[first], index[second])
+
+
+def _choose(model: Model, pairs, triples, matrices):
+    """(basis, how many candidates were scored, whether a cap cut the search): the best
+    conditioned candidate that is nonsingular at every sample point, with the most fields,
+    then the fewest degree-3 entries; None when there is none."""
     m, n = model.m, model.n
-    best, scored = None, 0
+    scored, capped = 0, False
     for size in range(min(m, n), -1, -1):
         needed = n - size
-        if needed > len(pairs):
-            break
-        candidates = itertools.islice(
-            itertools.product(itertools.combinations(range(m), size),
-                              itertools.combinations(pairs, needed)), MAX_CANDIDATES)
-        for s1, s2 in candidates:
-            scored += 1
-            score = conditioning(matrices(s1, s2))
-            if score > 0 and (best is None or score > best[0]):
-                best = (score, s1, s2)
-        if best is not None:
-            score, s1, s2 = best
-            return Basis(s1, s2, tuple(range(1, len(s2) + 1)), chosen=True, score=score)
-    raise BasisError(
-        f"the system is not bracket-generating of degree 2 at the sample points: none of the "
-        f"{scored} choices of fields and of the {len(pairs)} brackets [f_i, f_j] gives an F "
-        f"that is nonsingular at all {SAMPLES} sample points (the method needs "
-        "span{f_i, [f_j1, f_j2]} = R^n along the path; give 'basis' to choose one yourself)",
-        file=model.file, field="vector_fields")
+        for cubic in range(0, min(needed, len(triples)) + 1 if triples else 1):
+            if (triples and cubic == 0) or needed - cubic > len(pairs):
+                continue  # the degree-2 choices were tried on their own first
+            best, seen = None, 0
+            for s1, square, cube in _candidates(m, size, pairs, needed - cubic, triples,
+                                                cubic):
+                seen += 1
+                if seen > MAX_CANDIDATES:
+                    capped = True
+                    break
+                scored += 1
+                s2 = square + cube
+                if cube and resonance(s2, default_frequencies(s2)) is not None:
+                    continue
+                score = conditioning(matrices(s1, s2))
+                if score > 0 and (best is None or score > best[0]):
+                    best = (score, s1, s2)
+            if best is not None:
+                score, s1, s2 = best
+                return (Basis(s1, s2, default_frequencies(s2), chosen=True, score=score),
+                        scored, capped)
+    return None, scored, capped
+
+
+def _candidates(m: int, size: int, pairs, square: int, triples, cubic: int):
+    """Every (S1, degree-2 entries, degree-3 entries) of these sizes, generated lazily
+    (itertools.product would first materialize each combination list)."""
+    for s1 in itertools.combinations(range(m), size):
+        for chosen_pairs in itertools.combinations(pairs, square):
+            for chosen_triples in itertools.combinations(triples, cubic):
+                yield s1, chosen_pairs, chosen_triples
 
 
 def _singular_reason(model: Model, s1, s2, brackets, values, samples, singular) -> str:
     """What is wrong with a given basis that is singular at x0 or at every sample point."""
     names = model.controls
-    labels = [names[i] for i in s1] + [f"[{names[a]}, {names[b]}]" for a, b in s2]
+    labels = [names[i] for i in s1] + [entry_label(entry, names) for entry in s2]
     shown = "{" + ", ".join(labels) + "}"
     everywhere = len(singular) == len(samples)
     if everywhere:
@@ -173,7 +352,7 @@ def _singular_reason(model: Model, s1, s2, brackets, values, samples, singular) 
             if all(np.allclose(b[pair], 0.0) for _, b in values) and \
                     all(sympy.simplify(entry) == 0 for entry in brackets[pair]):
                 return (f"F is singular everywhere for the basis {shown}: the bracket "
-                        f"[{names[pair[0]]}, {names[pair[1]]}] is identically zero")
+                        f"{entry_label(pair, names)} is identically zero")
         dependent = _first_dependent_column(list(s1) + list(s2), values)
         if dependent is not None:
             return (f"F is singular everywhere for the basis {shown}: {labels[dependent]} "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import sympy
 
-from .basis import sample_points
+from .basis import entry_label, sample_points
 from .derive import Derivation
 from .runtime import SINGULAR_TOL, is_singular
 
@@ -14,13 +14,13 @@ def check_text(derivation: Derivation) -> str:
     """The check report: n, m, basis, det F, where F is singular, sigma_min of F."""
     model, basis = derivation.model, derivation.basis
     names = basis.names(model.controls)
-    columns = names["fields"] + [f"[{a}, {b}]" for a, b in names["brackets"]]
+    columns = names["fields"] + [entry_label(entry, model.controls) for entry in basis.brackets]
     lines = [
         f"model: {model.name} ({model.file})",
         f"n = {model.n} states, m = {model.m} inputs"
         + (" (fully actuated: no brackets, no dithers)" if derivation.fully_actuated else ""),
         f"basis ({'chosen by the tool' if basis.chosen else 'from the model'}): "
-        f"S1 = {names['fields']}, S2 = {names['brackets']}, kappa = {names['kappa']}",
+        f"{basis.summary(model.controls)}",
         f"F = ({' | '.join(columns)})",
     ]
     determinant = derivation.determinant

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import sympy
 
-from .basis import Basis, resolve_basis
+from .basis import Basis, entry_degree, entry_inputs, resolve_basis
 from .model import Model
 
 #: Largest n for which a symbolic inverse (and determinant) is attempted.
@@ -37,7 +37,7 @@ class Derivation:
     t: sympy.Symbol
     p: sympy.Matrix                       # (number of parameters, 1)
     fields: sympy.Matrix                  # (n, m), column k is f_k
-    brackets: sympy.Matrix                # (n, |S2|) in S2 order
+    brackets: sympy.Matrix                # (n, number of bracket entries) in basis order
     F: sympy.Matrix                       # (n, n)
     gradient: sympy.Matrix                # (n, 1)
     determinant: sympy.Expr | None        # simplified det F, when small enough
@@ -94,13 +94,20 @@ def control_law(model: Model, basis: Basis, a: sympy.Matrix) -> sympy.Matrix:
     for position, field in enumerate(basis.fields):
         u[field] += a[position]
     offset = len(basis.fields)
-    for position, ((j1, j2), kappa) in enumerate(zip(basis.brackets, basis.kappa)):
+    for position, (entry, kappa) in enumerate(zip(basis.brackets, basis.kappa)):
         coefficient = a[offset + position]
-        amplitude = sympy.sqrt(sympy.Abs(coefficient)) / sympy.sqrt(EPSILON) \
-            * 2 * sympy.sqrt(sympy.pi * kappa)
+        first, second, sign = entry_inputs(entry)
         phase = 2 * sympy.pi * kappa * PHASE / EPSILON
-        u[j1] += amplitude * sympy.sign(coefficient) * sympy.cos(phase)
-        u[j2] += amplitude * sympy.sin(phase)
+        if entry_degree(entry) == 2:
+            amplitude = sympy.sqrt(sympy.Abs(coefficient)) / sympy.sqrt(EPSILON) \
+                * 2 * sympy.sqrt(sympy.pi * kappa)
+            u[first] += amplitude * sympy.sign(coefficient) * sympy.cos(phase)
+            u[second] += amplitude * sympy.sin(phase)
+        else:  # DESIGN 1b: c = (32 pi^2 k^2 |a|)^(1/3), amplitudes c eps^(-2/3) at W and 2 W
+            amplitude = sympy.cbrt(32 * sympy.pi**2 * kappa**2 * sympy.Abs(coefficient)) \
+                / EPSILON ** sympy.Rational(2, 3)
+            u[first] += amplitude * sympy.cos(phase)
+            u[second] += -sympy.sign(sign * coefficient) * amplitude * sympy.cos(2 * phase)
     return sympy.Matrix(u) + sympy.Matrix(model.feedforward)
 
 

@@ -28,6 +28,7 @@ from pathlib import Path
 import casadi
 import jinja2
 
+from .basis import entry_degree, entry_inputs
 from .derive import Derivation
 from .errors import UsageError
 from .functions import CONTROLLER_FUNCTIONS, FUNCTION_NAMES, Functions
@@ -152,7 +153,9 @@ def render_sources(derivation: Derivation, functions: Functions) -> dict[str, by
         gamma=model.gamma, epsilon=model.epsilon,
         simulation={"x0": list(model.x0), "t0": model.t0, "t_final": model.t_final,
                     "substeps": model.substeps},
-        s1=tuple(basis.fields), brackets=tuple(basis.brackets), kappa=tuple(basis.kappa),
+        s1=tuple(basis.fields), kappa=tuple(basis.kappa),
+        brackets=tuple(entry_inputs(entry)[:2] for entry in basis.brackets),
+        degrees=tuple(values["degrees"]), signs=tuple(values["signs"]),
         model_hash=model.hash, library=library_name(name), function_names=FUNCTION_NAMES,
         limits=dict(model.limits), angles=list(model.angles),
         target=None if model.target is None else list(model.target),
@@ -222,8 +225,11 @@ def _loop_values(derivation: Derivation, functions: Functions) -> dict:
         "n": model.n, "m": model.m, "nb": len(basis.brackets),
         "n_params": len(model.parameters),
         "parameter_names": [key for key, _ in model.parameters],
-        "s1": list(basis.fields), "j1": [j1 for j1, _ in basis.brackets],
-        "j2": [j2 for _, j2 in basis.brackets], "kappa": list(basis.kappa),
+        "s1": list(basis.fields), "kappa": list(basis.kappa),
+        "first": [entry_inputs(entry)[0] for entry in basis.brackets],
+        "second": [entry_inputs(entry)[1] for entry in basis.brackets],
+        "signs": [entry_inputs(entry)[2] for entry in basis.brackets],
+        "degrees": [entry_degree(entry) for entry in basis.brackets],
         "has_feedforward": any(expr != 0 for expr in model.feedforward),
         "angles": [model.states.index(name) for name in model.angles],
         "angle_names": list(model.angles),

@@ -40,7 +40,7 @@ class ExpressionError(ModelError):
 
 
 class BasisError(ModelError):
-    """The basis is malformed, singular, or the system is not bracket-generating of degree 2."""
+    """The basis is malformed, singular, or the system is not bracket-generating of degree 2 or 3."""
 
 
 class UsageError(ModelError):

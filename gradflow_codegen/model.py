@@ -45,10 +45,11 @@ _SIMULATION_KEYS = {"x0", "t0", "t_final", "substeps"}
 
 @dataclass(frozen=True)
 class BasisSpec:
-    """The basis as the model file gives it: S1 field names, S2 ordered pairs, kappa."""
+    """The basis as the model file gives it: S1 field names, the bracket entries (S2 pairs
+    ``(a, b)`` and S3 triples ``(i, (a, b))`` with i one of a, b), one frequency each."""
 
     fields: tuple[str, ...]
-    brackets: tuple[tuple[str, str], ...]
+    brackets: tuple[tuple, ...]
     kappa: tuple[int, ...] | None
 
 
@@ -104,6 +105,21 @@ class Model:
     @property
     def hash(self) -> str:
         return model_hash(self.normalized)
+
+
+def _label(bracket) -> str:
+    first, second = bracket
+    if isinstance(second, tuple):
+        return f"[{first}, [{second[0]}, {second[1]}]]"
+    return f"[{first}, {second}]"
+
+
+def _negated(bracket):
+    """The same bracket with its sign flipped, as an entry: [b, a] for [a, b]."""
+    first, second = bracket
+    if isinstance(second, tuple):
+        return (first, (second[1], second[0]))
+    return (second, first)
 
 
 def model_hash(normalized: str) -> str:
@@ -270,21 +286,19 @@ class _Builder(Reader):
         if len(set(fields)) != len(fields):
             raise self.fail(("basis", "fields"), f"a field is listed twice: {list(fields)}")
         brackets = []
-        for index, pair in enumerate(self.sequence(data["brackets"], ("basis", "brackets"),
-                                                   what="pairs [f_j1, f_j2]")):
+        for index, entry in enumerate(self.sequence(data["brackets"], ("basis", "brackets"),
+                                                    what="brackets [f_j1, f_j2] or "
+                                                         "[f_i, [f_i, f_j]]")):
             path = ("basis", "brackets", index)
-            self.sequence(pair, path, 2, "control names (an ordered pair)")
-            first, second = (control_name(item, path + (k,)) for k, item in enumerate(pair))
-            if first == second:
-                raise self.fail(path, f"[{first}, {second}] is identically zero: a bracket "
-                                      "needs two different fields")
-            if (first, second) in brackets or (second, first) in brackets:
-                raise self.fail(path, f"the bracket [{first}, {second}] is listed twice")
-            brackets.append((first, second))
+            bracket = self.bracket(entry, path, controls)
+            if bracket in brackets or _negated(bracket) in brackets:
+                raise self.fail(path, f"the bracket {_label(bracket)} is listed twice (up to "
+                                      "sign)")
+            brackets.append(bracket)
         kappa = None
         if "kappa" in data:
             items = self.sequence(data["kappa"], ("basis", "kappa"), len(brackets),
-                                  "naturals (one per bracket)")
+                                  "naturals (one frequency number per bracket entry)")
             for index, item in enumerate(items):
                 if isinstance(item, bool) or not isinstance(item, int) or item < 1:
                     raise self.fail(("basis", "kappa", index),
@@ -297,6 +311,44 @@ class _Builder(Reader):
                                                     f"{items}")
             kappa = tuple(items)
         return BasisSpec(fields, tuple(brackets), kappa)
+
+    def bracket(self, entry: object, path: Path, controls: tuple[str, ...]):
+        """An S2 pair ``[a, b]`` -> (a, b), or an S3 triple ``[i, [a, b]]`` -> (i, (a, b))."""
+        def control_name(item: object, where: Path) -> str:
+            if not isinstance(item, str) or item not in controls:
+                raise self.fail(where, f"expected one of the controls {list(controls)}, got "
+                                       f"{describe(item)}")
+            return item
+
+        shape = ("a pair [f_j1, f_j2] of control names or a triple [f_i, [f_i, f_j]] "
+                 "(degree 3)")
+        if not isinstance(entry, list) or len(entry) != 2:
+            raise self.fail(path, f"expected {shape}, got {describe(entry)}")
+        outer, inner = entry
+        if isinstance(outer, list):
+            raise self.fail(path + (0,), f"expected a control name first ({shape}); "
+                                         "[[f1, f2], f3] is not a bracket the method uses")
+        outer = control_name(outer, path + (0,))
+        if not isinstance(inner, list):
+            inner = control_name(inner, path + (1,))
+            if outer == inner:
+                raise self.fail(path, f"[{outer}, {inner}] is identically zero: a bracket "
+                                      "needs two different fields")
+            return (outer, inner)
+        if len(inner) != 2 or any(isinstance(item, list) for item in inner):
+            raise self.fail(path + (1,), "expected the inner pair [f_i, f_j] of a degree-3 "
+                                         "bracket [f_i, [f_i, f_j]] (degree 4 and more are "
+                                         f"not supported), got {describe(inner)}")
+        a, b = (control_name(item, path + (1, k)) for k, item in enumerate(inner))
+        if a == b:
+            raise self.fail(path + (1,), f"[{a}, {b}] is identically zero: a bracket needs "
+                                         "two different fields")
+        if outer not in (a, b):
+            raise self.fail(path, f"[{outer}, [{a}, {b}]] brackets three different fields: "
+                                  "only [f_i, [f_i, f_j]] (the outer field one of the inner "
+                                  "pair) has a known averaging law (DESIGN 1b); [f_i, [f_j, "
+                                  "f_l]] would need dithers of three inputs at once")
+        return (outer, (a, b))
 
     def controller(self, value: object, controls: tuple[str, ...]):
         data = self.mapping(value, ("controller",), _CONTROLLER_KEYS)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sympy
 
+from .basis import entry_label
 from .derive import EPSILON, GAMMA, PHASE, Derivation
 
 
@@ -17,8 +18,10 @@ def report_markdown(derivation: Derivation) -> str:
     """Brackets, F, F^-1 (when small), grad P, a and u as Markdown."""
     model, basis = derivation.model, derivation.basis
     names = basis.names(model.controls)
+    labels = [entry_label(entry, model.controls) for entry in basis.brackets]
     a_labels = ([f"a_{{{name}}}" for name in names["fields"]]
-                + [f"a_{{{j1}{j2}}}" for j1, j2 in names["brackets"]])
+                + ["a_{" + label.replace("[", "").replace("]", "").replace(", ", "") + "}"
+                   for label in labels])
     out = [f"# {model.name}", ""]
     if model.description:
         out += [model.description.strip(), ""]
@@ -31,11 +34,11 @@ def report_markdown(derivation: Derivation) -> str:
             "\\frac{\\partial f}{\\partial x} g$", ""]
     if not basis.brackets:
         out.append("Fully actuated: no brackets are needed.")
-    for column, (j1, j2) in enumerate(names["brackets"]):
-        out.append(f"$$ [{j1}, {j2}] = {_latex(derivation.brackets[:, column])} $$")
+    for column, label in enumerate(labels):
+        out.append(f"$$ {label} = {_latex(derivation.brackets[:, column])} $$")
     out += ["", f"## Basis ({'chosen by the tool' if basis.chosen else 'from the model'})", "",
             f"$S_1 = \\{{{', '.join(names['fields'])}\\}}$, "
-            f"$S_2 = \\{{{', '.join(f'({a}, {b})' for a, b in names['brackets'])}\\}}$, "
+            f"brackets $\\{{{', '.join(labels)}\\}}$ (degree {basis.degree}), "
             f"$\\kappa = ({', '.join(map(str, basis.kappa))})$.", "",
             f"$$ \\mathcal F(x, {model.time}) = {_latex(derivation.F)} $$", ""]
     if derivation.determinant is not None:

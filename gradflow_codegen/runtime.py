@@ -184,12 +184,14 @@ class Spec:
     epsilon: float
     simulation: dict
     fields: tuple        # S1 as indices into the controls
-    brackets: tuple      # S2 as (j1, j2) index pairs
+    brackets: tuple      # per bracket entry: (first input, second input) of its dithers
     kappa: tuple
     functions: tuple     # the short names of the CasADi functions
     library: str         # the file name of the compiled library
     limits: dict = field(default_factory=dict)   # control name -> U
     angles: tuple = ()                           # the 2 pi-periodic states, as indices
+    degrees: tuple = ()                          # per bracket entry: 2, or 3 (DESIGN 1b)
+    signs: tuple = ()                            # per entry: -1 for [f_i, [f_j, f_i]]
     feedforward: bool = False                    # whether the model has a feedforward
 
 
@@ -246,6 +248,8 @@ class Runtime:
         self.spec = spec
         self.n, self.m, self.nb = len(spec.states), len(spec.controls), len(spec.brackets)
         self.kappa = np.asarray(spec.kappa, dtype=np.float64)
+        self.cubic = np.asarray(spec.degrees or (2,) * self.nb) == 3
+        self.signs = np.asarray(spec.signs or (1,) * self.nb, dtype=np.float64)
         self._library_path = folder / spec.library
         self.c = self._load_library()
         self.compiled = self.c is not None
@@ -477,7 +481,8 @@ class Runtime:
         intervals = int(round((t_final - t0) / epsilon))
         if intervals * int(substeps) > MAX_STEPS:
             raise ArgumentError(f"{intervals} intervals of {substeps} steps is too many")
-        kappa_max = max(self.spec.kappa, default=0)
+        kappa_max = max((k * (2 if cubic else 1) for k, cubic in zip(self.spec.kappa, self.cubic)),
+                        default=0)
         if mode != "gradient" and self.nb and substeps < 8 * kappa_max:
             warnings.warn(f"{self.spec.name}: the step eps/{substeps} is coarse for the fastest "
                           f"dither (kappa = {kappa_max}); use substeps >= {8 * kappa_max}",
@@ -607,9 +612,11 @@ class _Frozen:
         self.slow = np.zeros(runtime.m)
         np.add.at(self.slow, list(spec.fields), a[:len(spec.fields)])
         c = a[len(spec.fields):]
-        amplitude = 2.0 * np.sqrt(np.abs(c) * math.pi * runtime.kappa / epsilon)
-        self.amp_cos = amplitude * np.sign(c)
-        self.amp_sin = amplitude
+        kappa, cubic = runtime.kappa, runtime.cubic
+        square = 2.0 * np.sqrt(np.abs(c) * math.pi * kappa / epsilon)
+        cube = np.cbrt(32 * math.pi ** 2 * kappa * kappa * np.abs(c) / (epsilon * epsilon))
+        self.amp_cos = np.where(cubic, cube, square * np.sign(c))
+        self.amp_sin = np.where(cubic, -cube * np.sign(runtime.signs * c), square)
         self.j1 = [j1 for j1, _ in spec.brackets]
         self.j2 = [j2 for _, j2 in spec.brackets]
         self.stretch = 1.0
@@ -618,7 +625,7 @@ class _Frozen:
         """The largest |u_k| the unstretched law can reach, per input (DESIGN 1c)."""
         bound = np.abs(self.slow) + (0.0 if feedforward_bound is None else feedforward_bound)
         np.add.at(bound, self.j1, np.abs(self.amp_cos))
-        np.add.at(bound, self.j2, self.amp_sin)
+        np.add.at(bound, self.j2, np.abs(self.amp_sin))
         return bound
 
     def limit(self, limits: np.ndarray, feedforward_bound: np.ndarray | None) -> None:
@@ -633,10 +640,15 @@ class _Frozen:
         return u if self.stretch == 1.0 else u * (1.0 / self.stretch)
 
 
-def _dithers(kappa: np.ndarray, tau, epsilon: float):
-    """The cosines and sines at phase time tau (C's dithers: one turn reduced by fmod)."""
+def _dithers(runtime: Runtime, tau, epsilon: float):
+    """The dithers at phase time tau, as C's dithers: cos(2 pi kappa tau / eps) and the
+    second component, the sine (degree 2) or cos(4 pi kappa tau / eps) (degree 3), each
+    phase reduced to one turn by fmod."""
+    kappa = runtime.kappa
     turns = np.fmod(kappa * tau / epsilon, 1.0)
-    return np.cos(2 * math.pi * turns), np.sin(2 * math.pi * turns)
+    doubled = np.fmod(2.0 * kappa * tau / epsilon, 1.0)
+    second = np.where(runtime.cubic, np.cos(2 * math.pi * doubled), np.sin(2 * math.pi * turns))
+    return np.cos(2 * math.pi * turns), second
 
 
 class _Loop:
@@ -646,10 +658,9 @@ class _Loop:
     def __init__(self, runtime: Runtime, run: _Run):
         self.rt, self.run = runtime, run
         self.p = run.p[:-1]
-        # The dither table: the cosines and sines at tau_i = i h / 2 after a sampling instant.
-        stages = np.arange(2 * run.substeps + 1)[:, None]
-        turns = np.fmod(runtime.kappa * stages / (2.0 * run.substeps), 1.0)
-        self.cosines, self.sines = np.cos(2 * math.pi * turns), np.sin(2 * math.pi * turns)
+        # The dither table: the dithers at tau_i = i h / 2 after a sampling instant.
+        stages = (0.5 * run.epsilon / run.substeps * np.arange(2 * run.substeps + 1))[:, None]
+        self.cosines, self.sines = _dithers(runtime, stages, run.epsilon)
 
     def limit(self, frozen: _Frozen, feedforward) -> None:
         if self.run.limited:
@@ -693,7 +704,7 @@ class _Loop:
         if run.mode == "gradient":
             ydot[:-1] = -run.gamma * rt.call("gradient", y[:-1], t, self.p).reshape(-1) / stretch
             return OK, ydot, np.full(rt.m, np.nan), stretch
-        u = frozen.controls(*_dithers(rt.kappa, tau, run.epsilon), feedforward)
+        u = frozen.controls(*_dithers(rt, tau, run.epsilon), feedforward)
         ydot[:-1] = rt.call("field_action", y[:-1], t, self.p, u).reshape(-1)
         return OK, ydot, u, stretch
 
@@ -928,7 +939,7 @@ class SampledController:
             return u
         tau = (t - self._t_sample) / self._frozen.stretch
         feedforward = rt._feedforward(self.t0 + self._j * self.epsilon + tau, self._p)
-        return self._frozen.controls(*_dithers(rt.kappa, tau, self.epsilon), feedforward)
+        return self._frozen.controls(*_dithers(rt, tau, self.epsilon), feedforward)
 
     def _unwrap(self, x: np.ndarray) -> np.ndarray:
         """The angles of x moved to the branch nearest the previous call's (C's unwrap)."""

@@ -26,7 +26,7 @@ CROSS = {
 #: What the controller may take from the C library: <math.h> (double and float) and
 #: <string.h>'s memcpy/memset (and, on ARM, the compiler's own arithmetic helpers).
 LIBM = {"sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "exp",
-        "log", "sqrt", "fabs", "pow", "fmin", "fmax", "floor", "fmod"}
+        "log", "sqrt", "cbrt", "fabs", "pow", "fmin", "fmax", "floor", "fmod"}
 LIBM |= {"sincos"}  # gcc merges sin(x) and cos(x) into glibc's sincos
 ALLOWED = LIBM | {name + "f" for name in LIBM} | {"memcpy", "memset"}
 FORBIDDEN = ("malloc", "calloc", "realloc", "free", "pthread_", "printf", "puts", "fopen",

@@ -39,6 +39,20 @@ def central_jacobian(function, x, step=1e-4):
     return np.stack(columns, axis=-1)
 
 
+def fd_bracket(entry, fields):
+    """The bracket entry's field y -> [f, g](y) by central differences (nested for a
+    degree-3 entry), from the numeric fields y -> (n, m)."""
+    if isinstance(entry, int):
+        return lambda y: fields(y)[:, entry]
+    f, g = fd_bracket(entry[0], fields), fd_bracket(entry[1], fields)
+    step = 1e-4 if all(isinstance(e, int) for e in entry) else 1e-3
+
+    def bracket(y):
+        return central_jacobian(g, y, step) @ f(y) - central_jacobian(f, y, step) @ g(y)
+
+    return bracket
+
+
 def sample(model, rng, count=POINTS):
     """Random (x, t, params) around x0 over the horizon, more than ``count`` of them so that
     points outside the domain of P (inside an obstacle, say) can be skipped."""
@@ -65,9 +79,8 @@ def test_brackets_gradient_F_and_a_match_finite_differences(path, derived, rng):
             if not np.all(np.isfinite(gradient(x, t, p))) or not np.isfinite(potential(x, t, p)):
                 continue  # outside the domain of P
         f = fields(x, t, p)
-        jacobians = central_jacobian(lambda y: fields(y, t, p), x)  # (n, m, n)
-        fd_brackets = [jacobians[:, j2, :] @ f[:, j1] - jacobians[:, j1, :] @ f[:, j2]
-                       for j1, j2 in basis.brackets]
+        fd_brackets = [fd_bracket(entry, lambda y: fields(y, t, p))(x)
+                       for entry in basis.brackets]
         fd_F = np.column_stack([f[:, i] for i in basis.fields] + fd_brackets)
         fd_gradient = central_jacobian(lambda y: potential(y, t, p)[0, 0], x)
         coarse = central_jacobian(lambda y: potential(y, t, p)[0, 0], x, step=2e-4)
@@ -77,16 +90,18 @@ def test_brackets_gradient_F_and_a_match_finite_differences(path, derived, rng):
             # boundary) that the differences at h and 2h disagree: no reference there
             skipped += 1
             continue
-        if basis.brackets:
-            assert_close(brackets(x, t, p), np.column_stack(fd_brackets), 1e-6, "brackets")
-        assert_close(F(x, t, p), fd_F, 1e-6, "F")
+        if basis.brackets:  # degree 3 nests one difference in another: 1e-5 there
+            assert_close(brackets(x, t, p), np.column_stack(fd_brackets),
+                         1e-6 if basis.degree == 2 else 1e-5, "brackets")
+        assert_close(F(x, t, p), fd_F, 1e-6 if basis.degree <= 2 else 1e-5, "F")
         assert_close(gradient(x, t, p).reshape(-1), fd_gradient, 1e-6, "grad P")
         gamma = 0.7
         exact_a = np.linalg.solve(F(x, t, p), -gamma * gradient(x, t, p).reshape(-1))
         fd_a = np.linalg.solve(fd_F, -gamma * fd_gradient)
-        assert_close(exact_a, fd_a, 1e-6, "a")
+        tolerance = 1e-6 if basis.degree <= 2 else 1e-5
+        assert_close(exact_a, fd_a, tolerance, "a")
         if symbolic_a is not None:
-            assert_close(symbolic_a(x, t, p, gamma).reshape(-1), fd_a, 1e-6, "symbolic a")
+            assert_close(symbolic_a(x, t, p, gamma).reshape(-1), fd_a, tolerance, "symbolic a")
         checked += 1
     assert checked == POINTS, f"only {checked} of {POINTS} points were usable"
     assert skipped <= POINTS / 4, f"{skipped} points had no converged finite difference"
@@ -100,9 +115,14 @@ def test_brackets_match_casadi_automatic_differentiation(path, derived, rng):
     symbols.update({s: p[i] for i, s in enumerate(d.p)})
     symbols[d.t] = t
     fields = matrix_to_casadi(d.fields, symbols)
-    columns = [ca.mtimes(ca.jacobian(fields[:, j2], x), fields[:, j1])
-               - ca.mtimes(ca.jacobian(fields[:, j1], x), fields[:, j2])
-               for j1, j2 in d.basis.brackets]
+
+    def field(entry):  # a control index, a pair (a, b) or a triple (i, (a, b)), by AD
+        if isinstance(entry, int):
+            return fields[:, entry]
+        f, g = field(entry[0]), field(entry[1])
+        return ca.mtimes(ca.jacobian(g, x), f) - ca.mtimes(ca.jacobian(f, x), g)
+
+    columns = [field(entry) for entry in d.basis.brackets]
     if not columns:
         pytest.skip("fully actuated: no brackets")
     ad = ca.Function("ad", [x, t, p], [ca.horzcat(*columns)])
