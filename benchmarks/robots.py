@@ -13,6 +13,7 @@ slow-down) and the classical solutions' accuracy against DOP853.
 from __future__ import annotations
 
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -66,7 +67,7 @@ def classical_accuracy(package, path: Path) -> float:
 
 def main() -> None:
     out = Path(tempfile.mkdtemp(prefix="gradflow-robots-"))
-    lines = ["## 8. Real robots: limits, classical accuracy, stacks, the MuJoCo loop", ""]
+    lines = ["## 8. Real robots: limits, classical accuracy, stacks, degree 3, the MuJoCo loop", ""]
     unicycle_path = ROOT / "models" / "unicycle_stabilize.yaml"
     unicycle = import_package(generate(str(unicycle_path), out / "a")[1].path)
 
@@ -104,6 +105,29 @@ def main() -> None:
               f"with the local stretch (largest factor {slow:.1f}), {reach(globally):.1f} with "
               f"one global slow-down by that factor (ratio {reach(local) / reach(globally):.2f};"
               " DESIGN 1c's prototype: 14.7 and 35.7).", ""]
+
+    car = import_package(generate(str(ROOT / "models" / "car_stabilize.yaml"), out / "c")[1].path)
+    settings = dict(t_final=10.0, substeps=100, epsilon=0.1, keep="final")
+    medians = interleaved({"unicycle": lambda: unicycle.simulate(**settings),
+                           "car": lambda: car.simulate(**settings)})
+    per_state = (medians["car"] / 4) / (medians["unicycle"] / 3)
+    generation = {}
+    for name in ("unicycle_stabilize", "car_stabilize"):
+        times = []
+        for round_ in range(3):
+            start = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "gradflow_codegen.cli",
+                            str(ROOT / "models" / f"{name}.yaml"), "-o",
+                            str(out / f"cold-{name}-{round_}")], check=True,
+                           capture_output=True)
+            times.append(time.perf_counter() - start)
+        generation[name] = statistics.median(times)
+    lines += [f"Degree 3: one car pi_eps run (10,000 RK4 steps) {medians['car'] * 1e3:.2f} ms "
+              f"against the unicycle's {medians['unicycle'] * 1e3:.2f} ms: "
+              f"{per_state:.2f} x per state (target <= 2). Cold generation "
+              f"{generation['car_stabilize']:.2f} s against {generation['unicycle_stabilize']:.2f} s: "
+              f"{generation['car_stabilize'] / generation['unicycle_stabilize']:.2f} x (target < 2).",
+              ""]
 
     try:
         import mujoco

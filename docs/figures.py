@@ -64,6 +64,14 @@ EXAMPLES = [
      "Fully actuated robot: no brackets, no dithers"),
     ("unicycle_varying_gains", ("classical", "pi", "gradient"), None, None, None, None,
      "Time-varying vector fields"),
+    ("car_stabilize", ("classical", "pi", "gradient"), None, None, None, None,
+     "Kinematic car, degree 3: [drive, [drive, steer]] (DESIGN 1b)"),
+    ("car_parallel_park", ("classical", "pi", "gradient"), None, None, None, None,
+     "Parallel parking: 0.5 L sideways, same heading"),
+    ("chained_form_4", ("classical", "pi", "gradient"), None, None, None, None,
+     "Chained form, n = 4, degree 3"),
+    ("car_obstacles", ("classical", "pi", "gradient"), None, None, None, None,
+     "Car among the paper's seven disks, steering kept in |phi| < 1"),
 ]
 
 
@@ -76,6 +84,8 @@ def figure(outdir: Path, name, modes, reference, target, bound, bound_label, tit
         trajectories = {mode: package.simulate(mode=mode, epsilon=epsilon) for mode in modes}
     curves = Curves(title=title, states=model.states, trajectories=trajectories,
                     obstacles=model.obstacles)
+    if model.plot is not None:
+        curves.plane, curves.heading = model.plot
     line = f"{name}{suffix}:"
     if reference is not None:
         t = trajectories["pi"].t
@@ -100,25 +110,33 @@ def figure(outdir: Path, name, modes, reference, target, bound, bound_label, tit
         curves.potentials = {mode: package.potential(tr.x, tr.t)
                              for mode, tr in trajectories.items()}
     if model.obstacles is not None:
+        target = package.TARGET or [-2, 1, 0]
         for mode, tr in trajectories.items():
             clearance = model.obstacles.clearances(tr.x[:, list(model.obstacles.coordinates)])
             line += f" {mode}: min phi_i {clearance.min():.3g}, final |x - x*| " \
-                    f"{np.linalg.norm(tr.x[-1] - [-2, 1, 0]):.2g};"
+                    f"{np.linalg.norm(tr.x[-1] - target):.2g};"
+    elif package.TARGET is not None or name == "chained_form_4":
+        target = np.asarray(package.TARGET or np.zeros(len(model.states)))
+        for mode, tr in trajectories.items():
+            line += f" {mode}: final |x - x*| {np.linalg.norm(tr.x[-1] - target):.2g};"
     path = outdir / f"{name}{suffix}.png"
     plot(curves, str(path))
     print(line.rstrip(";"), "->", path.relative_to(ROOT))
 
 
-def main(outdir: str) -> None:
+def main(outdir: str, only: list[str] | None = None) -> None:
     folder = Path(outdir).resolve()
     folder.mkdir(parents=True, exist_ok=True)
     (ROOT / "build").mkdir(exist_ok=True)
     for example in EXAMPLES:
-        figure(folder, *example)
+        if not only or example[0] in only:
+            figure(folder, *example)
+    if only:
+        return
     obstacles = next(example for example in EXAMPLES if example[0] == "unicycle_obstacles")
     figure(folder, *obstacles[:-1], "Obstacles, navigation function K = 5, eps = 0.1 "
            "(paper Fig. 9)", epsilon=0.1, suffix="_eps0.1")
 
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "docs/figures")
+    main(sys.argv[1] if len(sys.argv) > 1 else "docs/figures", sys.argv[2:])

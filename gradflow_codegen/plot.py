@@ -27,6 +27,7 @@ class Curves:
     distance: Mapping[str, np.ndarray] = field(default_factory=dict)  # mode -> |x - x*|
     obstacles: object = None                      # .sugar.Obstacles
     plane: tuple[int, int] = (0, 1)
+    heading: int | None = None                    # draw the robot along the pi_eps path
 
 
 def plot(curves: Curves, path: str) -> None:
@@ -78,6 +79,8 @@ def _plane_panel(plane, curves: Curves) -> None:
     if curves.reference is not None:
         plane.plot(curves.reference[1][:, i], curves.reference[1][:, j], "--",
                    color=REFERENCE_COLOUR, label=r"reference $x^*(t)$", linewidth=1.2)
+    if curves.heading is not None and "pi" in curves.trajectories:
+        _draw_robots(plane, curves.trajectories["pi"], i, j, curves.heading)
     plane.set_xlabel(f"${_tex(curves.states[i])}$")
     plane.set_ylabel(f"${_tex(curves.states[j])}$")
     plane.set_aspect("equal", adjustable="datalim")
@@ -107,6 +110,20 @@ def _progress_panel(lower, curves: Curves) -> None:
     lower.set_xlabel("$t$")
     lower.grid(alpha=0.3)
     lower.legend(fontsize=8, loc="best")
+
+
+def _draw_robots(axes, trajectory, i: int, j: int, heading: int, count: int = 12) -> None:
+    """The robot as a triangle at ``count`` instants along the path."""
+    import matplotlib.patches as patches
+
+    from .animate import frame_rows, robot_outline
+
+    xy = trajectory.x[:, [i, j]]
+    size = 0.04 * float(max(np.ptp(xy[:, 0]), np.ptp(xy[:, 1]), 1e-6))
+    for row in frame_rows(len(trajectory.t), count):
+        axes.add_patch(patches.Polygon(robot_outline(*xy[row], trajectory.x[row, heading],
+                                                     size), facecolor="none",
+                                       edgecolor="0.2", linewidth=0.8))
 
 
 def _draw_obstacles(axes, obstacles) -> None:

@@ -39,23 +39,31 @@ def stage_controls(package, trajectory, substeps, epsilon):
     for j, (tj, c) in enumerate(zip(trajectory.t_samples[:-1], trajectory.stretch)):
         a = package.coefficients(trajectory.x[j * substeps], tj)
         theta = package.SIMULATION["t0"] + j * epsilon  # the schedule the law follows
-        rows += [package.control_law(a, theta + s, theta, epsilon) / c for s in tau]
-    return np.array(rows)
+        stack = np.broadcast_to(a, (len(tau), len(a)))
+        rows.append(package.control_law(stack, theta + tau, theta, epsilon) / c)
+    return np.concatenate(rows)
 
 
-def nominal_limits(package, fraction):
+def nominal_limits(package, fraction, t_final=None):
     """Limits at a fraction of the unlimited run's largest |u_k|."""
-    peak = np.max(np.abs(package.simulate(limits={}).u), axis=0)
+    peak = np.max(np.abs(package.simulate(t_final=t_final, limits={}).u), axis=0)
     return {name: float(fraction * value) for name, value in zip(package.CONTROLS, peak)}
+
+
+#: Where a coefficient of a crosses zero (the car from rest, the car among obstacles), the
+#: law's sqrt|a| and cbrt|a| turn the rounding of a (1e-16) into 1e-8 ... 1e-6 of the
+#: dithers: the two runs agree to that floor there, and to 1e-15 elsewhere.
+SAMPLED_TOLERANCE = {"car_parallel_park": 1e-7, "car_obstacles": 1e-6}
 
 
 @pytest.mark.parametrize("path", INVARIANT, ids=[path.stem for path in INVARIANT])
 def test_limits_hold_at_every_stage_and_keep_the_sampled_path(path, generated):
     package = generated(path)
-    limits = nominal_limits(package, 0.3)
+    horizon = min(package.SIMULATION["t_final"], 10.0)  # enough for the limits to bind
+    limits = nominal_limits(package, 0.3, horizon)
     bound = np.array(list(limits.values()))
     substeps, epsilon = package.SIMULATION["substeps"], package.EPSILON
-    limited = package.simulate(limits=limits)
+    limited = package.simulate(t_final=horizon, limits=limits)
     stages = stage_controls(package, limited, substeps, epsilon)
     assert np.all(np.abs(stages) <= bound * (1 + 1e-12)), "a stage exceeds its limit"
     # the stored rows are the first stage of each step
@@ -64,9 +72,10 @@ def test_limits_hold_at_every_stage_and_keep_the_sampled_path(path, generated):
     assert_close(limited.u[:-1], stages.reshape(J, 2 * substeps + 1, m)[:, :-1:2]
                  .reshape(-1, m), 1e-10, "stored controls")
     assert limited.stretch.max() > 1.5, "the limits should bind"
-    nominal = package.simulate(limits={})
+    nominal = package.simulate(t_final=horizon, limits={})
     assert J < len(nominal.stretch) and np.all(nominal.stretch == 1)
-    assert_close(limited.x[::substeps], nominal.x[::substeps][:J + 1], 1e-9, "sampled states")
+    assert_close(limited.x[::substeps], nominal.x[::substeps][:J + 1],
+                 SAMPLED_TOLERANCE.get(path.stem, 1e-9), "sampled states")
     assert_close(np.diff(limited.t_samples), epsilon * limited.stretch, 1e-12, "schedule")
 
 
