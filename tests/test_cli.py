@@ -25,8 +25,9 @@ def test_every_shipped_model_checks_reports_generates_simulates_and_plots(path, 
     text = report.read_text()
     assert "## Lie brackets" in text and "\\nabla_x P" in text and "$$ u_{" in text
     csv_path, png_path = tmp_path / "run.csv", tmp_path / "run.png"
+    # a short horizon: this is the command line's smoke test; the claims are tested elsewhere
     assert main(["simulate", str(path), "-o", str(tmp_path / "out"), "--mode", "all",
-                 "--csv", str(csv_path), "--plot", str(png_path)]) == 0
+                 "--t-final", "5", "--csv", str(csv_path), "--plot", str(png_path)]) == 0
     out = capsys.readouterr().out
     assert all(f"{mode}:" in out for mode in ("pi", "classical", "gradient"))
     with open(csv_path) as handle:

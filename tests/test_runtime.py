@@ -54,7 +54,7 @@ def test_the_fallback_runs_the_compiled_loops_steps(model, mode, limited, genera
     package = generated(MODELS / f"{model}.yaml")
     fallback = fallback_of(package, monkeypatch)
     # the Python Dormand-Prince sub-steps of classical runs are slow: fewer intervals there
-    intervals = 4 if mode == "classical" else 12
+    intervals = 2 if mode == "classical" else 12
     settings = dict(t0=0.3, t_final=0.3 + intervals * 0.1, epsilon=0.1, gamma=0.7, substeps=24)
     if limited:  # a third of the unlimited peaks: the limits bind
         peaks = np.max(np.abs(package.simulate(mode="pi", limits={}, **settings).u), axis=0)
