@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import subprocess
+from pathlib import Path
 
 import pytest
 import sympy
@@ -15,8 +16,11 @@ from .conftest import MODEL_IDS, MODELS, PYTHON, ROOT, clean_env
 
 @pytest.mark.parametrize("path", MODELS, ids=MODEL_IDS)
 def test_every_shipped_model_checks_reports_generates_simulates_and_plots(path, tmp_path,
-                                                                          capsys):
-    assert main(["check", str(path), "-o", str(tmp_path / "out")]) == 0
+                                                                          capsys, generated):
+    # the session's package of this model, so that the command line reuses it (its own
+    # generation and cache are tested in test_emit.py)
+    outdir = Path(generated(path).__file__).parent.parent
+    assert main(["check", str(path), "-o", str(outdir)]) == 0
     check = capsys.readouterr().out
     assert "rank condition: holds" in check and "basis" in check
     assert "feasibility along the nominal pi_eps run" in check and "max |u|" in check
@@ -26,7 +30,7 @@ def test_every_shipped_model_checks_reports_generates_simulates_and_plots(path, 
     assert "## Lie brackets" in text and "\\nabla_x P" in text and "$$ u_{" in text
     csv_path, png_path = tmp_path / "run.csv", tmp_path / "run.png"
     # a short horizon: this is the command line's smoke test; the claims are tested elsewhere
-    assert main(["simulate", str(path), "-o", str(tmp_path / "out"), "--mode", "all",
+    assert main(["simulate", str(path), "-o", str(outdir), "--mode", "all",
                  "--t-final", "5", "--csv", str(csv_path), "--plot", str(png_path)]) == 0
     out = capsys.readouterr().out
     assert all(f"{mode}:" in out for mode in ("pi", "classical", "gradient"))

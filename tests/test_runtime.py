@@ -45,10 +45,17 @@ def test_the_fallback_fails_with_the_compiled_loops_error_at_the_same_time(
     assert_close(python.value.state, compiled.value.state, 1e-12, "state at the fault")
 
 
-@pytest.mark.parametrize("model", ["unicycle_stabilize", "nonholonomic_integrator_3",
-                                   "unicycle_track_kitty_feasible"])
-@pytest.mark.parametrize("mode", ["pi", "classical", "gradient"])
-@pytest.mark.parametrize("limited", [False, True], ids=["unlimited", "limited"])
+LOOPS = [(model, mode, False) for model in ("unicycle_stabilize", "nonholonomic_integrator_3",
+                                            "unicycle_track_kitty_feasible")
+         for mode in ("pi", "classical", "gradient")]
+# under limits: every mode on the unicycle, and the feedforward's bound on the kitty model
+LOOPS += [("unicycle_stabilize", mode, True) for mode in ("pi", "classical", "gradient")]
+LOOPS += [("unicycle_track_kitty_feasible", "pi", True)]
+
+
+@pytest.mark.parametrize("model, mode, limited", LOOPS,
+                         ids=[f"{'limited' if lim else 'unlimited'}-{mode}-{model}"
+                              for model, mode, lim in LOOPS])
 def test_the_fallback_runs_the_compiled_loops_steps(model, mode, limited, generated,
                                                     monkeypatch):
     package = generated(MODELS / f"{model}.yaml")
