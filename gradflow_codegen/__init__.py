@@ -17,6 +17,7 @@ from .derive import Derivation
 from .errors import BasisError, ExpressionError, ModelError, UsageError
 from .expressions import parse_expression
 from .model import Model, load_model
+from .python_api import cache_folder, compile, load_model_text, model, model_from_dict
 from .version import __version__
 
 _PUBLIC = {
@@ -26,7 +27,8 @@ _PUBLIC = {
 }
 __all__ = ["__version__", "Basis", "lie_bracket", "Derivation", "BasisError",
            "ExpressionError", "ModelError", "UsageError", "parse_expression", "Model",
-           "load_model", *_PUBLIC]
+           "load_model", "load_model_text", "model", "model_from_dict", "compile",
+           "cache_folder", *_PUBLIC]
 
 
 def __getattr__(name: str):

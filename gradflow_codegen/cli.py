@@ -4,6 +4,7 @@
     gradflow-gen simulate MODEL.yaml [--mode pi|classical|gradient|all] [--csv F] [--plot F.png]
     gradflow-gen check MODEL.yaml
     gradflow-gen report MODEL.yaml [-o FILE]
+    gradflow-gen schema                       # the model file's JSON Schema (draft 2020-12)
 
 Exit status: 0 success; 2 bad model or usage (one line on stderr naming the file and the
 field); 1 internal error.
@@ -19,7 +20,7 @@ import time
 
 from .errors import ModelError, UsageError
 
-COMMANDS = ("simulate", "check", "report")
+COMMANDS = ("simulate", "check", "report", "schema")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -37,6 +38,8 @@ def _parser(command: str | None) -> argparse.ArgumentParser:
                             help="where OUTDIR/<name>/ goes (default: build)")
         return parser
     parser = _Parser(prog=f"gradflow-gen {command}")
+    if command == "schema":
+        return parser  # prints the model file's JSON Schema; no arguments
     parser.add_argument("model", help="the model file (YAML)")
     if command == "simulate":
         parser.add_argument("--mode", choices=("pi", "classical", "gradient", "all"),
@@ -77,6 +80,11 @@ def main(argv: list[str] | None = None) -> int:
             return _check(args)
         if command == "report":
             return _report(args)
+        if command == "schema":
+            from .schema import schema_text
+
+            sys.stdout.write(schema_text())
+            return 0
         if command == "simulate":
             return _simulate(args)
         return _generate(args)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import sympy
 
 from .expressions import RESERVED_NAMES, describe
+from . import schema
 from .obstacles import Obstacles
 from .reader import Reader
 from .sugar import expand_potential_sugar
@@ -33,14 +34,13 @@ RESERVED_PACKAGE_NAMES = frozenset(sys.stdlib_module_names) | {
     "pytest", "hypothesis", "numba", "setuptools", "pip",
 }
 
-_TOP_KEYS = {"name", "description", "states", "time", "parameters", "definitions",
-             "vector_fields", "potential", "basis", "controller", "simulation", "obstacles",
-             "angles", "target", "plot"}
-_REQUIRED_KEYS = ("name", "states", "vector_fields", "potential")
-_BASIS_KEYS = {"fields", "brackets", "kappa"}
-_CONTROLLER_KEYS = {"gamma", "epsilon", "feedforward", "limits"}
-_PLOT_KEYS = {"position", "heading"}
-_SIMULATION_KEYS = {"x0", "t0", "t_final", "substeps"}
+# The keys every mapping may hold: the one field table, also the editors' JSON Schema.
+_TOP_KEYS = schema.keys("model")
+_REQUIRED_KEYS = schema.required("model")
+_BASIS_KEYS = schema.keys("basis")
+_CONTROLLER_KEYS = schema.keys("controller")
+_PLOT_KEYS = schema.keys("plot")
+_SIMULATION_KEYS = schema.keys("simulation")
 
 
 @dataclass(frozen=True)
@@ -105,6 +105,24 @@ class Model:
     @property
     def hash(self) -> str:
         return model_hash(self.normalized)
+
+    @classmethod
+    def from_dict(cls, mapping, name: str = "<dict>") -> "Model":
+        """A model from a mapping shaped like a model file (see :mod:`.python_api`)."""
+        from .python_api import model_from_dict
+
+        return model_from_dict(mapping, name)
+
+    def _repr_latex_(self) -> str:
+        """The model's formulas, for notebooks: the fields and the potential."""
+        fields = ", ".join(f"{name} = {sympy.latex(sympy.Matrix(column))}"
+                           for name, column in zip(self.controls, self.vector_fields))
+        return (f"$\\text{{{self.name}}}:\\ {fields},\\quad "
+                f"P = {sympy.latex(self.potential)}$")
+
+    def __repr__(self) -> str:
+        return (f"Model({self.name!r}, states={list(self.states)}, "
+                f"controls={list(self.controls)}, file={self.file!r})")
 
 
 def _label(bracket) -> str:

@@ -131,6 +131,17 @@ class SimulationError(RuntimeError):
         self.members = members
 
 
+class Basis(dict):
+    """The package's BASIS: a dict (fields, brackets, kappa) that notebooks show as a table."""
+
+    def _repr_html_(self) -> str:
+        import html
+
+        rows = "".join(f"<tr><th>{html.escape(key)}</th><td>{html.escape(str(value))}</td></tr>"
+                       for key, value in self.items())
+        return f"<table>{rows}</table>"
+
+
 class ArgumentError(ValueError):
     """A bad argument to a package function (a ValueError: raised before anything runs)."""
 
@@ -145,6 +156,10 @@ class Trajectory:
     c_j eps and every control is divided by c_j, DESIGN 1c).
     """
 
+    #: The names of the columns (set by the package that made the trajectory).
+    states: tuple = ()
+    controls: tuple = ()
+
     def __init__(self, t, x, u, mode: str, t_samples=None, stretch=None):
         self.t, self.x, self.u, self.mode = t, x, u, mode
         self.t_samples, self.stretch = t_samples, stretch
@@ -152,6 +167,43 @@ class Trajectory:
     def __repr__(self) -> str:
         return (f"Trajectory(mode={self.mode!r}, N={len(self.t)}, "
                 f"t=[{self.t[0]:g}, {self.t[-1]:g}], x_final={np.array2string(self.x[-1], precision=6)})")
+
+    def _repr_html_(self) -> str:
+        import html
+
+        return f"<code>{html.escape(repr(self))}</code>"
+
+    def columns(self) -> list[str]:
+        """The column names of :meth:`to_numpy`: t, the states, u_<control>."""
+        states = list(self.states) or [f"x{k}" for k in range(self.x.shape[-1])]
+        controls = list(self.controls) or [f"u{k}" for k in range(self.u.shape[-1])]
+        return ["t", *states, *(f"u_{name}" for name in controls)]
+
+    def to_numpy(self) -> np.ndarray:
+        """One row per time: t, x, u (an array (N, 1 + n + m))."""
+        return np.column_stack([self.t, self.x, self.u])
+
+    def to_pandas(self):
+        """A pandas DataFrame of :meth:`to_numpy` with :meth:`columns` (needs pandas)."""
+        import pandas
+
+        frame = pandas.DataFrame(self.to_numpy(), columns=self.columns())
+        frame.attrs["mode"] = self.mode
+        return frame
+
+    def plot(self, ax=None):
+        """The states against time on ``ax`` (a new figure's axes when None); returns ax."""
+        if ax is None:
+            import matplotlib.pyplot as plt
+
+            _, ax = plt.subplots(figsize=(7, 4))
+        for k, name in enumerate(self.columns()[1:1 + self.x.shape[-1]]):
+            ax.plot(self.t, self.x[:, k], linewidth=1.0, label=name)
+        ax.set_xlabel("t")
+        ax.set_title(f"{self.mode} run")
+        ax.legend(fontsize=8, loc="best")
+        ax.grid(alpha=0.3)
+        return ax
 
 
 class TrajectoryBatch(Trajectory):
@@ -527,7 +579,12 @@ class Runtime:
             raise self.fault(status, float(fault[0]), fault[1:])
         j = int(used[0])
         rows = run.rows(j)
-        return Trajectory(t[:rows], x[:rows], u[:rows], mode, t_samples[:j + 1], stretch[:j])
+        return self._named(Trajectory(t[:rows], x[:rows], u[:rows], mode, t_samples[:j + 1],
+                                      stretch[:j]))
+
+    def _named(self, trajectory: Trajectory) -> Trajectory:
+        trajectory.states, trajectory.controls = tuple(self.spec.states), tuple(self.spec.controls)
+        return trajectory
 
     def simulate_batch(self, X0, t0: float | None = None, t_final: float | None = None, *,
                        mode: str = "pi", params: dict | None = None,
@@ -583,9 +640,9 @@ class Runtime:
                 time=error.time, state=error.state, members=members)
         longest = int(used.max(initial=0))
         rows = run.rows(longest)
-        return TrajectoryBatch(t[..., :rows], x[:, :rows], None if u is None else u[:, :rows],
-                               mode, t_samples[:, :longest + 1], stretch[:, :longest],
-                               used.copy())
+        return self._named(TrajectoryBatch(
+            t[..., :rows], x[:, :rows], None if u is None else u[:, :rows], mode,
+            t_samples[:, :longest + 1], stretch[:, :longest], used.copy()))
 
     def _solve(self, x: np.ndarray, t: float, p: np.ndarray, gamma: float):
         """(status, a): the C loop's solve_coefficients over the serialized functions."""

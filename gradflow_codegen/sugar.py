@@ -14,13 +14,15 @@ from __future__ import annotations
 
 import sympy
 
+from . import schema  # the field table: the keys each mapping may hold
 from .expressions import describe
 from .obstacles import Disk, Obstacles, artificial_potential, navigation_function
 from .reader import Reader
 
-_OBSTACLE_KEYS = {"coordinates", "workspace", "disks"}
-_DISK_KEYS = {"center", "radius"}
-_KINDS = {"navigation", "artificial"}
+_OBSTACLE_KEYS = schema.keys("obstacles")
+_DISK_KEYS = schema.keys("disk")
+_KINDS = schema.keys("potential_kind")
+_KIND_KEYS = schema.keys("potential_parameters")
 MAX_DISKS = 200
 
 
@@ -39,7 +41,7 @@ def expand_potential_sugar(reader: Reader, data: dict, states: tuple[str, ...]):
                                           f"'artificial', got {sorted(spec) or 'none'}")
     kind, body = next(iter(spec.items()))
     path = ("potential", kind)
-    body = reader.mapping(body, path, {"target", "K"})
+    body = reader.mapping(body, path, _KIND_KEYS)
     reader.require(body, path, ("target", "K"))
     if obstacles is None:
         raise reader.fail(path, f"a {kind} potential needs an 'obstacles' block")

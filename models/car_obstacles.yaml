@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/model.schema.json
 name: car_obstacles
 description: >
   The kinematic car among the paper's seven disks (section 5.3, workspace of radius 3.5) from

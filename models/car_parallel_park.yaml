@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/model.schema.json
 name: car_parallel_park
 description: >
   Parallel parking of the kinematic car (wheelbase L): from the origin, straight wheels, to

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/model.schema.json
 name: car_stabilize
 description: >
   Kinematic car (rear-axle position x, y, heading theta, steering angle phi, wheelbase L):

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/model.schema.json
 name: chained_form_4
 description: >
   The chained form with n = 4 (f1 = (1, 0, x2, x3), f2 = e2), stabilized at the origin with

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/model.schema.json
 name: diffdrive
 description: >
   Differential-drive robot (the MuJoCo example in examples/diffdrive/): drive from the origin

@@ -118,8 +118,9 @@ controller:
   feedforward: [v, (vx*ay - vy*ax)/v**2]
 simulation: {{x0: [-4, 0, 0], t0: 0, t_final: 20*pi, substeps: 50}}
 """
-    (folder / "unicycle_track_kitty.yaml").write_text(infeasible)
-    (folder / "unicycle_track_kitty_feasible.yaml").write_text(feasible)
+    editor = "# yaml-language-server: $schema=../schema/model.schema.json\n"
+    (folder / "unicycle_track_kitty.yaml").write_text(editor + infeasible)
+    (folder / "unicycle_track_kitty_feasible.yaml").write_text(editor + feasible)
 
 
 if __name__ == "__main__":

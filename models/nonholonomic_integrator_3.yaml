@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/model.schema.json
 name: nonholonomic_integrator_3
 description: >
   The three-input nonholonomic integrator (Brockett): n = 6, m = 3,

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/model.schema.json
 name: omnidirectional_robot
 description: >
   A fully actuated planar robot (m = n = 3: two body-frame velocities and a rotation), so

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/model.schema.json
 name: unicycle_obstacles
 description: >
   Unicycle in the disk workspace of radius 3.5 with the paper's 7 disk obstacles

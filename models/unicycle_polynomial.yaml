@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/model.schema.json
 name: unicycle_polynomial
 description: >
   Unicycle, polynomial stabilization at x* = (1/2, -1/2, pi/2) with P = |x - x*|^4

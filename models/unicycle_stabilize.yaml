@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/model.schema.json
 name: unicycle_stabilize
 description: >
   Unicycle, exponential stabilization at x* = (1, -1, pi) with P = |x - x*|^2

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/model.schema.json
 name: unicycle_track_kink
 description: >
   Unicycle tracking x*(t) = (t, 0.5 |t - 10|, 0): unbounded, not differentiable at t = 10,

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/model.schema.json
 # Written by models/kitty_curve.py: edit that script, not this file.
 name: unicycle_track_kitty_feasible
 description: >

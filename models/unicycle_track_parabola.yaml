@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/model.schema.json
 name: unicycle_track_parabola
 description: >
   Unicycle tracking x*(t) = (t, 0.1 t^2, 0): the curve is not Lipschitz in t (its speed

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/model.schema.json
 name: unicycle_varying_gains
 description: >
   A unicycle whose wheel and steering gains vary in time (time-varying vector fields,

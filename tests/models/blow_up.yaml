@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schema/model.schema.json
 name: blow_up
 description: Fully actuated, with a gradient flow that escapes to infinity in finite time.
 states: [x1, x2]

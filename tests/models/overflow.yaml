@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schema/model.schema.json
 name: overflow
 description: A unicycle whose potential overflows a double for x1 > about 6.6 (exp(exp(x1))).
 states: [x1, x2, x3]

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schema/model.schema.json
 name: singular_at_t1
 description: A unicycle whose wheel gain (t - 1) vanishes at t = 1, so F is singular there.
 states: [x1, x2, x3]

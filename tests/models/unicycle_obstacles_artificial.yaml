@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../schema/model.schema.json
 name: unicycle_obstacles_artificial
 description: >
   The paper's obstacle scene with the artificial potential |x - x*|^2 (1 + K / phi), K = 0.1.

@@ -1,0 +1,231 @@
+"""Models from Python: from text, from a mapping, from sympy objects, and compiled in one call.
+
+Every way in ends in the same :func:`~.model.build_model` over a :class:`~.yamlsafe.Document`,
+so the validation, the limits and the messages are those of model files (the "file" of a
+message is the name given here). Sympy expressions are printed into the model language by a
+restricted printer and parsed back by the tool's own parser: nothing on this path calls
+``sympify`` on a string, and a model from sympy objects normalizes to exactly the document
+its YAML equivalent would give (so hashing, caching and the generated files are the same).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+import sympy
+from sympy.printing.str import StrPrinter
+
+from .errors import ModelError
+from .expressions import describe
+from .model import Model, build_model
+from .yamlsafe import MAX_FILE_BYTES, MAX_NESTING, MAX_VALUES, Document, parse_document
+
+
+def load_model_text(text: str, name: str = "<string>") -> Model:
+    """A model from YAML text (``name`` stands for the file in messages)."""
+    if not isinstance(text, str):
+        raise ModelError(f"expected the model's YAML text, got {describe(text)}", file=name)
+    if len(text.encode("utf-8", "surrogatepass")) > MAX_FILE_BYTES:
+        raise ModelError(f"the text is larger than {MAX_FILE_BYTES} bytes", file=name)
+    return build_model(parse_document(text, name))
+
+
+def model_from_dict(mapping: Mapping, name: str = "<dict>") -> Model:
+    """A model from a mapping shaped like a model file (strings, numbers, lists, mappings)."""
+    return build_model(Document(file=name, data=_plain(mapping, (), name, [0])))
+
+
+def _plain(value, path: tuple, name: str, count: list) -> object:
+    """The mapping as YAML would give it, checked: string keys, plain values, bounded."""
+    from .yamlsafe import render_path
+
+    count[0] += 1
+    if count[0] > MAX_VALUES or len(path) > MAX_NESTING:
+        raise ModelError(f"the mapping has more than {MAX_VALUES} values or is nested deeper "
+                         f"than {MAX_NESTING} levels", file=name, field=render_path(path) or None)
+    if isinstance(value, Mapping):
+        result = {}
+        for key, item in value.items():
+            if not isinstance(key, str):
+                raise ModelError(f"keys must be strings, got {describe(key)}", file=name,
+                                 field=render_path(path) or None)
+            result[key] = _plain(item, path + (key,), name, count)
+        return result
+    if isinstance(value, (list, tuple)):
+        return [_plain(item, path + (index,), name, count) for index, item in enumerate(value)]
+    if value is None or isinstance(value, (str, bool, int)):
+        return value
+    if isinstance(value, float):
+        return value
+    raise ModelError(f"expected text, a number, a list or a mapping, got {describe(value)} "
+                     "(use gradflow_codegen.model(...) for sympy objects)", file=name,
+                     field=render_path(path) or None)
+
+
+class _LanguagePrinter(StrPrinter):
+    """sympy -> the model language's text (what :func:`.expressions.parse_expression` reads)."""
+
+    def _print_Min(self, expr):
+        return "min(" + ", ".join(self._print(arg) for arg in expr.args) + ")"
+
+    def _print_Max(self, expr):
+        return "max(" + ", ".join(self._print(arg) for arg in expr.args) + ")"
+
+    def _print_Piecewise(self, expr):
+        *pieces, (last, condition) = expr.args
+        if condition != sympy.true:
+            raise ValueError("a Piecewise needs a last piece for 'otherwise' (condition True)")
+        text = self._print(last)
+        for value, condition in reversed(pieces):
+            text = f"where({self._print(condition)}, {self._print(value)}, {text})"
+        return text
+
+    def _print_And(self, expr):
+        return " and ".join(f"({self._print(arg)})" for arg in expr.args)
+
+    def _print_Or(self, expr):
+        return " or ".join(f"({self._print(arg)})" for arg in expr.args)
+
+    def _print_Not(self, expr):
+        return f"not ({self._print(expr.args[0])})"
+
+    def _print_Float(self, expr):
+        return repr(float(expr))
+
+
+def _text(expr, field: str, name: str) -> object:
+    """One expression as model-language text (numbers stay numbers)."""
+    if isinstance(expr, bool):
+        raise ModelError(f"expected an expression, got {describe(expr)}", file=name, field=field)
+    if isinstance(expr, (int, float)):
+        if isinstance(expr, float) and not math.isfinite(expr):
+            raise ModelError(f"expected a finite number, got {expr!r}", file=name, field=field)
+        return expr
+    if isinstance(expr, str):
+        return expr  # text is parsed by the tool's own parser, like a file's
+    if isinstance(expr, sympy.MatrixBase):
+        raise ModelError(f"expected one expression, got a {expr.shape[0]} x {expr.shape[1]} "
+                         "Matrix", file=name, field=field)
+    if not isinstance(expr, sympy.Basic):
+        raise ModelError(f"expected a sympy expression, got {describe(expr)}", file=name,
+                         field=field)
+    if expr.is_Integer:
+        return int(expr)  # as YAML would give a whole number
+    if expr.is_Float and math.isfinite(float(expr)):
+        return float(expr)
+    if expr.has(sympy.I) or expr.has(sympy.zoo, sympy.oo, -sympy.oo, sympy.nan):
+        raise ModelError("the expression has a non-real or infinite constant "
+                         f"({sympy.sstr(expr)[:80]})", file=name, field=field)
+    try:
+        return _LanguagePrinter().doprint(expr)
+    except ValueError as error:
+        raise ModelError(str(error), file=name, field=field) from None
+
+
+def _name(item, field: str, name: str) -> str:
+    if isinstance(item, sympy.Symbol):
+        return item.name
+    if isinstance(item, str):
+        return item
+    raise ModelError(f"expected a sympy Symbol or a name, got {describe(item)}", file=name,
+                     field=field)
+
+
+def model(name: str, states, fields: Mapping, potential, *, parameters: Mapping | None = None,
+          time=None, description: str = "", basis: Mapping | None = None,
+          controller: Mapping | None = None, simulation: Mapping | None = None,
+          obstacles: Mapping | None = None, angles=None, target=None,
+          plot: Mapping | None = None) -> Model:
+    """A model from sympy objects: ``states`` a list of Symbols, ``fields`` control name ->
+    Matrix (n x 1) or list of n expressions, ``potential`` one expression, ``parameters``
+    Symbol or name -> default value. The other keys are those of a model file. Undeclared
+    symbols, non-real constants, functions outside the model language and wrong shapes are
+    ModelErrors naming the field, as for a file."""
+    label = f"<model {name}>"
+    if not isinstance(states, (list, tuple)):
+        raise ModelError(f"expected a list of state Symbols, got {describe(states)}",
+                         file=label, field="states")
+    names = [_name(item, f"states[{k}]", label) for k, item in enumerate(states)]
+    data: dict = {"name": name}
+    if description:
+        data["description"] = description
+    data["states"] = names
+    if time is not None:
+        data["time"] = _name(time, "time", label)
+    if parameters:
+        data["parameters"] = {_name(key, "parameters", label):
+                              _text(value, f"parameters.{_name(key, 'parameters', label)}",
+                                    label) for key, value in parameters.items()}
+    if not isinstance(fields, Mapping):
+        raise ModelError(f"expected a mapping of control names to fields, got "
+                         f"{describe(fields)}", file=label, field="vector_fields")
+    data["vector_fields"] = {}
+    for control, column in fields.items():
+        field = f"vector_fields.{control}"
+        if isinstance(column, sympy.MatrixBase):
+            if column.shape not in ((len(names), 1), (1, len(names))):
+                raise ModelError(f"expected a {len(names)} x 1 Matrix, got {column.shape[0]} "
+                                 f"x {column.shape[1]}", file=label, field=field)
+            column = list(column)
+        if not isinstance(column, (list, tuple)):
+            raise ModelError(f"expected a Matrix or a list of {len(names)} expressions, got "
+                             f"{describe(column)}", file=label, field=field)
+        data["vector_fields"][_name(control, "vector_fields", label)] = [
+            _text(entry, f"{field}[{k}]", label) for k, entry in enumerate(column)]
+    data["potential"] = potential if isinstance(potential, Mapping) \
+        else _text(potential, "potential", label)
+    for key, value in (("basis", basis), ("obstacles", obstacles), ("plot", plot)):
+        if value is not None:
+            data[key] = value
+    if controller is not None:
+        data["controller"] = {key: (_convert_list(value, f"controller.{key}", label)
+                                    if key == "feedforward" else value)
+                              for key, value in controller.items()}
+    if simulation is not None:
+        data["simulation"] = simulation
+    if angles is not None:
+        data["angles"] = [_name(item, f"angles[{k}]", label) for k, item in enumerate(angles)]
+    if target is not None:
+        data["target"] = _convert_list(target, "target", label)
+    return model_from_dict(data, label)
+
+
+def _convert_list(values, field: str, name: str):
+    if not isinstance(values, (list, tuple, sympy.MatrixBase)):
+        return values
+    return [_text(value, f"{field}[{k}]", name) for k, value in enumerate(list(values))]
+
+
+def cache_folder() -> Path:
+    """Where :func:`compile` keeps packages by default: $GRADFLOW_CACHE, else
+    $XDG_CACHE_HOME/gradflow-codegen, else ~/.cache/gradflow-codegen."""
+    chosen = os.environ.get("GRADFLOW_CACHE")
+    if chosen:
+        return Path(chosen)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "gradflow-codegen"
+
+
+def compile(model_or_path, outdir=None):  # noqa: A001 (the name the issue asks for)
+    """Generate (or reuse) the package of a Model or a model file and import it.
+
+    By default the package goes to ``cache_folder() / <hash prefix> / <name>``, keyed like
+    every package (a changed model, tool or compiler rebuilds it); ``outdir`` chooses the
+    folder that gets ``<name>/``.
+    """
+    from .model import load_model
+    from .pipeline import generate_model, import_package
+
+    if isinstance(model_or_path, Model):
+        chosen = model_or_path
+    elif isinstance(model_or_path, (str, os.PathLike)):
+        chosen = load_model(os.fspath(model_or_path))
+    else:
+        raise ModelError(f"expected a Model or a model file's path, got {describe(model_or_path)}")
+    folder = Path(outdir) if outdir is not None else cache_folder() / chosen.hash[:16]
+    if outdir is None:
+        folder.mkdir(parents=True, exist_ok=True)
+    return import_package(generate_model(chosen, folder).path)

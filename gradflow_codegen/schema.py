@@ -1,0 +1,123 @@
+"""The field table of the model file: what every mapping may hold, for the loader and for
+editors (``gradflow-gen schema`` prints it as a JSON Schema, draft 2020-12).
+
+The loader takes its allowed and required keys from :data:`SECTIONS` (one table, so the
+schema cannot drift from what is accepted); the loader still checks much more than the
+schema can say (declared names, expressions, shapes against n and m, ranges).
+"""
+
+from __future__ import annotations
+
+import json
+
+DRAFT = "https://json-schema.org/draft/2020-12/schema"
+SCHEMA_ID = "https://gradflow-codegen.invalid/model.schema.json"
+
+_NAME = {"type": "string", "pattern": "^[A-Za-z][A-Za-z0-9_]*$",
+         "description": "an identifier (not starting with _, not a Python keyword)"}
+_EXPRESSION = {"type": ["string", "number"],
+               "description": "an expression of the model language (numbers, declared names, "
+                              "+ - * / **, pi, E, sin ... max, wrap, where)"}
+_NUMBER = {"type": ["number", "string"], "description": "a number or a constant expression"}
+_POSITIVE = {**_NUMBER, "description": "a positive number or constant expression"}
+_NAMES = {"type": "array", "items": _NAME}
+_NUMBERS = {"type": "array", "items": _NUMBER}
+_PAIR = {"type": "array", "prefixItems": [_NAME, _NAME], "items": False, "minItems": 2}
+_BRACKET = {"oneOf": [_PAIR, {"type": "array", "prefixItems": [_NAME, _PAIR], "items": False,
+                               "minItems": 2}],
+            "description": "[f_j1, f_j2] (degree 2) or [f_i, [f_i, f_j]] (degree 3)"}
+
+
+def _mapping(properties: dict, required: tuple = (), description: str = "") -> dict:
+    section = {"type": "object", "properties": properties, "additionalProperties": False}
+    if required:
+        section["required"] = list(required)
+    if description:
+        section["description"] = description
+    return section
+
+
+def _ref(name: str) -> dict:
+    return {"$ref": f"#/$defs/{name}"}
+
+
+#: Every mapping of a model file: its keys (JSON Schema fragments) and required keys.
+SECTIONS: dict[str, dict] = {
+    "model": _mapping({
+        "name": {**_NAME, "description": "names the generated package"},
+        "description": {"type": "string"},
+        "states": {**_NAMES, "minItems": 1},
+        "time": _NAME,
+        "parameters": {"type": "object", "additionalProperties": _NUMBER,
+                       "description": "run-time inputs with their default values"},
+        "definitions": {"type": "object", "additionalProperties": _EXPRESSION,
+                        "description": "ordered: each may use the ones before it"},
+        "vector_fields": {"type": "object", "minProperties": 1,
+                          "additionalProperties": {"type": "array", "items": _EXPRESSION},
+                          "description": "control name -> its field, one entry per state"},
+        "potential": {"oneOf": [_EXPRESSION, _ref("potential_kind")]},
+        "basis": _ref("basis"),
+        "controller": _ref("controller"),
+        "simulation": _ref("simulation"),
+        "obstacles": _ref("obstacles"),
+        "angles": {**_NAMES, "description": "2 pi-periodic states"},
+        "target": {**_NUMBERS, "description": "x*, one number per state"},
+        "plot": _ref("plot"),
+    }, required=("name", "states", "vector_fields", "potential"),
+        description="a gradflow-codegen model file (DESIGN.md section 2)"),
+    "basis": _mapping({
+        "fields": _NAMES,
+        "brackets": {"type": "array", "items": _BRACKET},
+        "kappa": {"type": "array", "items": {"type": "integer", "minimum": 1,
+                                             "maximum": 10000}},
+    }, required=("fields", "brackets")),
+    "controller": _mapping({
+        "gamma": _POSITIVE,
+        "epsilon": _POSITIVE,
+        "feedforward": {"type": "array", "items": _EXPRESSION},
+        "limits": {"type": "object", "additionalProperties": _POSITIVE,
+                   "description": "control name -> U, |u| <= U by local time scaling"},
+    }),
+    "simulation": _mapping({
+        "x0": _NUMBERS,
+        "t0": _NUMBER,
+        "t_final": _NUMBER,
+        "substeps": {"type": "integer", "minimum": 1, "maximum": 100000},
+    }),
+    "plot": _mapping({
+        "position": {**_NAMES, "minItems": 2, "maxItems": 2},
+        "heading": _NAME,
+    }, required=("position",)),
+    "obstacles": _mapping({
+        "coordinates": {**_NAMES, "minItems": 1},
+        "workspace": _ref("disk"),
+        "disks": {"type": "array", "items": _ref("disk"), "maxItems": 200},
+    }, required=("coordinates",)),
+    "disk": _mapping({"center": _NUMBERS, "radius": _POSITIVE}, required=("center", "radius")),
+    "potential_kind": {"type": "object", "minProperties": 1, "maxProperties": 1,
+                       "additionalProperties": False,
+                       "properties": {kind: _ref("potential_parameters")
+                                      for kind in ("navigation", "artificial")}},
+    "potential_parameters": _mapping({"target": _NUMBERS, "K": _POSITIVE},
+                                     required=("target", "K")),
+}
+
+
+def keys(section: str) -> set[str]:
+    """The keys a mapping of the model file may hold (what the loader allows)."""
+    return set(SECTIONS[section]["properties"])
+
+
+def required(section: str) -> tuple[str, ...]:
+    return tuple(SECTIONS[section].get("required", ()))
+
+
+def model_schema() -> dict:
+    """The JSON Schema of a model file."""
+    return {"$schema": DRAFT, "$id": SCHEMA_ID, "title": "gradflow-codegen model file",
+            **{key: value for key, value in SECTIONS["model"].items()},
+            "$defs": {name: section for name, section in SECTIONS.items() if name != "model"}}
+
+
+def schema_text() -> str:
+    return json.dumps(model_schema(), indent=2) + "\n"
