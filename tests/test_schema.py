@@ -3,7 +3,6 @@ agreeing with the loader on good and bad files."""
 
 from __future__ import annotations
 
-import copy
 import json
 
 import jsonschema
@@ -15,6 +14,7 @@ from gradflow_codegen.errors import ModelError
 from gradflow_codegen.python_api import model_from_dict
 
 from .conftest import MODELS, ROOT
+from .test_model import DELETE, variant
 
 SCHEMA_FILE = ROOT / "schema" / "model.schema.json"
 TEST_MODELS = sorted((ROOT / "tests" / "models").glob("*.yaml"))
@@ -39,19 +39,9 @@ def test_every_shipped_and_test_model_is_valid(path, validator):
     assert errors == []
 
 
-BASE = yaml.safe_load((ROOT / "models" / "unicycle_stabilize.yaml").read_text())
-
-
 def edited(path, value):
-    data = copy.deepcopy(BASE)
-    target = data
-    for key in path[:-1]:
-        target = target[key]
-    if value is KeyError:
-        del target[path[-1]]
-    else:
-        target[path[-1]] = value
-    return data
+    """test_model's base model with one edit (KeyError: remove the key), as a mapping."""
+    return yaml.safe_load(variant((path, DELETE if value is KeyError else value)))
 
 
 BAD = [
