@@ -18,7 +18,7 @@ import signal
 import sys
 import time
 
-from .errors import ModelError, UsageError
+from .errors import BudgetExceeded, ModelError, UsageError
 
 COMMANDS = ("simulate", "check", "report", "schema")
 
@@ -91,6 +91,9 @@ def main(argv: list[str] | None = None) -> int:
     except ModelError as error:
         print(f"gradflow-gen: {error.render()}", file=sys.stderr)
         return 2
+    except BudgetExceeded as budget:
+        print(f"gradflow-gen: {budget.error.render()}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("gradflow-gen: interrupted", file=sys.stderr)
         return 130
@@ -115,8 +118,8 @@ def _load(path: str):
     seconds = float(os.environ.get("GRADFLOW_LOAD_SECONDS", LOAD_SECONDS))
 
     def expired(signum, frame):
-        raise ModelError(f"loading took longer than {seconds:g} s: the expressions are too "
-                         "costly to build", file=path)
+        raise BudgetExceeded(ModelError(f"loading took longer than {seconds:g} s: the "
+                                        "expressions are too costly to build", file=path))
 
     previous = signal.signal(signal.SIGALRM, expired)
     signal.setitimer(signal.ITIMER_REAL, seconds)

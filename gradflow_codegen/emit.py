@@ -118,12 +118,16 @@ def package_is_current(outdir: str | os.PathLike, name: str, model_hash: str) ->
         stored = (target / BUILD_KEY_FILE).read_text().strip()
     except OSError:
         return False
-    return stored == build_key(model_hash) and (target / RUNTIME_FILE).exists() \
-        and ((target / library_name(name)).exists() or find_compiler() is None)
+    key = build_key(model_hash)
+    return stored == key and (target / RUNTIME_FILE).exists() \
+        and ((target / library_name(name, key)).exists() or find_compiler() is None)
 
 
-def library_name(name: str) -> str:
-    return f"lib{name}.so"
+def library_name(name: str, key: str) -> str:
+    """The compiled library's file name: it carries the build key, so that a process that
+    read one build's ``__init__`` cannot load another build's library (a regeneration in
+    between) without noticing: the name it looks for is not there."""
+    return f"lib{name}-{key[:16]}.so"
 
 
 def find_compiler() -> str | None:
@@ -144,6 +148,7 @@ def render_sources(derivation: Derivation, functions: Functions) -> dict[str, by
                                    [functions[short] for short in CONTROLLER_FUNCTIONS])
     environment = template_environment()
     values = _loop_values(derivation, functions)
+    key = build_key(model.hash)
     loop_header = environment.get_template("loop.h.j2").render(values)
     loop_c = environment.get_template("loop.c.j2").render(values)
     init = environment.get_template("package_init.py.j2").render(
@@ -156,7 +161,8 @@ def render_sources(derivation: Derivation, functions: Functions) -> dict[str, by
         s1=tuple(basis.fields), kappa=tuple(basis.kappa),
         brackets=tuple(entry_inputs(entry)[:2] for entry in basis.brackets),
         degrees=tuple(values["degrees"]), signs=tuple(values["signs"]),
-        model_hash=model.hash, library=library_name(name), function_names=FUNCTION_NAMES,
+        model_hash=model.hash, library=library_name(name, key), function_names=FUNCTION_NAMES,
+        build_key=key,
         limits=dict(model.limits), angles=list(model.angles),
         target=None if model.target is None else list(model.target),
         has_feedforward=values["has_feedforward"], angle_indices=tuple(values["angles"]))
@@ -173,7 +179,7 @@ def render_sources(derivation: Derivation, functions: Functions) -> dict[str, by
             values).encode(),
         MODEL_FILE: (json.dumps(normalized, indent=2, sort_keys=False) + "\n").encode(),
         HASH_FILE: (model.hash + "\n").encode(),
-        BUILD_KEY_FILE: (build_key(model.hash) + "\n").encode(),
+        BUILD_KEY_FILE: (key + "\n").encode(),
     }
     files.update(_serialized(functions))
     return files
@@ -263,7 +269,7 @@ def reused_package(model, outdir: str | os.PathLike = "build") -> EmitResult | N
     if not package_is_current(outdir, model.name, model.hash):
         return None
     return EmitResult(target, tuple(sorted(p.name for p in target.iterdir())), cached=True,
-                      compiled=(target / library_name(model.name)).exists(),
+                      compiled=(target / library_name(model.name, build_key(model.hash))).exists(),
                       seconds=time.perf_counter() - start)
 
 
@@ -288,7 +294,7 @@ def emit_package(derivation: Derivation, functions: Functions,
                 path = scratch / relative
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_bytes(content)
-            compiled, note = _compile(scratch, model.name)
+            compiled, note = _compile(scratch, model.name, build_key(model.hash))
             _install(scratch, target)
     finally:
         if scratch.exists():
@@ -334,12 +340,12 @@ def _refuse_foreign(target: Path) -> None:
                          "move it away or choose another -o", field="-o")
 
 
-def _compile(folder: Path, name: str) -> tuple[bool, str]:
+def _compile(folder: Path, name: str, key: str) -> tuple[bool, str]:
     compiler = find_compiler()
     if compiler is None:
         return False, ("no C compiler found ($CC, cc, gcc): the package uses CasADi's "
                        "serialized functions instead of compiled C")
-    command = [compiler, *COMPILE_FLAGS, "-o", library_name(name), *c_sources(name), "-lm"]
+    command = [compiler, *COMPILE_FLAGS, "-o", library_name(name, key), *c_sources(name), "-lm"]
     result = subprocess.run(command, cwd=folder, capture_output=True, text=True)
     if result.returncode != 0:
         detail = (result.stderr or result.stdout).strip().splitlines()[:3]

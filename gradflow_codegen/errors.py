@@ -7,6 +7,20 @@ what was expected. The command line turns it into one line on stderr and exit st
 
 from __future__ import annotations
 
+import unicodedata
+
+
+def printable(text: str) -> str:
+    """``text`` safe for one terminal line: control characters (ESC, CR, NUL, ...), line and
+    paragraph separators and other unprintable characters become escapes like ``\\x1b``."""
+    out = []
+    for character in str(text):
+        if character.isprintable() and unicodedata.category(character) not in ("Zl", "Zp"):
+            out.append(character)
+        else:
+            out.append(character.encode("unicode_escape").decode("ascii"))
+    return "".join(out)
+
 
 class ModelError(ValueError):
     """A model file is unusable: bad YAML, bad field, bad expression or a bad basis."""
@@ -20,13 +34,15 @@ class ModelError(ValueError):
         super().__init__(self.render())
 
     def render(self) -> str:
-        """``file:line: field: message``, leaving out what is unknown."""
-        where = self.file or "<model>"
+        """``file:line: field: message``, leaving out what is unknown; every part escaped
+        (a file name, a field key or a message from a hostile file cannot move the cursor or
+        forge a second line)."""
+        where = printable(self.file or "<model>")
         if self.line is not None:
             where += f":{self.line}"
         if self.field:
-            where += f": {self.field}"
-        return f"{where}: {self.message}"
+            where += f": {printable(self.field)}"
+        return f"{where}: {printable(self.message)}"
 
     def located(self, *, file: str | None = None, field: str | None = None,
                 line: int | None = None) -> "ModelError":
@@ -45,3 +61,13 @@ class BasisError(ModelError):
 
 class UsageError(ModelError):
     """Bad command-line usage or an unusable output location."""
+
+
+class BudgetExceeded(BaseException):
+    """A stage ran out of its time budget. A BaseException, so that no ``except Exception``
+    or ``except ValueError`` on the way (a number's parser, a YAML scalar) can swallow it; the
+    command line catches it at the top and reports ``error`` (a ModelError) with exit 2."""
+
+    def __init__(self, error: ModelError) -> None:
+        super().__init__(error.render())
+        self.error = error

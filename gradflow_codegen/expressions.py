@@ -29,6 +29,8 @@ MAX_NODES = 5_000
 MAX_DEPTH = 100
 #: Largest |n| in ``base ** n`` when the base is not a constant.
 MAX_SYMBOLIC_EXPONENT = 100
+#: Largest decimal exponent of a number literal (doubles span about 1e-324 ... 1e308).
+MAX_DECIMAL_EXPONENT = 400
 #: Largest magnitude a constant may reach (the largest finite double).
 MAX_MAGNITUDE = 1.7976931348623157e308
 
@@ -166,6 +168,12 @@ class _Translator:
             raise self.fail(node, "the integer is too large to be a finite double")
         # Exact rationals from the literal's own digits: 0.1 means 1/10, not a binary float.
         literal = ast.get_source_segment(self.text.strip(), node)
+        if literal and "e" in literal.lower() and not literal.lower().startswith("0x"):
+            exponent = literal.lower().replace("_", "").rpartition("e")[2].lstrip("+-")
+            if len(exponent) > 3 or int(exponent) > MAX_DECIMAL_EXPONENT:
+                # Fraction would expand 10**exponent (0e30000000: a 30-million-digit integer)
+                raise self.fail(node, f"the exponent of {literal[:40]!r} is beyond a double's "
+                                      f"range (at most {MAX_DECIMAL_EXPONENT})")
         try:
             exact = Fraction(literal.replace("_", "")) if literal else Fraction(value)
         except (ValueError, ZeroDivisionError):

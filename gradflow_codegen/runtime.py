@@ -241,6 +241,7 @@ class Spec:
     functions: tuple     # the short names of the CasADi functions
     library: str         # the file name of the compiled library
     limits: dict = field(default_factory=dict)   # control name -> U
+    build_key: str = ""                          # what build.key must say (torn imports)
     angles: tuple = ()                           # the 2 pi-periodic states, as indices
     degrees: tuple = ()                          # per bracket entry: 2, or 3 (DESIGN 1b)
     signs: tuple = ()                            # per entry: -1 for [f_i, [f_j, f_i]]
@@ -298,6 +299,8 @@ class Runtime:
 
     def __init__(self, spec: Spec, folder: Path):
         self.spec = spec
+        self._folder = folder
+        self._check_build(folder)
         self.n, self.m, self.nb = len(spec.states), len(spec.controls), len(spec.brackets)
         self.kappa = np.asarray(spec.kappa, dtype=np.float64)
         self.cubic = np.asarray(spec.degrees or (2,) * self.nb) == 3
@@ -310,8 +313,24 @@ class Runtime:
 
     # -- loading ---------------------------------------------------------------------------
 
+    def _check_build(self, folder: Path) -> None:
+        """ImportError when the folder now holds another build than this ``__init__`` (the
+        package was regenerated while this process imported it)."""
+        try:
+            stored = (folder / "build.key").read_text().strip()
+        except OSError:
+            stored = None
+        if self.spec.build_key and stored != self.spec.build_key:
+            raise ImportError(f"{folder} changed while it was being imported (another build "
+                              "was installed there); import it again")
+
     def _load_library(self) -> dict | None:
         path = self._library_path
+        if not path.exists() and any(self._folder.glob(f"lib{self.spec.name}-*.so")):
+            self._check_build(self._folder)  # another build's library: not a missing compiler
+            raise ImportError(f"{path.name} is not in {self._folder}, which holds another "
+                              "build's library: the package changed while it was being "
+                              "imported; import it again")
         if os.environ.get("GRADFLOW_FORCE_FALLBACK") or not path.exists():
             return None
         try:
@@ -335,8 +354,10 @@ class Runtime:
         warnings.warn(f"{self.spec.name}: no compiled library; using CasADi's serialized "
                       "functions, with the time loop in Python (slower)", RuntimeWarning,
                       stacklevel=4)
-        return {short: casadi.Function.load(str(folder / "functions" / f"{short}.casadi"))
-                for short in self.spec.functions}
+        functions = {short: casadi.Function.load(str(folder / "functions" / f"{short}.casadi"))
+                     for short in self.spec.functions}
+        self._check_build(folder)  # the files just read are still this build's
+        return functions
 
     # -- arguments -------------------------------------------------------------------------
 

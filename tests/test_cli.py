@@ -46,7 +46,7 @@ def test_generate_prints_what_it_made(tmp_path, capsys):
     assert main([str(path), "-o", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "generated in" in out and "basis: S1 = ['forward', 'sideways', 'turn'], S2 = []" in out
-    assert "libomnidirectional_robot.so" in out and "compiled C library" in out
+    assert "libomnidirectional_robot-" in out and "compiled C library" in out
     assert main([str(path), "-o", str(tmp_path)]) == 0
     assert "unchanged, reused" in capsys.readouterr().out
 

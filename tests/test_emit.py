@@ -45,7 +45,7 @@ def test_regeneration_is_byte_identical(tmp_path):
 
 def test_unchanged_model_is_not_recompiled(tmp_path):
     _, first = generate(str(UNICYCLE), tmp_path)
-    library = first.path / "libunicycle_stabilize.so"
+    (library,) = first.path.glob("libunicycle_stabilize-*.so")
     stamp = library.stat().st_mtime_ns
     _, second = generate(str(UNICYCLE), tmp_path)
     assert second.cached and not first.cached
@@ -72,7 +72,7 @@ def test_without_a_compiler_the_package_falls_back_and_says_so_once(tmp_path):
                              str(tmp_path)], capture_output=True, text=True, env=env, cwd=ROOT)
     assert result.returncode == 0, result.stderr
     assert "no C compiler" in result.stdout
-    assert not (tmp_path / "unicycle_stabilize" / "libunicycle_stabilize.so").exists()
+    assert not list((tmp_path / "unicycle_stabilize").glob("lib*.so"))
     check = run_standalone(tmp_path, (
         "import warnings\n"
         "with warnings.catch_warnings(record=True) as caught:\n"
@@ -273,3 +273,27 @@ def test_a_package_missing_its_runtime_is_rebuilt(tmp_path):
     (first.path / "_runtime.py").unlink()
     _, second = generate(str(UNICYCLE), tmp_path)
     assert not second.cached and (second.path / "_runtime.py").exists()
+
+
+def test_a_torn_import_is_an_import_error_not_a_mixed_package(tmp_path):
+    """Two same-named, same-shaped models regenerated into one folder: a process that read
+    the first build's __init__ while the second was swapped in must fail clearly."""
+    from gradflow_codegen.pipeline import import_package
+
+    text = UNICYCLE.read_text()
+    first_model, second_model = tmp_path / "a.yaml", tmp_path / "b.yaml"
+    first_model.write_text(text)
+    second_model.write_text(text.replace("xs1: 1,", "xs1: 2,"))
+    _, first = generate(str(first_model), tmp_path / "out")
+    stale_init = (first.path / "__init__.py").read_text()
+    _, second = generate(str(second_model), tmp_path / "out")
+    assert second.path == first.path and not second.cached
+    (second.path / "__init__.py").write_text(stale_init)  # the reader's view of the race
+    with pytest.raises(ImportError, match="changed while it was being imported"):
+        import_package(second.path)
+    # the library name carries the key: the first build's name is not there any more
+    assert not list(second.path.glob(f"libunicycle_stabilize-{first_key(stale_init)}*.so"))
+
+
+def first_key(init_text: str) -> str:
+    return init_text.split("build_key='")[1][:16]

@@ -114,6 +114,8 @@ def test_every_hostile_file_is_refused_cleanly(tmp_path):
         elif path.name not in lines[0] or not re.search(field, lines[0]) \
                 or not re.search(message, lines[0]):
             problems.append(f"message {lines[0]!r} does not match {field!r} / {message!r}")
+        if any(not (c.isprintable() or c == "\n") for c in stderr):
+            problems.append(f"stderr holds control characters: {stderr[:200]!r}")
         if stdout:
             problems.append(f"stdout {stdout[:100]!r}")
         if list(workdir.iterdir()):

@@ -236,3 +236,16 @@ def test_shipped_models_load():
     for path in sorted((ROOT / "models").glob("*.yaml")):
         model = load_model(str(path))
         assert model.name == path.stem
+
+
+def test_the_load_budget_cannot_be_swallowed(tmp_path, capsys, monkeypatch):
+    from gradflow_codegen.errors import BudgetExceeded
+
+    # ordinary handlers (except Exception, except ValueError) cannot catch it
+    assert not issubclass(BudgetExceeded, Exception)
+    monkeypatch.setenv("GRADFLOW_LOAD_SECONDS", "0.000001")
+    status = main([str(ROOT / "models" / "unicycle_track_kitty_feasible.yaml"), "-o",
+                   str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and "loading took longer than" in err[0], err
+    assert not (tmp_path / "out").exists()
