@@ -76,18 +76,11 @@ def main(argv: list[str] | None = None) -> int:
     command = argv[0] if argv and argv[0] in COMMANDS else None
     try:
         args = _parser(command).parse_args(argv[1:] if command else argv)
-        if command == "check":
-            return _check(args)
-        if command == "report":
-            return _report(args)
-        if command == "schema":
-            from .schema import schema_text
-
-            sys.stdout.write(schema_text())
-            return 0
-        if command == "simulate":
-            return _simulate(args)
-        return _generate(args)
+        if getattr(args, "outdir", None) == "":
+            raise UsageError("-o needs a folder (give . for the current one)", field="-o")
+        status = _run(command, args)
+        sys.stdout.flush()  # inside the handlers: a closed pipe is reported here, not at exit
+        return status
     except ModelError as error:
         print(f"gradflow-gen: {error.render()}", file=sys.stderr)
         return 2
@@ -97,12 +90,30 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("gradflow-gen: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (| head): stop quietly, as cat does
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except Exception as error:  # an internal error: say so plainly
         if os.environ.get("GRADFLOW_DEBUG"):
             raise
         print(f"gradflow-gen: internal error: {type(error).__name__}: {error} "
               "(set GRADFLOW_DEBUG=1 for the traceback)", file=sys.stderr)
         return 1
+
+
+def _run(command: str | None, args) -> int:
+    if command == "check":
+        return _check(args)
+    if command == "report":
+        return _report(args)
+    if command == "schema":
+        from .schema import schema_text
+
+        sys.stdout.write(schema_text())
+        return 0
+    if command == "simulate":
+        return _simulate(args)
+    return _generate(args)
 
 
 #: Longest the command line lets the loading of one model file take, in seconds

@@ -282,7 +282,17 @@ class _Translator:
             raise self.fail(node, f"{name}() takes {arity} argument{'s' * (arity > 1)}, "
                                   f"got {len(node.args)}")
         args = [self._number(arg, self.build(arg)) for arg in node.args]
-        return self._finite(node, constructor(*args))
+        value = self._finite(node, constructor(*args))
+        if not value.free_symbols and not value.is_Number:
+            # a constant such as exp(1000), asin(2) or cosh(800): what the generated double
+            # code will compute must be a finite real
+            number = complex(value.evalf(30))
+            if number.imag != 0:
+                raise self.fail(node, f"{name}(...) of these arguments is not a real number")
+            if not math.isfinite(number.real) or abs(number.real) > MAX_MAGNITUDE:
+                raise self.fail(node, f"{name}(...) of these arguments is too large to be a "
+                                      "finite double")
+        return value
 
     def _Compare(self, node: ast.Compare) -> sympy.Basic:
         operands = [node.left, *node.comparators]

@@ -25,6 +25,8 @@ from .yamlsafe import Document, Path, read_document
 #: Most states and most inputs a model may declare.
 MAX_STATES = 64
 MAX_CONTROLS = 32
+#: Longest model name (it names the package folder, the library and every C symbol).
+MAX_NAME_LENGTH = 64
 #: Most parameters and most definitions.
 MAX_NAMES = 256
 
@@ -125,6 +127,28 @@ class Model:
                 f"controls={list(self.controls)}, file={self.file!r})")
 
 
+def _importable(name: str) -> bool:
+    """Whether ``import name`` would find another module in this environment (a package
+    named so would shadow it, e.g. matplotlib's pyparsing), or Python runs it by itself at
+    start-up (sitecustomize, usercustomize)."""
+    import importlib.util
+    from pathlib import Path as FilePath
+
+    if name in ("sitecustomize", "usercustomize"):
+        return True
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return False
+    if spec is None:
+        return False
+    folders = list(spec.submodule_search_locations or [])
+    if spec.origin:
+        folders.append(str(FilePath(spec.origin).parent))
+    # a package gradflow-codegen generated (this model's, or an older one of that name)
+    return not any((FilePath(folder) / "model.sha256").exists() for folder in folders)
+
+
 def _label(bracket) -> str:
     first, second = bracket
     if isinstance(second, tuple):
@@ -185,9 +209,13 @@ class _Builder(Reader):
                 raise self.fail((), f"missing required key {key!r}")
 
         name = self.identifier(data["name"], ("name",), "model name")
-        if name in RESERVED_PACKAGE_NAMES:
-            raise self.fail(("name",), f"{name!r} is the name of a module the generated "
-                                       "package or Python needs; choose another name")
+        if len(name) > MAX_NAME_LENGTH:
+            raise self.fail(("name",), f"the model name has {len(name)} characters; the limit "
+                                       f"is {MAX_NAME_LENGTH} (it names a folder and C symbols)")
+        if name in RESERVED_PACKAGE_NAMES or _importable(name):
+            raise self.fail(("name",), f"{name!r} is the name of a module that Python, the "
+                                       "tool or this environment provides (a package named "
+                                       "so would shadow it); choose another name")
         description = data.get("description", "")
         if not isinstance(description, str):
             raise self.fail(("description",), f"expected text, got {describe(description)}")

@@ -32,8 +32,11 @@ KEEP = ("all", "samples", "final")
 SINGULAR_TOL = 1e-12
 #: Most threads ``simulate_batch`` starts (the C loop's fixed table of workers).
 MAX_THREADS = 256
-#: The longest run ``simulate`` accepts, in RK4 steps.
+#: The longest run ``simulate`` accepts, in RK4 steps, and the most substeps per interval.
 MAX_STEPS = 500_000_000
+MAX_SUBSTEPS = 1_000_000
+#: The most bytes of output (t, x, u of every kept row, every batch member) one call makes.
+MAX_OUTPUT_BYTES = 4 * 2 ** 30
 
 OK, SINGULAR, NONFINITE, NOMEM, BADARG = range(5)
 STATUS = {OK: "ok", SINGULAR: "F is singular or ill-conditioned",
@@ -551,9 +554,14 @@ class Runtime:
             raise ArgumentError(f"substeps must be a whole number >= 1, got {substeps!r}")
         if t_final < t0:
             raise ArgumentError(f"t_final = {t_final:g} is before t0 = {t0:g}")
-        intervals = int(round((t_final - t0) / epsilon))
-        if intervals * int(substeps) > MAX_STEPS:
-            raise ArgumentError(f"{intervals} intervals of {substeps} steps is too many")
+        if substeps > MAX_SUBSTEPS:
+            raise ArgumentError(f"substeps = {substeps} is more than {MAX_SUBSTEPS} (the "
+                                "dither table holds 2 substeps + 1 rows)")
+        count = (t_final - t0) / epsilon
+        if not math.isfinite(count) or count * int(substeps) > MAX_STEPS:
+            raise ArgumentError(f"(t_final - t0) / eps = {count:.3g} intervals of {substeps} "
+                                f"steps is more than {MAX_STEPS} steps")
+        intervals = int(round(count))
         kappa_max = max((k * (2 if cubic else 1) for k, cubic in zip(self.spec.kappa, self.cubic)),
                         default=0)
         if mode != "gradient" and self.nb and substeps < 8 * kappa_max:
@@ -585,6 +593,7 @@ class Runtime:
         x0 = self.state(self.spec.simulation["x0"] if x0 is None else x0, "x0")
         run = self.run(t0, t_final, epsilon, gamma, substeps, mode, keep, params, limits)
         rows = run.rows()
+        self._check_output(rows, 1, keep)
         t, x, u = np.empty(rows), np.empty((rows, self.n)), np.empty((rows, self.m))
         t_samples, stretch = np.empty(run.intervals + 1), np.empty(run.intervals + 1)
         used, fault = np.zeros(1, dtype=np.int_), np.empty(self.n + 1)
@@ -632,6 +641,9 @@ class Runtime:
                                 f"got {threads!r}")
         own_clock = run.limited and mode == "pi"
         B, rows, J = X0.shape[0], run.rows(), run.intervals
+        if B == 0:
+            raise ArgumentError("X0 holds no initial state: give at least one row")
+        self._check_output(rows, B, keep)
         t = np.full((B, rows) if own_clock else rows, np.nan)
         x = np.full((B, rows, self.n), np.nan)
         u = np.full((B, rows, self.m), np.nan) if controls else None
@@ -664,6 +676,14 @@ class Runtime:
         return self._named(TrajectoryBatch(
             t[..., :rows], x[:, :rows], None if u is None else u[:, :rows], mode,
             t_samples[:, :longest + 1], stretch[:, :longest], used.copy()))
+
+    def _check_output(self, rows: int, members: int, keep: str) -> None:
+        """Refuse, before allocating, a run whose outputs would not fit MAX_OUTPUT_BYTES."""
+        size = 8.0 * rows * members * (1 + self.n + self.m)
+        if size > MAX_OUTPUT_BYTES:
+            hint = ' (keep="samples" or keep="final" keeps fewer rows)' if keep != "final" else ""
+            raise ArgumentError(f"the run's outputs would take {size / 2 ** 30:.1f} GiB, more "
+                                f"than {MAX_OUTPUT_BYTES / 2 ** 30:g} GiB{hint}")
 
     def _solve(self, x: np.ndarray, t: float, p: np.ndarray, gamma: float):
         """(status, a): the C loop's solve_coefficients over the serialized functions."""

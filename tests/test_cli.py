@@ -229,3 +229,18 @@ def test_animate_writes_a_gif_with_the_robot(tmp_path, capsys):
 
     with Image.open(gif) as image:
         assert image.format == "GIF" and image.n_frames > 50
+
+
+def test_an_empty_outdir_is_refused(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main([str(ROOT / "models" / "unicycle_stabilize.yaml"), "-o", ""]) == 2
+    assert "-o" in capsys.readouterr().err and not list(tmp_path.iterdir())
+
+
+def test_a_closed_pipe_is_not_an_internal_error(tmp_path):
+    model = ROOT / "models" / "unicycle_track_kitty_feasible.yaml"  # a report of > 64 KB
+    command = (f"{PYTHON} -m gradflow_codegen.cli report {model} | true; "
+               "exit ${PIPESTATUS[0]}")
+    result = subprocess.run(["bash", "-c", command], capture_output=True, text=True,
+                            env=clean_env(), cwd=ROOT)
+    assert result.stderr == "" and result.returncode == 141, result.stderr

@@ -124,6 +124,12 @@ def test_bad_arguments_are_argument_errors(generated):
         (lambda: package.simulate_batch(np.zeros((2, 3)), threads=257), "threads must be"),
         (lambda: package.simulate_batch(np.zeros((2, 3)), threads=0), "threads must be"),
         (lambda: package.coefficients([0, 0, 0], None), "t must be a number"),
+        (lambda: package.potential([0, 0, 0], "abc"), "t must be a number"),
+        (lambda: package.simulate(t0=-1e308, t_final=1e308), "intervals"),
+        (lambda: package.simulate(epsilon=5e-324), "intervals"),
+        (lambda: package.simulate(t_final=1e6), "GiB"),
+        (lambda: package.simulate(t_final=0, substeps=2 ** 31), "substeps"),
+        (lambda: package.simulate_batch(np.zeros((0, 3))), "no initial state"),
     ]:
         with pytest.raises(package.ArgumentError, match=message):
             call()
