@@ -67,11 +67,11 @@ EXAMPLES = [
     ("car_stabilize", ("classical", "pi", "gradient"), None, None, None, None,
      "Kinematic car, degree 3: [drive, [drive, steer]] (DESIGN 1b)"),
     ("car_parallel_park", ("classical", "pi", "gradient"), None, None, None, None,
-     "Parallel parking: 0.5 L sideways, same heading"),
+     "Parallel parking, degree 3: 0.5 L sideways, same heading"),
     ("chained_form_4", ("classical", "pi", "gradient"), None, None, None, None,
      "Chained form, n = 4, degree 3"),
     ("car_obstacles", ("classical", "pi", "gradient"), None, None, None, None,
-     "Car among the paper's seven disks, steering kept in |phi| < 1"),
+     "Car among the paper's seven disks, degree 3, steering kept in |phi| < 1"),
 ]
 
 
