@@ -119,8 +119,33 @@ def package_is_current(outdir: str | os.PathLike, name: str, model_hash: str) ->
     except OSError:
         return False
     key = build_key(model_hash)
-    return stored == key and (target / RUNTIME_FILE).exists() \
+    return stored == key and _manifest_holds(target) \
         and ((target / library_name(name, key)).exists() or find_compiler() is None)
+
+
+#: SHA-256 of every file of a finished package (the library included), one line per file:
+#: a package with a deleted or truncated file is not reused.
+MANIFEST_FILE = "manifest.sha256"
+
+
+def _write_manifest(folder: Path) -> None:
+    lines = [f"{_file_digest(path)}  {path.relative_to(folder).as_posix()}"
+             for path in sorted(folder.rglob("*")) if path.is_file() and path.name != MANIFEST_FILE]
+    (folder / MANIFEST_FILE).write_text("\n".join(lines) + "\n")
+
+
+def _manifest_holds(folder: Path) -> bool:
+    try:
+        lines = (folder / MANIFEST_FILE).read_text().splitlines()
+        return bool(lines) and (folder / RUNTIME_FILE).exists() and all(
+            _file_digest(folder / relative) == digest
+            for digest, relative in (line.split("  ", 1) for line in lines))
+    except (OSError, ValueError):
+        return False
+
+
+def _file_digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def library_name(name: str, key: str) -> str:
@@ -288,6 +313,7 @@ def emit_package(derivation: Derivation, functions: Functions,
         _prepare_outdir(outdir)
         _refuse_foreign(target)
         scratch = Path(tempfile.mkdtemp(prefix=f".{model.name}.tmp-{os.getpid()}-", dir=outdir))
+        os.chmod(scratch, 0o777 & ~_umask())  # mkdtemp makes it 0700 whatever the umask
     try:
         with _disk_errors(model.file, outdir):
             for relative, content in sources.items():
@@ -295,6 +321,7 @@ def emit_package(derivation: Derivation, functions: Functions,
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_bytes(content)
             compiled, note = _compile(scratch, model.name, build_key(model.hash))
+            _write_manifest(scratch)
             _install(scratch, target)
     finally:
         if scratch.exists():
@@ -332,6 +359,12 @@ def _prepare_outdir(outdir: Path) -> None:
     except OSError as error:
         raise UsageError(f"cannot create the output folder {outdir}: {error.strerror}",
                          field="-o") from None
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _refuse_foreign(target: Path) -> None:

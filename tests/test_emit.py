@@ -297,3 +297,33 @@ def test_a_torn_import_is_an_import_error_not_a_mixed_package(tmp_path):
 
 def first_key(init_text: str) -> str:
     return init_text.split("build_key='")[1][:16]
+
+
+@pytest.mark.parametrize("damage", ["delete __init__", "truncate the library", "edit a source"])
+def test_a_damaged_package_is_rebuilt_not_reused(damage, tmp_path):
+    _, first = generate(str(UNICYCLE), tmp_path)
+    (library,) = first.path.glob("libunicycle_stabilize-*.so")
+    if damage == "delete __init__":
+        (first.path / "__init__.py").unlink()
+    elif damage == "truncate the library":
+        library.write_bytes(library.read_bytes()[:1000])
+    else:
+        with open(first.path / "unicycle_stabilize.c", "a") as handle:
+            handle.write("/* edited */\n")
+    _, second = generate(str(UNICYCLE), tmp_path)
+    assert not second.cached
+    assert (second.path / "__init__.py").exists() and library.stat().st_size > 1000
+    _, third = generate(str(UNICYCLE), tmp_path)
+    assert third.cached
+
+
+def test_the_package_folder_follows_the_umask(tmp_path):
+    import os
+    import stat
+
+    previous = os.umask(0o022)
+    try:
+        _, result = generate(str(UNICYCLE), tmp_path)
+    finally:
+        os.umask(previous)
+    assert stat.S_IMODE(result.path.stat().st_mode) == 0o755
