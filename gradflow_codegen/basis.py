@@ -51,19 +51,23 @@ class Basis:
 
     def summary(self, controls: tuple[str, ...]) -> str:
         """``S1 = [...], S2 = [...], kappa = [...]`` (and ``S3``, the degree, when used)."""
-        names = self.names(controls)
-        square = [name for name, e in zip(names["brackets"], self.brackets) if entry_degree(e) == 2]
-        cubic = [name for name, e in zip(names["brackets"], self.brackets) if entry_degree(e) == 3]
-        text = f"S1 = {names['fields']}, S2 = {square}"
-        if cubic:
-            text += f", S3 = {cubic}"
-        text += f", kappa = {names['kappa']}"
-        return text + (f" (degree {self.degree})" if cubic else "")
+        return names_summary(self.names(controls))
 
     @property
     def degree(self) -> int:
         """The highest bracket degree used (1: fully actuated)."""
         return max((entry_degree(entry) for entry in self.brackets), default=1)
+
+
+def names_summary(names: dict) -> str:
+    """A basis by control names (``Basis.names``, a package's ``BASIS``) as one line:
+    ``S1 = [...], S2 = [...], kappa = [...]``, with ``S3`` and the degree when used."""
+    square = [entry for entry in names["brackets"] if not isinstance(entry[1], list)]
+    cubic = [entry for entry in names["brackets"] if isinstance(entry[1], list)]
+    text = f"S1 = {names['fields']}, S2 = {square}"
+    if cubic:
+        text += f", S3 = {cubic}"
+    return text + f", kappa = {names['kappa']}" + (" (degree 3)" if cubic else "")
 
 
 def entry_degree(entry) -> int:

@@ -203,21 +203,15 @@ def _generate(args) -> int:
 def _print_generated(model, result, seconds: float) -> None:
     import json
 
+    from .basis import names_summary
+
     basis = json.loads((result.path / "model.json").read_text())["basis"]
     state = "unchanged, reused" if result.cached else "generated"
     print(f"{model.name}: {state} in {seconds:.2f} s -> {result.path}")
-    print(f"  basis: {_basis_summary(basis)}")
+    print(f"  basis: {names_summary(basis)}")
     print(f"  files: {', '.join(result.files)}")
     print("  " + ("compiled C library" if result.compiled else "no compiled library: "
                   + (result.note or "CasADi serialized functions")))
-
-
-def _basis_summary(basis: dict) -> str:
-    """BASIS (control names, nested for degree 3) as one line."""
-    square = [entry for entry in basis["brackets"] if not isinstance(entry[1], list)]
-    cubic = [entry for entry in basis["brackets"] if isinstance(entry[1], list)]
-    text = f"S1 = {basis['fields']}, S2 = {square}"
-    return text + (f", S3 = {cubic}" if cubic else "") + f", kappa = {basis['kappa']}"
 
 
 def _simulate(args) -> int:

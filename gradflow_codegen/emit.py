@@ -110,15 +110,17 @@ def compiler_identity(compiler: str | None) -> str:
     return f"{os.path.realpath(compiler)}\n{version}"
 
 
-def package_is_current(outdir: str | os.PathLike, name: str, model_hash: str) -> bool:
+def package_is_current(outdir: str | os.PathLike, name: str, model_hash: str,
+                       key: str | None = None) -> bool:
     """True when OUTDIR/<name> holds a finished package of this exact model, tool and
-    templates (and its library, unless there is no compiler to make one)."""
+    templates (and its library, unless there is no compiler to make one). ``key``: the
+    model's build key, when the caller has it already."""
     target = Path(outdir) / name
     try:
         stored = (target / BUILD_KEY_FILE).read_text().strip()
     except OSError:
         return False
-    key = build_key(model_hash)
+    key = build_key(model_hash) if key is None else key
     return stored == key and _manifest_holds(target) \
         and ((target / library_name(name, key)).exists() or find_compiler() is None)
 
@@ -287,14 +289,17 @@ def _docstring_safe(text: str) -> str:
     return text.strip().replace("\\", "\\\\").replace('"""', "'''")
 
 
-def reused_package(model, outdir: str | os.PathLike = "build") -> EmitResult | None:
-    """The finished package of this exact model in OUTDIR, or None when it must be made."""
+def reused_package(model, outdir: str | os.PathLike = "build",
+                   key: str | None = None) -> EmitResult | None:
+    """The finished package of this exact model in OUTDIR, or None when it must be made
+    (``key``: the model's build key, when the caller has it already)."""
     start = time.perf_counter()
     target = Path(outdir) / model.name
-    if not package_is_current(outdir, model.name, model.hash):
+    key = build_key(model.hash) if key is None else key
+    if not package_is_current(outdir, model.name, model.hash, key):
         return None
     return EmitResult(target, tuple(sorted(p.name for p in target.iterdir())), cached=True,
-                      compiled=(target / library_name(model.name, build_key(model.hash))).exists(),
+                      compiled=(target / library_name(model.name, key)).exists(),
                       seconds=time.perf_counter() - start)
 
 
@@ -305,7 +310,8 @@ def emit_package(derivation: Derivation, functions: Functions,
     model = derivation.model
     outdir = Path(outdir)
     target = outdir / model.name
-    reused = reused_package(model, outdir)
+    key = build_key(model.hash)
+    reused = reused_package(model, outdir, key)
     if reused is not None:
         return reused
     sources = render_sources(derivation, functions)
@@ -320,7 +326,7 @@ def emit_package(derivation: Derivation, functions: Functions,
                 path = scratch / relative
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_bytes(content)
-            compiled, note = _compile(scratch, model.name, build_key(model.hash))
+            compiled, note = _compile(scratch, model.name, key)
             _write_manifest(scratch)
             _install(scratch, target)
     finally:
