@@ -60,6 +60,7 @@ C_SIGNATURES = {
     "controller_init": (_I, [_P, _P, _D, _D, _D, _P]),
     "controller_step": (_I, [_P, _P, _D, _P]),            # controller, x, t, u
     "controller_reset": (None, [_P]),
+    "controller_interval": (_I, [_P, _P]),                # controller, out (3 + n)
     "dimensions": (None, [_P]),
 }
 
@@ -998,25 +999,43 @@ class SampledController:
         self._t_sample = self._t_next = math.nan
         self._t_last, self._last = -math.inf, None
 
+    def _interval(self) -> tuple | None:
+        """(t_sample, next sample, stretch, a) of the current interval, None before the first
+        sample: the C controller's own (it samples and unwraps by itself), or the Python
+        one's."""
+        rt = self.runtime
+        if rt.compiled:
+            out = np.empty(3 + rt.n)
+            if not rt.c["controller_interval"](self._state, address(out)):
+                return None
+            return float(out[0]), float(out[1]), float(out[2]), out[3:]
+        if self._frozen is None:
+            return None
+        return self._t_sample, self._t_next, self._frozen.stretch, self._a.copy()
+
     @property
     def a(self) -> np.ndarray | None:
         """The coefficients frozen at the current sampling instant (None before the first call)."""
-        return None if self._a is None else self._a.copy()
+        interval = self._interval()
+        return None if interval is None else interval[3]
 
     @property
     def t_sample(self) -> float:
         """The current interval's sampling instant t_j (NaN before the first call)."""
-        return self._t_sample
+        interval = self._interval()
+        return math.nan if interval is None else interval[0]
 
     @property
     def next_sample(self) -> float:
         """When the next sampling instant is due (NaN before the first call)."""
-        return self._t_next
+        interval = self._interval()
+        return math.nan if interval is None else interval[1]
 
     @property
     def stretch(self) -> float:
         """The current interval's stretch c_j (1 without limits; NaN before the first call)."""
-        return math.nan if self._frozen is None else self._frozen.stretch
+        interval = self._interval()
+        return math.nan if interval is None else interval[2]
 
     def __call__(self, x, t: float) -> np.ndarray:
         rt = self.runtime
@@ -1026,15 +1045,15 @@ class SampledController:
             raise ArgumentError(f"t = {t:g} is before t0 = {self.t0:g} or before the previous "
                                 f"call (t = {self._t_last:g}); call reset() to start over")
         self._t_last = t
-        x = self._unwrap(x)
-        if self._frozen is None or t >= self._t_next - tolerance:
-            self._sample(x, t, tolerance)
-        if rt.compiled:
+        if rt.compiled:  # the C controller unwraps, samples and keeps its schedule itself
             u = np.empty(rt.m)
             status = rt.c["controller_step"](self._state, address(x), t, address(u))
             if status:
                 raise rt.fault(status, t, x)
             return u
+        x = self._unwrap(x)
+        if self._frozen is None or t >= self._t_next - tolerance:
+            self._sample(x, t, tolerance)
         tau = (t - self._t_sample) / self._frozen.stretch
         feedforward = rt._feedforward(self.t0 + self._j * self.epsilon + tau, self._p)
         return self._frozen.controls(*_dithers(rt, tau, self.epsilon), feedforward)
@@ -1050,7 +1069,7 @@ class SampledController:
         return x
 
     def _sample(self, x: np.ndarray, t: float, tolerance: float) -> None:
-        """Start the interval due at t (C's controller_step does the same for itself)."""
+        """Start the interval due at t, as C's controller_step does (the Python loop's)."""
         rt, eps = self.runtime, self.epsilon
         started = self._frozen is not None
         elapsed = self._elapsed + self._frozen.stretch if started else 0.0
