@@ -54,13 +54,15 @@ def animate(model, trajectory, path: str, position) -> None:
     rows = frame_rows(len(trajectory.t))
     figure, axes = plt.subplots(figsize=(5, 5), dpi=80)
     low, high = xy.min(axis=0), xy.max(axis=0)
-    if model.obstacles is not None and model.obstacles.workspace is not None:
-        center, radius = np.array(model.obstacles.workspace.center), model.obstacles.workspace.radius
-        low, high = np.minimum(low, center - radius), np.maximum(high, center + radius)
-        axes.add_patch(Circle(center, radius, fill=False, color="0.3"))
+    disks = []  # the obstacles' patches, moved frame by frame when they move
     if model.obstacles is not None:
-        for disk in model.obstacles.disks:
-            axes.add_patch(Circle(disk.center, disk.radius, color="0.75"))
+        workspace, shapes = model.obstacles.drawing(trajectory.t[0])
+        if workspace is not None:
+            center, radius = np.array(workspace[0]), workspace[1]
+            low, high = np.minimum(low, center - radius), np.maximum(high, center + radius)
+            axes.add_patch(Circle(center, radius, fill=False, color="0.3"))
+        disks = [axes.add_patch(Circle(center, radius, color="0.75"))
+                 for center, radius in shapes]
     span = float(max(np.max(high - low), 1e-6))
     margin = 0.08 * span
     axes.set_xlim(low[0] - margin, high[0] + margin)
@@ -79,6 +81,11 @@ def animate(model, trajectory, path: str, position) -> None:
             for row in tqdm(rows, desc=f"animating {model.name}", unit="frame", leave=False):
                 trail.set_data(xy[:row + 1, 0], xy[:row + 1, 1])
                 robot.set_xy(robot_outline(*xy[row], angle[row], 0.05 * span))
+                if model.obstacles is not None and model.obstacles.moving:
+                    for patch, (center, radius) in zip(
+                            disks, model.obstacles.drawing(trajectory.t[row])[1]):
+                        patch.set_center(center)
+                        patch.set_radius(radius)
                 title.set_text(f"{model.name} ({trajectory.mode}), "
                                f"{model.time} = {trajectory.t[row]:.2f}")
                 writer.grab_frame()

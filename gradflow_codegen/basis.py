@@ -200,13 +200,12 @@ def sample_points(model: Model) -> list[tuple]:
 
 def _minimiser_estimate(model: Model, x0: np.ndarray, params: np.ndarray) -> np.ndarray:
     """A few hundred normalised gradient steps on P(., t0) from x0 (no scipy at run time)."""
-    x, t, p = model.state_symbols, model.time_symbol, model.parameter_symbols
-    gradient = [sympy.diff(model.potential, xi) for xi in x]
-    evaluate = sympy.lambdify([x, t, p], gradient, modules="numpy", dummify=True)
+    from .numeric import potential_and_gradient
+
     point, step = x0.copy(), 0.5
     with np.errstate(all="ignore"):
         for _ in range(200):
-            g = np.asarray(evaluate(point, model.t0, params), dtype=float).reshape(-1)
+            g = potential_and_gradient(model, point, model.t0, params)[1]
             norm = np.linalg.norm(g)
             if not np.isfinite(norm) or norm < 1e-9:
                 break

@@ -7,6 +7,7 @@ import sympy
 
 from .basis import entry_label, sample_points
 from .derive import Derivation
+from .numeric import potential_and_gradient
 from .runtime import SINGULAR_TOL, is_singular
 
 
@@ -56,8 +57,9 @@ def angle_warnings(derivation: Derivation) -> list[str]:
     model = derivation.model
     if not model.angles:
         return []
-    evaluate = sympy.lambdify([list(derivation.x), derivation.t, list(derivation.p)],
-                              model.potential, modules="numpy", dummify=True)
+    def evaluate(point, time, params):
+        return potential_and_gradient(model, point, time, params)[0]
+
     warnings = []
     for name in model.angles:
         k = model.states.index(name)
@@ -65,8 +67,7 @@ def angle_warnings(derivation: Derivation) -> list[str]:
             shifted = np.array(point, dtype=float)
             shifted[k] += 2 * np.pi
             with np.errstate(all="ignore"):
-                here, there = float(evaluate(point, time, params)), \
-                    float(evaluate(shifted, time, params))
+                here, there = evaluate(point, time, params), evaluate(shifted, time, params)
             if np.isfinite(here) and not abs(there - here) <= 1e-9 * max(abs(here), 1.0):
                 warnings.append(
                     f"warning: angles: P is not 2 pi-periodic in {name} (P changes by "

@@ -142,19 +142,36 @@ def _load(path: str):
 
 
 def _derivation(path: str):
+    from .budget import derivation_budget
     from .derive import derive
 
-    return derive(_load(path))
+    model = _load(path)
+    with derivation_budget(model.file):
+        return derive(model)
+
+
+def _generated(model, outdir):
+    """generate_model under the derivation budget, with the model's warnings on stderr."""
+    from .budget import derivation_budget
+    from .pipeline import generate_model
+
+    for warning in model.warnings:
+        print(f"gradflow-gen: warning: {warning}", file=sys.stderr)
+    with derivation_budget(model.file):
+        return generate_model(model, outdir)
 
 
 def _check(args) -> int:
+    from .budget import derivation_budget
     from .check import check_text
-    from .pipeline import generate_model, import_package
+    from .pipeline import import_package
 
     derivation = _derivation(args.model)
-    print(check_text(derivation))
     model = derivation.model
-    package = import_package(generate_model(model, args.outdir).path)
+    with derivation_budget(model.file):
+        text = check_text(derivation)
+    print(text)
+    package = import_package(_generated(model, args.outdir).path)
     print(f"feasibility along the nominal pi_eps run (eps = {model.epsilon:g}, "
           f"t_final = {model.t_final:g}):")
     try:
@@ -176,7 +193,11 @@ def _check(args) -> int:
 def _report(args) -> int:
     from .report import report_markdown
 
-    text = report_markdown(_derivation(args.model))
+    from .budget import derivation_budget
+
+    derivation = _derivation(args.model)
+    with derivation_budget(derivation.model.file):
+        text = report_markdown(derivation)
     if args.output:
         try:
             with open(args.output, "w", encoding="utf-8") as handle:
@@ -191,11 +212,9 @@ def _report(args) -> int:
 
 
 def _generate(args) -> int:
-    from .pipeline import generate_model
-
     start = time.perf_counter()
     model = _load(args.model)
-    result = generate_model(model, args.outdir)
+    result = _generated(model, args.outdir)
     _print_generated(model, result, time.perf_counter() - start)
     return 0
 
@@ -215,7 +234,7 @@ def _print_generated(model, result, seconds: float) -> None:
 
 
 def _simulate(args) -> int:
-    from .pipeline import generate_model, import_package
+    from .pipeline import import_package
 
     start = time.perf_counter()
     model = _load(args.model)
@@ -224,7 +243,7 @@ def _simulate(args) -> int:
         raise UsageError("--animate needs the position states: declare obstacles.coordinates "
                          "or plot: {position: [x, y]} in the model", file=args.model,
                          field="--animate")
-    result = generate_model(model, args.outdir)
+    result = _generated(model, args.outdir)
     package = import_package(result.path)
     modes = ("pi", "classical", "gradient") if args.mode == "all" else (args.mode,)
     trajectories, unlimited = {}, {}

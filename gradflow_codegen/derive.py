@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import sympy
 
 from .basis import Basis, entry_degree, entry_inputs, resolve_basis
+from .budget import stage
 from .model import Model
 
 #: Largest n for which a symbolic inverse (and determinant) is attempted.
@@ -20,6 +21,8 @@ MAX_SYMBOLIC_INVERSE_N = 4
 #: Largest operation count of a symbolic inverse (or determinant) that is kept.
 MAX_SYMBOLIC_OPS = 400
 MAX_SYMBOLIC_DET_N = 6
+#: Largest potential (in expression-tree nodes) whose gradient is formed in sympy.
+MAX_SYMBOLIC_GRADIENT_NODES = 1000
 
 GAMMA = sympy.Symbol("_gamma", positive=True)
 EPSILON = sympy.Symbol("_epsilon", positive=True)
@@ -39,10 +42,10 @@ class Derivation:
     fields: sympy.Matrix                  # (n, m), column k is f_k
     brackets: sympy.Matrix                # (n, number of bracket entries) in basis order
     F: sympy.Matrix                       # (n, n)
-    gradient: sympy.Matrix                # (n, 1)
+    gradient: sympy.Matrix | None         # (n, 1) symbolically, when P is small (report)
     determinant: sympy.Expr | None        # simplified det F, when small enough
     F_inverse: sympy.Matrix | None        # simplified F^-1, when small enough
-    coefficients: sympy.Matrix | None     # a(x, t) = -gamma F^-1 grad P, when F^-1 is kept
+    coefficients: sympy.Matrix | None     # a = -gamma F^-1 grad P, when both are kept
     a: sympy.Matrix                       # (n, 1) symbols standing for a in the control law
     control_law: sympy.Matrix             # (m, 1) u^eps(a, t) in the symbols ``a`` and PHASE
     feedforward: sympy.Matrix             # (m, 1)
@@ -69,12 +72,16 @@ def derive(model: Model) -> Derivation:
     t = model.time_symbol
     p = sympy.Matrix(model.parameter_symbols) if model.parameters else sympy.zeros(0, 1)
     fields = sympy.Matrix.hstack(*[sympy.Matrix(column) for column in model.vector_fields])
-    basis, brackets = resolve_basis(model, fields, x)
+    with stage("the basis (brackets and the rank condition)"):
+        basis, brackets = resolve_basis(model, fields, x)
     F = sympy.Matrix.hstack(*[fields[:, i] for i in basis.fields], brackets)
-    gradient = sympy.Matrix([sympy.diff(model.potential, xi) for xi in x])
-    determinant = _small_determinant(F)
-    F_inverse = _small_inverse(F, determinant)
-    coefficients = None if F_inverse is None else -GAMMA * F_inverse * gradient
+    with stage("the symbolic gradient"):
+        gradient = symbolic_gradient(model.potential, x)
+    with stage("det F and F^-1"):
+        determinant = _small_determinant(F)
+        F_inverse = _small_inverse(F, determinant)
+    coefficients = None if F_inverse is None or gradient is None \
+        else -GAMMA * F_inverse * gradient
     a = sympy.Matrix(sympy.symbols(f"_a0:{model.n}", real=True))
     return Derivation(
         model=model, basis=basis, x=x, t=t, p=p, fields=fields, brackets=brackets, F=F,
@@ -109,6 +116,22 @@ def control_law(model: Model, basis: Basis, a: sympy.Matrix) -> sympy.Matrix:
             u[first] += amplitude * sympy.cos(phase)
             u[second] += -sympy.sign(sign * coefficient) * amplitude * sympy.cos(2 * phase)
     return sympy.Matrix(u) + sympy.Matrix(model.feedforward)
+
+
+def symbolic_gradient(potential: sympy.Expr, x: sympy.Matrix) -> sympy.Matrix | None:
+    """grad_x P in sympy for the report, when P has at most :data:`MAX_SYMBOLIC_GRADIENT_NODES`
+    nodes. The generated functions never use it: they differentiate P algorithmically
+    (:mod:`.functions`), which stays linear in P's size."""
+    if _larger_than(potential, MAX_SYMBOLIC_GRADIENT_NODES):
+        return None
+    return sympy.Matrix([sympy.diff(potential, xi) for xi in x])
+
+
+def _larger_than(expr: sympy.Expr, nodes: int) -> bool:
+    for count, _ in enumerate(sympy.preorder_traversal(expr)):
+        if count >= nodes:
+            return True
+    return False
 
 
 def _small_determinant(F: sympy.Matrix) -> sympy.Expr | None:

@@ -30,7 +30,8 @@ import jinja2
 
 from .basis import entry_degree, entry_inputs
 from .derive import Derivation
-from .errors import UsageError
+from .budget import compile_seconds, stage
+from .errors import BudgetExceeded, ModelError, UsageError
 from .functions import CONTROLLER_FUNCTIONS, FUNCTION_NAMES, Functions
 from .version import __version__
 
@@ -39,6 +40,11 @@ MODEL_FILE = "model.json"
 #: The cache key: the model hash plus everything else that shapes the package.
 BUILD_KEY_FILE = "build.key"
 COMPILE_FLAGS = ("-O3", "-fPIC", "-shared", "-std=c99", "-pthread")
+#: C files larger than this (big obstacle maps) are compiled at ``-O1``: their straight-line
+#: arithmetic gains little from -O2/-O3, whose time and memory grow faster than the file
+#: (1,000 disks: 24 s and 1.1 GB per file at -O2, 11 s and 0.5 GB at -O1).
+LARGE_SOURCE_BYTES = 256 * 1024
+LARGE_SOURCE_FLAG = "-O1"
 #: The package's runtime, copied verbatim (gradflow_codegen/runtime.py).
 RUNTIME_FILE = "_runtime.py"
 
@@ -80,6 +86,7 @@ def build_key(model_hash: str) -> str:
     the CasADi version, the compile flags and the compiler's identity and version."""
     digest = hashlib.sha256(f"{model_hash}\ngradflow-codegen {__version__}\n"
                             f"casadi {casadi.__version__}\nflags {' '.join(COMPILE_FLAGS)}\n"
+                            f"large {LARGE_SOURCE_BYTES} {LARGE_SOURCE_FLAG}\n"
                             f"compiler {compiler_identity(find_compiler())}\n".encode())
     digest.update(generator_digest())
     return digest.hexdigest()
@@ -191,7 +198,7 @@ def render_sources(derivation: Derivation, functions: Functions) -> dict[str, by
         model_hash=model.hash, library=library_name(name, key), function_names=FUNCTION_NAMES,
         build_key=key,
         limits=dict(model.limits), angles=list(model.angles),
-        target=None if model.target is None else list(model.target),
+        target=None if model.target is None else list(model.target_values),
         has_feedforward=values["has_feedforward"], angle_indices=tuple(values["angles"]))
     normalized = {"tool": f"gradflow-codegen {__version__}", "hash": model.hash,
                   "basis": basis.names(model.controls), "model": json.loads(model.normalized)}
@@ -314,7 +321,8 @@ def emit_package(derivation: Derivation, functions: Functions,
     reused = reused_package(model, outdir, key)
     if reused is not None:
         return reused
-    sources = render_sources(derivation, functions)
+    with stage("the C code"):
+        sources = render_sources(derivation, functions)
     with _disk_errors(model.file, outdir):
         _prepare_outdir(outdir)
         _refuse_foreign(target)
@@ -326,7 +334,7 @@ def emit_package(derivation: Derivation, functions: Functions,
                 path = scratch / relative
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_bytes(content)
-            compiled, note = _compile(scratch, model.name, key)
+            compiled, note = _compile(scratch, model.name, key, model.file)
             _write_manifest(scratch)
             _install(scratch, target)
     finally:
@@ -379,18 +387,63 @@ def _refuse_foreign(target: Path) -> None:
                          "move it away or choose another -o", field="-o")
 
 
-def _compile(folder: Path, name: str, key: str) -> tuple[bool, str]:
+def _compile(folder: Path, name: str, key: str, model_file: str) -> tuple[bool, str]:
     compiler = find_compiler()
     if compiler is None:
         return False, ("no C compiler found ($CC, cc, gcc): the package uses CasADi's "
                        "serialized functions instead of compiled C")
-    command = [compiler, *COMPILE_FLAGS, "-o", library_name(name, key), *c_sources(name), "-lm"]
-    result = subprocess.run(command, cwd=folder, capture_output=True, text=True)
+    seconds = compile_seconds()
+    try:
+        with stage("compiling the C code"):
+            result = _run_compiler(compiler, folder, name, key, seconds)
+    except subprocess.TimeoutExpired:
+        raise BudgetExceeded(ModelError(
+            f"the C compiler ran longer than {seconds:g} s (set GRADFLOW_COMPILE_SECONDS or "
+            "GRADFLOW_DERIVE_SECONDS to allow more); the old package is kept",
+            file=model_file, field="compilation")) from None
     if result.returncode != 0:
-        detail = (result.stderr or result.stdout).strip().splitlines()[:3]
+        output = (result.stderr or result.stdout).strip()
+        detail = output.splitlines()[:3]
+        if any(sign in output for sign in _IO_FAILURES):
+            raise UsageError("the C compiler could not write its output "
+                             f"({' / '.join(detail)}); the old package is kept", field="-o")
         return False, ("the C compiler failed, the package uses CasADi's serialized "
                        f"functions: {' / '.join(detail)}")
     return True, ""
+
+
+def _run_compiler(compiler: str, folder: Path, name: str, key: str, seconds: float):
+    """One compiler run when every source is small; else one object per source (each at its
+    own level) and a link. The completed process of the first failing step, or the last."""
+    sources = c_sources(name)
+    library = library_name(name, key)
+    if all((folder / source).stat().st_size <= LARGE_SOURCE_BYTES for source in sources):
+        return subprocess.run([compiler, *COMPILE_FLAGS, "-o", library, *sources, "-lm"],
+                              cwd=folder, capture_output=True, text=True, timeout=seconds)
+    deadline = time.monotonic() + seconds
+    flags = [flag for flag in COMPILE_FLAGS if flag != "-shared"]
+    objects = []
+    for source in sources:
+        level = LARGE_SOURCE_FLAG if (folder / source).stat().st_size > LARGE_SOURCE_BYTES \
+            else flags[0]
+        objects.append(source[:-2] + ".o")
+        result = subprocess.run([compiler, level, *flags[1:], "-c", "-o", objects[-1], source],
+                                cwd=folder, capture_output=True, text=True,
+                                timeout=max(deadline - time.monotonic(), 0.1))
+        if result.returncode != 0:
+            return result
+    result = subprocess.run([compiler, *COMPILE_FLAGS, "-o", library, *objects, "-lm"],
+                            cwd=folder, capture_output=True, text=True,
+                            timeout=max(deadline - time.monotonic(), 0.1))
+    for item in objects:
+        (folder / item).unlink(missing_ok=True)
+    return result
+
+
+#: What a compiler says when the disk, not the code, is at fault: then the generation
+#: fails (keeping the old package) instead of falling back to serialized functions.
+_IO_FAILURES = ("No space left on device", "Disk quota exceeded", "Input/output error",
+                "Read-only file system", "File too large")
 
 
 _RENAME_EXCHANGE = 2

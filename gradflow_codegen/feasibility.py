@@ -57,9 +57,11 @@ def control_statistics(package, trajectory, substeps: int, epsilon: float,
             for k, name in enumerate(package.CONTROLS)]
 
 
-def distance_to_target(package, x: np.ndarray) -> np.ndarray:
-    """|x - TARGET| per row, with the angles' differences wrapped to (-pi, pi]."""
-    difference = np.asarray(x, dtype=float) - np.asarray(package.TARGET, dtype=float)
+def distance_to_target(package, x: np.ndarray, t=None, params=None) -> np.ndarray:
+    """|x - x*(t)| per row (x* at each row's time when ``t`` is given, else TARGET), with the
+    angles' differences wrapped to (-pi, pi]."""
+    target = package.TARGET if t is None else package.target(t, params)
+    difference = np.asarray(x, dtype=float) - np.asarray(target, dtype=float)
     for name in package.ANGLES:
         k = package.STATES.index(name)
         difference[..., k] = np.angle(np.exp(1j * difference[..., k]))
@@ -71,7 +73,7 @@ def reach_time(package, trajectory, tolerance: float = REACH_TOLERANCE) -> float
     target declared)."""
     if package.TARGET is None:
         return math.nan
-    close = distance_to_target(package, trajectory.x) <= tolerance
+    close = distance_to_target(package, trajectory.x, trajectory.t) <= tolerance
     return float(trajectory.t[np.argmax(close)]) if np.any(close) else math.nan
 
 

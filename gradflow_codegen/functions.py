@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import sympy
 
 from .derive import EPSILON, GAMMA, PHASE, Derivation
 from .translate import TranslationError, matrix_to_casadi
@@ -16,7 +17,8 @@ from .translate import TranslationError, matrix_to_casadi
 #: The functions every generated package has, in the order they are emitted.
 FUNCTION_NAMES = (
     "vector_fields", "brackets", "F", "potential", "gradient", "sampling", "coefficients",
-    "control", "control_law", "feedforward", "field_action", "step_pi", "step_gradient",
+    "control", "control_law", "feedforward", "target", "field_action", "step_pi",
+    "step_gradient",
 )
 
 #: The functions the sampled controller calls: they go into its own C file, the others into
@@ -35,26 +37,14 @@ class Functions:
         return self.by_name[name]
 
 
-def _rk4_steps(x, t, p, u, gamma, action, gradient_flow):
-    """One whole RK4 step as straight-line code, for the compiled loop's two modes whose
-    stages need no linear solve: pi_eps (the controls u1, u2, u4 at t, t + h/2 and t + h are
-    inputs: a is frozen) and the gradient flow. (inputs, outputs) of each."""
-    h = ca.SX.sym("h")
-    u1, u2, u4 = (ca.SX.sym(name, u.shape[0]) for name in ("u1", "u2", "u4"))
-    act = ca.Function("act", [x, t, p, u], [action])
-    flow = ca.Function("flow", [x, t, p, gamma], [gradient_flow])
-
-    def rk4(rate):
-        k1 = rate(x, t, 0)
-        k2 = rate(x + h / 2 * k1, t + h / 2, 1)
-        k3 = rate(x + h / 2 * k2, t + h / 2, 1)
-        k4 = rate(x + h * k3, t + h, 2)
-        return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-    controls = (u1, u2, u4)
-    pi = rk4(lambda state, time, k: act(state, time, p, controls[k]))
-    gradient = rk4(lambda state, time, _: flow(state, time, p, gamma))
-    return ([x, t, h, p, u1, u2, u4], [pi]), ([x, t, h, p, gamma], [gradient])
+def _rk4(x, t, h, rate):
+    """One classical RK4 step of xdot = rate(x, t, stage) (stage 0, 1, 1, 2: t, t + h/2 twice,
+    t + h)."""
+    k1 = rate(x, t, 0)
+    k2 = rate(x + h / 2 * k1, t + h / 2, 1)
+    k3 = rate(x + h / 2 * k2, t + h / 2, 1)
+    k4 = rate(x + h * k3, t + h, 2)
+    return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 @dataclass(frozen=True)
@@ -69,6 +59,7 @@ class _Inputs:
     tau: ca.SX
     a: ca.SX
     u: ca.SX
+    g: ca.SX                               # a value of grad P (input of the linear solve)
 
     @classmethod
     def of(cls, derivation: Derivation) -> "_Inputs":
@@ -76,7 +67,7 @@ class _Inputs:
         return cls(ca.SX.sym("x", model.n), ca.SX.sym("t"),
                    ca.SX.sym("p", len(model.parameters)), ca.SX.sym("gamma"),
                    ca.SX.sym("eps"), ca.SX.sym("tau"), ca.SX.sym("a", model.n),
-                   ca.SX.sym("u", model.m))
+                   ca.SX.sym("u", model.m), ca.SX.sym("g", model.n))
 
     def symbols(self, derivation: Derivation) -> dict:
         """The sympy symbols of the derivation -> these CasADi symbols."""
@@ -104,51 +95,79 @@ def _expressions(derivation: Derivation, inputs: _Inputs) -> dict[str, ca.SX]:
          if derivation.basis.brackets else ca.SX(model.n, 0),
          "F": translate(derivation.F, "basis"),
          "potential": translate(derivation.potential_matrix(), "potential"),
-         "gradient": translate(derivation.gradient, "potential"),
          "law": translate(derivation.control_law, "controller"),
-         "feedforward": translate(derivation.feedforward, "controller.feedforward")}
-    e["coefficients"] = translate(derivation.coefficients, "potential") \
-        if derivation.coefficients is not None \
-        else ca.solve(e["F"], -inputs.gamma * e["gradient"])
-    # The classical feedback: a = a(x, t), the dithers on absolute time.
-    e["control"] = ca.substitute(ca.substitute(e["law"], inputs.a, e["coefficients"]),
-                                 inputs.tau, inputs.t)
+         "feedforward": translate(derivation.feedforward, "controller.feedforward"),
+         "target": translate(sympy.Matrix(model.target), "target") if model.target
+         else ca.SX(model.n, 1) + float("nan")}
+    # grad P by reverse-mode algorithmic differentiation: its size and cost are a small
+    # multiple of P's, where sympy's derivative of a product of N obstacle functions has N
+    # products of N - 1 factors. Exact either way (no finite differences).
+    e["gradient"] = ca.densify(ca.gradient(e["potential"], inputs.x))
+    # a from F and a given gradient g (an input: the gradient is evaluated once, elsewhere).
+    e["solve"] = -inputs.gamma * ca.mtimes(translate(derivation.F_inverse, "basis"),
+                                           inputs.g) \
+        if derivation.F_inverse is not None else ca.solve(e["F"], -inputs.gamma * inputs.g)
     e["action"] = ca.mtimes(e["fields"], inputs.u)
-    e["flow"] = -inputs.gamma * e["gradient"]
     return e
 
 
 def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
-    """All CasADi functions of a derivation (``cse=False`` only to measure what CSE buys)."""
+    """All CasADi functions of a derivation (``cse=False`` only to measure what CSE buys).
+
+    The functions of the model's expressions are SX (straight-line code, one common-
+    subexpression pass each). Those that need grad P besides (``sampling``,
+    ``coefficients``, ``control``, ``step_gradient``) are MX compositions that call the
+    ``gradient`` function, so that P's derivative appears once in the C code, not five
+    times (one RK4 step of the gradient flow would otherwise inline it four times): the
+    code's size stays linear in the size of P (benchmarks/obstacles.py).
+    """
     model = derivation.model
     i = _Inputs.of(derivation)
     x, t, p, gamma, eps, tau, a, u = i.x, i.t, i.p, i.gamma, i.eps, i.tau, i.a, i.u
     e = _expressions(derivation, i)
-    step_pi, step_gradient = _rk4_steps(x, t, p, u, gamma, e["action"], e["flow"])
-    input_names = {id(x): "x", id(t): "t", id(p): "p", id(gamma): "gamma", id(eps): "eps",
-                   id(tau): "tau", id(a): "a", id(u): "u"}
-    input_names.update(zip(map(id, step_pi[0]), ("x", "t", "h", "p", "u1", "u2", "u4")))
+    names = {"x": x, "t": t, "p": p, "gamma": gamma, "eps": eps, "tau": tau, "a": a,
+             "u": u, "g": i.g}
 
-    def function(name, inputs, outputs):
+    def function(name, inputs: str, outputs, kind=ca.SX):
         # A CasADi failure here (e.g. a free variable) is a bug of the translation, not of
         # the model: it propagates as an internal error.
-        return ca.Function(f"{model.name}_{name}", inputs, outputs,
-                           [input_names[id(v)] for v in inputs],
-                           [f"o{k}" for k in range(len(outputs))], {"cse": cse})
+        symbols = [names[v] if kind is ca.SX else mx[v] for v in inputs.split()]
+        options = {"cse": cse} if kind is ca.SX else {}
+        return ca.Function(f"{model.name}_{name}", symbols, outputs, inputs.split(),
+                           [f"o{k}" for k in range(len(outputs))], options)
 
     by_name = {
-        "vector_fields": function("vector_fields", [x, t, p], [e["fields"]]),
-        "brackets": function("brackets", [x, t, p], [e["brackets"]]),
-        "F": function("F", [x, t, p], [e["F"]]),
-        "potential": function("potential", [x, t, p], [e["potential"]]),
-        "gradient": function("gradient", [x, t, p], [e["gradient"]]),
-        "sampling": function("sampling", [x, t, p], [e["F"], e["gradient"]]),
-        "coefficients": function("coefficients", [x, t, p, gamma], [e["coefficients"]]),
-        "control": function("control", [x, t, p, gamma, eps], [e["control"]]),
-        "control_law": function("control_law", [a, t, tau, p, eps], [e["law"]]),
-        "feedforward": function("feedforward", [t, p], [e["feedforward"]]),
-        "field_action": function("field_action", [x, t, p, u], [e["action"]]),
-        "step_pi": function("step_pi", *step_pi),
-        "step_gradient": function("step_gradient", *step_gradient),
+        "vector_fields": function("vector_fields", "x t p", [e["fields"]]),
+        "brackets": function("brackets", "x t p", [e["brackets"]]),
+        "F": function("F", "x t p", [e["F"]]),
+        "potential": function("potential", "x t p", [e["potential"]]),
+        "gradient": function("gradient", "x t p", [e["gradient"]]),
+        "control_law": function("control_law", "a t tau p eps", [e["law"]]),
+        "feedforward": function("feedforward", "t p", [e["feedforward"]]),
+        "target": function("target", "t p", [e["target"]]),
+        "field_action": function("field_action", "x t p u", [e["action"]]),
     }
-    return Functions(prefix=model.name, by_name=by_name)
+    solve = function("solve", "x t p gamma g", [e["solve"]])
+
+    # pi_eps: the controls at t, t + h/2 and t + h are inputs (a is frozen); no P at all.
+    h = ca.SX.sym("h")
+    controls = [ca.SX.sym(name, model.m) for name in ("u1", "u2", "u4")]
+    names.update(h=h, **dict(zip(("u1", "u2", "u4"), controls)))
+    act = by_name["field_action"]
+    by_name["step_pi"] = function("step_pi", "x t h p u1 u2 u4", [_rk4(
+        x, t, h, lambda state, time, k: act(state, time, p, controls[k]))])
+
+    mx = {name: ca.MX.sym(name, *symbol.shape) for name, symbol in names.items()}
+    X, T, P, G = mx["x"], mx["t"], mx["p"], mx["gamma"]
+    gradient = by_name["gradient"]
+    coefficients = solve(X, T, P, G, gradient(X, T, P))
+    by_name["sampling"] = function("sampling", "x t p",
+                                   [by_name["F"](X, T, P), gradient(X, T, P)], ca.MX)
+    by_name["coefficients"] = function("coefficients", "x t p gamma", [coefficients], ca.MX)
+    # The classical feedback: a = a(x, t), the dithers on absolute time.
+    by_name["control"] = function("control", "x t p gamma eps", [by_name["control_law"](
+        coefficients, T, T, P, mx["eps"])], ca.MX)
+    by_name["step_gradient"] = function("step_gradient", "x t h p gamma", [_rk4(
+        X, T, mx["h"], lambda state, time, _: -G * gradient(state, time, P))], ca.MX)
+    return Functions(prefix=model.name, by_name={name: by_name[name]
+                                                 for name in FUNCTION_NAMES})

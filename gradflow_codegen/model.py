@@ -18,7 +18,7 @@ from .expressions import RESERVED_NAMES, describe
 from . import schema
 from .obstacles import Obstacles
 from .reader import Reader
-from .sugar import expand_potential_sugar
+from .sugar import check_start, expand_potential_sugar, read_target, values_at_start
 from .version import __version__
 from .yamlsafe import Document, Path, read_document
 
@@ -81,8 +81,10 @@ class Model:
     obstacles: Obstacles | None = None                  # from the obstacles block
     limits: tuple[tuple[str, float], ...] = ()          # (control, U): |u_k| <= U_k
     angles: tuple[str, ...] = ()                        # 2 pi-periodic states
-    target: tuple[float, ...] | None = None             # x*, when declared
+    target: tuple[sympy.Expr, ...] | None = None        # x* (in t and parameters), if declared
     plot: tuple[tuple[int, ...], int | None] | None = None  # (position indices, heading)
+    target_values: tuple[float, ...] | None = None      # x* at t0, default parameters
+    warnings: tuple[str, ...] = ()                      # rendered, for the command line
 
     @property
     def n(self) -> int:
@@ -223,7 +225,9 @@ class _Builder(Reader):
         time = self.identifier(data.get("time", "t"), ("time",), "time name")
         states = self.states(data["states"], time)
         self.declare(time, ("time",), sympy.Symbol(time, real=True))
+        self.time_name = time
         parameters = self.parameters(data.get("parameters", {}))
+        self.parameter_defaults = parameters
         self.definitions(data.get("definitions", {}))
 
         controls, fields = self.vector_fields(data["vector_fields"], len(states))
@@ -237,13 +241,19 @@ class _Builder(Reader):
             if target is not None:
                 raise self.fail(("target",), "the potential already declares its target; "
                                              "give it once")
-            target = self.numbers(data["target"], ("target",), len(states))
+            target = read_target(self, data["target"], ("target",), len(states))
         basis = self.basis(data["basis"], controls) if "basis" in data else None
         gamma, epsilon, feedforward, limits = self.controller(data.get("controller", {}),
                                                               controls)
         x0, t0, t_final, substeps = self.simulation(data.get("simulation", {}), len(states))
         angles = self.angles(data.get("angles", []), states)
         plot = self.plot(data["plot"], states) if "plot" in data else None
+        target_path = ("target",) if "target" in data else \
+            ("potential", next(iter(potential_value), ""), "target")
+        target_values = None if target is None else \
+            values_at_start(self, target, target_path, t0)
+        warnings = () if obstacles is None else \
+            tuple(check_start(self, obstacles, target_values, x0, t0))
 
         return Model(
             file=self.doc.file, name=name, description=description, states=states, time=time,
@@ -251,7 +261,8 @@ class _Builder(Reader):
             potential=potential, basis=basis, gamma=gamma, epsilon=epsilon,
             feedforward=feedforward, x0=x0, t0=t0, t_final=t_final, substeps=substeps,
             normalized=normalize_document(self.doc), obstacles=obstacles, limits=limits,
-            angles=angles, target=target, plot=plot)
+            angles=angles, target=target, target_values=target_values, plot=plot,
+            warnings=warnings)
 
     def states(self, value: object, time: str) -> tuple[str, ...]:
         items = self.sequence(value, ("states",), what="state names")

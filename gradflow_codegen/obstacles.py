@@ -1,22 +1,47 @@
 """Disk obstacles and the potentials that avoid them (paper section 3.5, DESIGN.md section 1).
 
-Pure domain code: the obstacle functions phi_0 = r_0^2 - |p - c_0|^2 (inside of the
-workspace) and phi_i = |p - c_i|^2 - r_i^2 (outside of disk i), their product phi, the
-navigation function P = |x - x*|^2 / (|x - x*|^(2K) + phi)^(1/K) and the artificial potential
-P = |x - x*|^2 (1 + K / phi), as exact sympy expressions.
+Pure domain code. Centres and radii are exact sympy expressions, constant or functions of
+time and the parameters (moving obstacles, the paper's remark in section 3.5). Two kinds of
+obstacle function are used:
+
+* the paper's ``phi_0 = r_0^2 - |p - c_0|^2`` (inside of the workspace) and
+  ``phi_i = |p - c_i|^2 - r_i^2`` (outside of disk i), whose product ``phi`` enters the
+  navigation function ``P = |x - x*|^2 / (|x - x*|^(2K) + phi)^(1/K)`` and the artificial
+  potential ``P = |x - x*|^2 (1 + K / phi)``;
+* the signed distances ``s_0 = r_0 - |p - c_0|`` and ``s_i = |p - c_i| - r_i``: the obstacle
+  functions normalized to unit slope, so neither the map's scale nor its number of disks
+  changes their size. They enter the short-range barrier (DESIGN.md section 1)
+  ``P = |x - x*|^2 (1 + w sum_i b(s_i))``, ``b(s) = (1/s - 1/s0)^2`` for ``s < s0`` and 0
+  beyond, which is flat nowhere: far from every obstacle it is ``|x - x*|^2``.
+
+Every potential is built with one n-ary ``Mul``/``Add`` so that building it is linear in the
+number of disks (a running ``product *= factor`` is quadratic in sympy).
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
+import numpy as np
 import sympy
+
+#: The barrier's defaults (DESIGN.md section 1: 92 of 100 cluttered-map runs reached x*).
+BARRIER_WEIGHT = 0.05
+BARRIER_RANGE = 0.3
 
 
 @dataclass(frozen=True)
 class Disk:
-    center: tuple[float, ...]
-    radius: float
+    center: tuple[sympy.Expr, ...]         # in time and the parameters
+    radius: sympy.Expr
+    path: tuple = ()                       # its field in the model file, for messages
+
+    @property
+    def label(self) -> str:
+        from .yamlsafe import render_path
+
+        return render_path(self.path) or "a disk"
 
 
 @dataclass(frozen=True)
@@ -26,45 +51,119 @@ class Obstacles:
     coordinates: tuple[int, ...]
     workspace: Disk | None
     disks: tuple[Disk, ...]
+    time: sympy.Symbol = sympy.Symbol("t", real=True)
+    parameters: tuple[tuple[sympy.Symbol, float], ...] = ()     # symbols and defaults
 
-    def clearances(self, positions):
-        """phi_i at each row of ``positions`` (array (N, len(coordinates))): array (N, 1 + len(disks)).
+    @property
+    def moving(self) -> bool:
+        """Whether a centre or a radius depends on time."""
+        return any(self.time in expr.free_symbols for expr in self._expressions())
 
-        Column 0 is the workspace (infinite when there is none); positive means free space.
-        """
-        import numpy as np
+    def _expressions(self) -> list[sympy.Expr]:
+        disks = ([self.workspace] if self.workspace is not None else []) + list(self.disks)
+        return [expr for disk in disks for expr in (*disk.center, disk.radius)]
 
-        positions = np.asarray(positions, dtype=float)
-        columns = []
-        if self.workspace is not None:
-            offset = positions - np.asarray(self.workspace.center)
-            columns.append(self.workspace.radius ** 2 - np.sum(offset ** 2, axis=1))
-        else:
-            columns.append(np.full(len(positions), np.inf))
-        for disk in self.disks:
-            offset = positions - np.asarray(disk.center)
-            columns.append(np.sum(offset ** 2, axis=1) - disk.radius ** 2)
-        return np.stack(columns, axis=1)
+    @functools.cached_property
+    def _geometry(self):
+        """A CasADi function (t, p) -> every disk's (centre..., radius), workspace first."""
+        import casadi as ca
+
+        from .translate import matrix_to_casadi
+
+        t, p = ca.SX.sym("t"), ca.SX.sym("p", len(self.parameters))
+        symbols = {self.time: t, **{symbol: p[k] for k, (symbol, _) in
+                                    enumerate(self.parameters)}}
+        values = matrix_to_casadi(sympy.Matrix(self._expressions()), symbols)
+        return ca.Function("geometry", [t, p], [values])
+
+    def geometry(self, t, params=None) -> tuple[np.ndarray, np.ndarray]:
+        """Centres (k, D, d) and radii (k, D) of the D disks (workspace first, when there is
+        one) at the k times ``t`` (a number or an array)."""
+        times = np.atleast_1d(np.asarray(t, dtype=float)).reshape(-1)
+        p = self.parameter_values(params)
+        values = np.asarray(self._geometry.map(len(times))(times[None, :],
+                                                             np.tile(p[:, None], len(times))))
+        per_disk = values.T.reshape(len(times), -1, len(self.coordinates) + 1)
+        return per_disk[:, :, :-1], per_disk[:, :, -1]
+
+    def parameter_values(self, params=None) -> np.ndarray:
+        values = dict((symbol.name, value) for symbol, value in self.parameters)
+        values.update(params or {})
+        return np.array([values[symbol.name] for symbol, _ in self.parameters], dtype=float)
+
+    def drawing(self, t=0.0, params=None) -> tuple[tuple | None, list[tuple]]:
+        """(workspace (centre, radius) or None, [(centre, radius) per disk]) at time t."""
+        centres, radii = self.geometry(t, params)
+        disks = list(zip(map(tuple, centres[0]), radii[0]))
+        if self.workspace is None:
+            return None, disks
+        return disks[0], disks[1:]
+
+    def distances(self, positions, t=0.0, params=None) -> np.ndarray:
+        """Signed distances s_i to every disk's boundary at each row of ``positions`` (N, d)
+        at the times ``t`` (one, or one per row): array (N, 1 + len(disks)). Column 0 is the
+        workspace (infinite when there is none); positive means free space."""
+        return self._per_disk(positions, t, params, lambda offset, radius:
+                              np.sqrt(offset) - radius)
+
+    def clearances(self, positions, t=0.0, params=None) -> np.ndarray:
+        """The paper's obstacle functions phi_i (|p - c_i|^2 - r_i^2; r_0^2 - |p - c_0|^2
+        in column 0), laid out as :meth:`distances`."""
+        return self._per_disk(positions, t, params, lambda offset, radius:
+                              offset - radius ** 2)
+
+    def _per_disk(self, positions, t, params, outside) -> np.ndarray:
+        positions = np.asarray(positions, dtype=float).reshape(-1, len(self.coordinates))
+        times = np.asarray(t, dtype=float).reshape(-1)
+        if self.moving and len(times) not in (1, len(positions)):
+            raise ValueError(f"expected one time or one per position, got {len(times)}")
+        if not self.moving:
+            times = times[:1]
+        centres, radii = self.geometry(times, params)
+        squared = np.sum((positions[:, None, :] - centres) ** 2, axis=2)
+        values = outside(squared, radii)
+        if self.workspace is None:
+            return np.hstack([np.full((len(positions), 1), np.inf), values])
+        values[:, 0] = -values[:, 0]
+        return values
 
 
-def phi(obstacles: Obstacles, x: list[sympy.Symbol]) -> sympy.Expr:
-    """The product of the obstacle functions over the position coordinates of ``x``."""
+def _squared(p, center) -> sympy.Expr:
+    return sympy.Add(*[(pi - ci) ** 2 for pi, ci in zip(p, center)])
+
+
+def obstacle_functions(obstacles: Obstacles, x) -> list[sympy.Expr]:
+    """phi_0 (when there is a workspace), phi_1, ..., phi_N over the position coordinates."""
+    p = [x[index] for index in obstacles.coordinates]
+    factors = [] if obstacles.workspace is None else \
+        [obstacles.workspace.radius ** 2 - _squared(p, obstacles.workspace.center)]
+    return factors + [_squared(p, disk.center) - disk.radius ** 2 for disk in obstacles.disks]
+
+
+def signed_distances(obstacles: Obstacles, x) -> list[sympy.Expr]:
+    """s_0 (when there is a workspace), s_1, ..., s_N: the normalized obstacle functions.
+
+    Built unevaluated: sympy's automatic simplification of sqrt(sum of squares) asks the sign
+    of every sum, which costs most of the time on a large map (and simplifies nothing)."""
     p = [x[index] for index in obstacles.coordinates]
 
-    def squared(center):
-        return sum((pi - sympy.nsimplify(ci)) ** 2 for pi, ci in zip(p, center))
+    def distance(center):
+        return sympy.Pow(_squared(p, center), sympy.Rational(1, 2), evaluate=False)
 
-    product = sympy.Integer(1)
-    if obstacles.workspace is not None:
-        product *= sympy.nsimplify(obstacles.workspace.radius) ** 2 \
-            - squared(obstacles.workspace.center)
-    for disk in obstacles.disks:
-        product *= squared(disk.center) - sympy.nsimplify(disk.radius) ** 2
-    return product
+    distances = [] if obstacles.workspace is None else \
+        [sympy.Add(obstacles.workspace.radius, -distance(obstacles.workspace.center),
+                   evaluate=False)]
+    return distances + [sympy.Add(distance(disk.center), -disk.radius, evaluate=False)
+                        for disk in obstacles.disks]
 
 
-def squared_distance(x: list[sympy.Symbol], target: list[float]) -> sympy.Expr:
-    return sum((xi - sympy.nsimplify(ti)) ** 2 for xi, ti in zip(x, target))
+def phi(obstacles: Obstacles, x) -> sympy.Expr:
+    """The product of the obstacle functions."""
+    return sympy.Mul(*obstacle_functions(obstacles, x))
+
+
+def squared_distance(x, target) -> sympy.Expr:
+    return sympy.Add(*[(xi - ti) ** 2 for xi, ti in zip(x, target)])
 
 
 def navigation_function(obstacles: Obstacles, x, target, K: int) -> sympy.Expr:
@@ -73,6 +172,21 @@ def navigation_function(obstacles: Obstacles, x, target, K: int) -> sympy.Expr:
     return distance2 / (distance2 ** K + phi(obstacles, x)) ** sympy.Rational(1, K)
 
 
-def artificial_potential(obstacles: Obstacles, x, target, K: float) -> sympy.Expr:
+def artificial_potential(obstacles: Obstacles, x, target, K) -> sympy.Expr:
     """P = |x - x*|^2 (1 + K / phi)."""
     return squared_distance(x, target) * (1 + sympy.nsimplify(K) / phi(obstacles, x))
+
+
+def barrier_potential(obstacles: Obstacles, x, target, weight, reach) -> sympy.Expr:
+    """P = |x - x*|^2 (1 + w sum_i b(s_i)), b(s) = (1/s - 1/s0)^2 for s < s0, else 0."""
+    s0 = sympy.nsimplify(reach)
+
+    def barrier(s):
+        inverse = sympy.Add(sympy.Pow(s, -1, evaluate=False), -1 / s0, evaluate=False)
+        return sympy.Piecewise((sympy.Pow(inverse, 2, evaluate=False),
+                                sympy.StrictLessThan(s, s0, evaluate=False)), (0, True),
+                               evaluate=False)
+
+    barriers = sympy.Add(*[barrier(s) for s in signed_distances(obstacles, x)],
+                         evaluate=False)
+    return squared_distance(x, target) * (1 + sympy.nsimplify(weight) * barriers)

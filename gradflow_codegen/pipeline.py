@@ -23,11 +23,14 @@ def generate_model(model: Model, outdir: str | os.PathLike = "build") -> EmitRes
     reused = reused_package(model, outdir)
     if reused is not None:
         return reused
+    from .budget import stage
     from .derive import derive
     from .functions import build_functions
 
     derivation = derive(model)
-    return emit_package(derivation, build_functions(derivation), outdir)
+    with stage("the CasADi functions (translation and differentiation)"):
+        functions = build_functions(derivation)
+    return emit_package(derivation, functions, outdir)
 
 
 def import_package(path: str | os.PathLike) -> ModuleType:

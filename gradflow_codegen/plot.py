@@ -71,7 +71,8 @@ def _plane_panel(plane, curves: Curves) -> None:
     """The (x_i, x_j) plane with the obstacles, the paths and their starting points."""
     i, j = curves.plane
     if curves.obstacles is not None:
-        _draw_obstacles(plane, curves.obstacles)
+        times = next(iter(curves.trajectories.values())).t if curves.trajectories else [0.0]
+        _draw_obstacles(plane, curves.obstacles, times)
     for mode, trajectory in curves.trajectories.items():
         plane.plot(trajectory.x[:, i], trajectory.x[:, j], color=COLOURS[mode],
                    label=LABELS[mode], linewidth=1.0)
@@ -126,15 +127,28 @@ def _draw_robots(axes, trajectory, i: int, j: int, heading: int, count: int = 12
                                        edgecolor="0.2", linewidth=0.8))
 
 
-def _draw_obstacles(axes, obstacles) -> None:
+#: How many instants a moving obstacle is drawn at (faint early, dark late).
+MOVING_SNAPSHOTS = 5
+
+
+def _draw_obstacles(axes, obstacles, times) -> None:
+    """The workspace and the disks; moving ones at a few instants of the run, labelled."""
     import matplotlib.patches as patches
 
-    if obstacles.workspace is not None:
-        axes.add_patch(patches.Circle(obstacles.workspace.center, obstacles.workspace.radius,
-                                      fill=False, edgecolor="black", linewidth=1.2))
-    for disk in obstacles.disks:
-        axes.add_patch(patches.Circle(disk.center, disk.radius, facecolor="0.75",
-                                      edgecolor="0.35"))
+    instants = np.linspace(times[0], times[-1], MOVING_SNAPSHOTS) if obstacles.moving \
+        else [times[0]]
+    for k, instant in enumerate(instants):
+        workspace, disks = obstacles.drawing(instant)
+        shade = 0.25 + 0.6 * (k + 1) / len(instants)
+        if workspace is not None:
+            axes.add_patch(patches.Circle(workspace[0], workspace[1], fill=False,
+                                          edgecolor="black", linewidth=1.2, alpha=shade))
+        for center, radius in disks:
+            axes.add_patch(patches.Circle(center, radius, facecolor="0.75", edgecolor="0.35",
+                                          alpha=shade if obstacles.moving else 1.0))
+            if obstacles.moving:
+                axes.annotate(f"t={instant:.3g}", center, fontsize=6, ha="center",
+                              va="center")
 
 
 def _tex(name: str) -> str:

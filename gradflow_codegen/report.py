@@ -48,10 +48,13 @@ def report_markdown(derivation: Derivation) -> str:
     else:
         out.append("$\\mathcal F^{-1}$ is not formed symbolically: the generated code solves "
                    "$\\mathcal F a = -\\gamma \\nabla_x P$ numerically.")
-    out += ["", "## Potential and gradient", "",
-            f"$$ P(x, {model.time}) = {_latex(model.potential)} $$",
-            f"$$ \\nabla_x P = {_latex(derivation.gradient)} $$", "",
-            "## Coefficients $a = -\\gamma \\mathcal F^{-1} \\nabla_x P$", ""]
+    out += ["", "## Potential and gradient", ""]
+    if derivation.gradient is not None:
+        out += [f"$$ P(x, {model.time}) = {_latex(model.potential)} $$",
+                f"$$ \\nabla_x P = {_latex(derivation.gradient)} $$", ""]
+    else:
+        out += [_potential_summary(model), ""]
+    out += ["## Coefficients $a = -\\gamma \\mathcal F^{-1} \\nabla_x P$", ""]
     if derivation.coefficients is not None:
         for label, value in zip(a_labels, derivation.coefficients):
             out.append(f"$$ {label} = {_latex(value)} $$")
@@ -66,3 +69,15 @@ def report_markdown(derivation: Derivation) -> str:
     for name, value in zip(model.controls, derivation.control_law):
         out.append(f"$$ u_{{{name}}} = {_latex(value.subs(symbols))} $$")
     return "\n".join(out) + "\n"
+
+
+def _potential_summary(model) -> str:
+    """What a potential too large to print is (an obstacle map, say)."""
+    obstacles = model.obstacles
+    what = "" if obstacles is None else (
+        f" over {len(obstacles.disks)} disk obstacles"
+        + (" (moving)" if obstacles.moving else "")
+        + (" in a disk workspace" if obstacles.workspace is not None else ""))
+    return (f"$P$ is too large to print{what}: its gradient is derived exactly by "
+            "algorithmic differentiation in the generated code (reverse mode, linear in the "
+            "size of $P$).")

@@ -461,6 +461,22 @@ class Runtime:
         value = self.evaluate("potential", x, t, self.params(params)[:-1], ())
         return float(value) if value.ndim == 0 else value
 
+    def target(self, t: float = 0.0, params: dict | None = None) -> np.ndarray:
+        """x*(t), the declared target (NaN where the model declares none): an array (n,), or
+        (N, n) for N times. It moves when the model's target depends on time or parameters."""
+        p = self.params(params)[:-1]
+        try:
+            times = np.asarray(t, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ArgumentError(f"t must be a number or an array of numbers, got {t!r}") from None
+        if times.ndim == 0:
+            return self.call("target", _finite(t, "t"), p).reshape(self.n)
+        times = times.reshape(-1)
+        if not len(times) or not np.all(np.isfinite(times)):
+            raise ArgumentError("t must be one finite number or a non-empty array of them")
+        return np.asarray(self._mapped("target", len(times))(times[None, :], p),
+                          dtype=np.float64).T.reshape(len(times), self.n)
+
     def gradient(self, x, t: float = 0.0, params: dict | None = None) -> np.ndarray:
         """grad_x P(x, t), an array (n,)."""
         return self.evaluate("gradient", x, t, self.params(params)[:-1], (self.n,))

@@ -21,6 +21,10 @@ _EXPRESSION = {"type": ["string", "number"],
 _NUMBER = {"type": ["number", "string"], "description": "a number or a constant expression"}
 _POSITIVE = {**_NUMBER, "description": "a positive number or constant expression"}
 _NAMES = {"type": "array", "items": _NAME}
+_EXPRESSIONS = {"type": "array", "items": _EXPRESSION}
+#: The most disks an obstacles block may hold (the generation targets: 1,000 disks in under
+#: a minute, benchmarks/RESULTS.md).
+MAX_DISKS = 1000
 _NUMBERS = {"type": "array", "items": _NUMBER}
 _PAIR = {"type": "array", "prefixItems": [_NAME, _NAME], "items": False, "minItems": 2}
 _BRACKET = {"oneOf": [_PAIR, {"type": "array", "prefixItems": [_NAME, _PAIR], "items": False,
@@ -61,7 +65,8 @@ SECTIONS: dict[str, dict] = {
         "simulation": _ref("simulation"),
         "obstacles": _ref("obstacles"),
         "angles": {**_NAMES, "description": "2 pi-periodic states"},
-        "target": {**_NUMBERS, "description": "x*, one number per state"},
+        "target": {**_EXPRESSIONS, "description": "x*, one expression (in time and the "
+                                                   "parameters) per state"},
         "plot": _ref("plot"),
     }, required=("name", "states", "vector_fields", "potential"),
         description="a gradflow-codegen model file (DESIGN.md section 2)"),
@@ -91,15 +96,29 @@ SECTIONS: dict[str, dict] = {
     "obstacles": _mapping({
         "coordinates": {**_NAMES, "minItems": 1},
         "workspace": _ref("disk"),
-        "disks": {"type": "array", "items": _ref("disk"), "maxItems": 200},
+        "disks": {"type": "array", "items": _ref("disk"), "maxItems": MAX_DISKS},
     }, required=("coordinates",)),
-    "disk": _mapping({"center": _NUMBERS, "radius": _POSITIVE}, required=("center", "radius")),
+    "disk": _mapping({"center": {**_EXPRESSIONS, "description": "expressions in time and "
+                                                               "the parameters"},
+                      "radius": {**_EXPRESSION, "description": "positive at t0; may depend on "
+                                                               "time and the parameters"}},
+                     required=("center", "radius")),
     "potential_kind": {"type": "object", "minProperties": 1, "maxProperties": 1,
                        "additionalProperties": False,
-                       "properties": {kind: _ref("potential_parameters")
-                                      for kind in ("navigation", "artificial")}},
-    "potential_parameters": _mapping({"target": _NUMBERS, "K": _POSITIVE},
-                                     required=("target", "K")),
+                       "properties": {kind: _ref(f"{kind}_parameters")
+                                      for kind in ("navigation", "artificial", "barrier")}},
+    "navigation_parameters": _mapping({"target": _EXPRESSIONS, "K": _POSITIVE},
+                                      required=("target", "K"),
+                                      description="the paper's navigation function"),
+    "artificial_parameters": _mapping({"target": _EXPRESSIONS, "K": _POSITIVE},
+                                      required=("target", "K"),
+                                      description="P = |x - x*|^2 (1 + K / phi)"),
+    "barrier_parameters": _mapping({"target": _EXPRESSIONS,
+                                    "weight": {**_POSITIVE, "description": "w (default 0.05)"},
+                                    "range": {**_POSITIVE, "description": "s0 (default 0.3)"}},
+                                   required=("target",),
+                                   description="P = |x - x*|^2 (1 + w sum_i b(s_i)), a "
+                                               "short-range barrier for cluttered maps"),
 }
 
 

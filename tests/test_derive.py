@@ -23,6 +23,14 @@ def numeric(derivation, matrix):
         np.asarray(function(x, t, p, gamma), dtype=float), shape)
 
 
+def generated_gradient(derivation):
+    """The generated functions' grad P (algorithmic differentiation), as x, t, p -> (n,)."""
+    from gradflow_codegen.functions import build_functions
+
+    function = build_functions(derivation)["gradient"]
+    return lambda x, t, p: np.asarray(function(x, t, p), dtype=float).reshape(-1)
+
+
 def central_jacobian(function, x, step=1e-4):
     """d function / dx by the fourth-order central difference, step scaled to |x|:
     (-f(x + 2h) + 8 f(x + h) - 8 f(x - h) + f(x - 2h)) / 12h."""
@@ -69,7 +77,9 @@ def test_brackets_gradient_F_and_a_match_finite_differences(path, derived, rng):
     model, basis = d.model, d.basis
     fields = numeric(d, d.fields)
     potential = numeric(d, d.potential_matrix())
-    brackets, gradient, F = numeric(d, d.brackets), numeric(d, d.gradient), numeric(d, d.F)
+    brackets, F = numeric(d, d.brackets), numeric(d, d.F)
+    gradient = generated_gradient(d)  # what the package evaluates: CasADi's reverse mode
+    symbolic_gradient = None if d.gradient is None else numeric(d, d.gradient)
     symbolic_a = None if d.coefficients is None else numeric(d, d.coefficients)
     checked = skipped = 0
     for x, t, p in sample(model, rng):
@@ -95,6 +105,9 @@ def test_brackets_gradient_F_and_a_match_finite_differences(path, derived, rng):
                          1e-6 if basis.degree == 2 else 1e-5, "brackets")
         assert_close(F(x, t, p), fd_F, 1e-6 if basis.degree <= 2 else 1e-5, "F")
         assert_close(gradient(x, t, p).reshape(-1), fd_gradient, 1e-6, "grad P")
+        if symbolic_gradient is not None:
+            assert_close(symbolic_gradient(x, t, p).reshape(-1), fd_gradient, 1e-6,
+                         "sympy's grad P")
         gamma = 0.7
         exact_a = np.linalg.solve(F(x, t, p), -gamma * gradient(x, t, p).reshape(-1))
         fd_a = np.linalg.solve(fd_F, -gamma * fd_gradient)

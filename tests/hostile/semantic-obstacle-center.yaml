@@ -1,5 +1,5 @@
 # expect-field: obstacles\.disks\[0\]\.center
-# expect: expected 2 numbers
+# expect: expected 2 expressions
 name: hostile
 states: [x1, x2, x3]
 parameters: {xs1: 1, xs2: -1, xs3: pi}

@@ -1,0 +1,81 @@
+"""Random disk maps for studies, benchmarks and tests, and the unicycle model file of a map.
+
+    disks = random_disks(seed=3, count=50, workspace_radius=10)
+    starts = free_starts(seed=3, disks=disks, count=20, workspace_radius=10)
+    text = unicycle_map_model("map50", disks, workspace_radius=10, potential="barrier")
+
+The generator keeps every gap between two disks, and between a disk and the workspace's
+edge, at least ``gap`` wide (so that the barrier's ranges do not merge into pockets with
+local minima), keeps ``target_clearance`` around the target free, and redraws until the
+disks cover at most ``max_cover`` of the workspace.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+Disk = tuple[tuple[float, float], float]
+
+
+def random_disks(seed: int, count: int, workspace_radius: float = 10.0,
+                 radii: tuple[float, float] = (0.2, 0.7), gap: float = 0.6,
+                 target: tuple[float, float] = (0.0, 0.0), target_clearance: float = 1.0,
+                 max_cover: float = 0.15, attempts: int = 200_000) -> list[Disk]:
+    """``count`` disks ((x, y), r) drawn uniformly in the workspace disk of the given radius."""
+    rng = np.random.default_rng(seed)
+    for _ in range(100):
+        disks: list[Disk] = []
+        for _ in range(attempts):
+            if len(disks) == count:
+                break
+            radius = float(rng.uniform(*radii))
+            center = rng.uniform(-workspace_radius, workspace_radius, 2)
+            if (math.hypot(*center) > workspace_radius - radius - gap
+                    or math.hypot(*(center - target)) < radius + target_clearance
+                    or any(math.hypot(*(center - np.asarray(c))) < radius + r + gap
+                           for c, r in disks)):
+                continue
+            disks.append(((float(center[0]), float(center[1])), radius))
+        cover = sum(r * r for _, r in disks) / workspace_radius ** 2
+        if len(disks) == count and cover <= max_cover:
+            return disks
+    raise ValueError(f"cannot place {count} disks in a workspace of radius {workspace_radius} "
+                     f"with gaps of {gap} covering at most {max_cover:.0%}")
+
+
+def free_starts(seed: int, disks: list[Disk], count: int, workspace_radius: float = 10.0,
+                margin: float = 0.5) -> np.ndarray:
+    """``count`` unicycle states (x, y, theta) at least ``margin`` from every disk and from
+    the workspace's edge, headings uniform in (-pi, pi]."""
+    rng = np.random.default_rng(seed)
+    starts = []
+    while len(starts) < count:
+        p = rng.uniform(-workspace_radius, workspace_radius, 2)
+        if math.hypot(*p) > workspace_radius - margin or any(
+                math.hypot(*(p - np.asarray(c))) < r + margin for c, r in disks):
+            continue
+        starts.append((p[0], p[1], rng.uniform(-math.pi, math.pi)))
+    return np.array(starts)
+
+
+def unicycle_map_model(name: str, disks: list[Disk], workspace_radius: float = 10.0,
+                       potential: str = "barrier", target=(0, 0, 0), x0=None,
+                       gamma: float = 0.1, epsilon: float = 0.05, t_final: float = 200,
+                       substeps: int = 10, K: int = 5) -> str:
+    """A model file (YAML text) of the unicycle in this map. ``potential`` is ``barrier``
+    (the defaults of DESIGN.md section 1) or ``navigation`` (with K)."""
+    x0 = list(free_starts(0, disks, 1, workspace_radius)[0]) if x0 is None else list(x0)
+    kind = "{barrier: {target: %s}}" % list(target) if potential == "barrier" \
+        else "{navigation: {target: %s, K: %d}}" % (list(target), K)
+    lines = [f"name: {name}", "states: [x1, x2, x3]", "angles: [x3]", "vector_fields:",
+             "  f1: [cos(x3), sin(x3), 0]", "  f2: [0, 0, 1]", "obstacles:",
+             "  coordinates: [x1, x2]",
+             f"  workspace: {{center: [0, 0], radius: {workspace_radius!r}}}", "  disks:"]
+    lines += [f"    - {{center: [{c[0]!r}, {c[1]!r}], radius: {r!r}}}" for c, r in disks]
+    lines += [f"potential: {kind}", "basis: {fields: [f1, f2], brackets: [[f1, f2]]}",
+              f"controller: {{gamma: {gamma!r}, epsilon: {epsilon!r}}}",
+              f"simulation: {{x0: {[float(v) for v in x0]}, t0: 0, t_final: {t_final!r}, "
+              f"substeps: {substeps}}}"]
+    return "\n".join(lines) + "\n"
