@@ -174,13 +174,20 @@ def _check(args) -> int:
     package = import_package(_generated(model, args.outdir).path)
     print(f"feasibility along the nominal pi_eps run (eps = {model.epsilon:g}, "
           f"t_final = {model.t_final:g}):")
+    from .feasibility import flat_potential_warning, jump_warning
+
+    flat = flat_potential_warning(package, model)
     try:
         nominal = package.simulate(limits={})
     except package.SimulationError as error:
         print(f"  the run fails: {error}")
+        print(flat or "", end="\n" if flat else "")
         return 0
     for line in _feasibility(package, model, nominal, limits={}):
         print(line)
+    for warning in (flat, jump_warning(package, model, nominal)):
+        if warning is not None:
+            print(warning)
     if model.limits:
         limited = package.simulate()
         print(f"with the model's limits {dict(model.limits)}:")

@@ -93,3 +93,51 @@ def format_statistics(statistics: list[ControlStatistics]) -> list[str]:
         jump = f", largest jump at a sampling instant {s.jump:.4g}" if s.jump else ""
         lines.append(f"  {s.name}: max |u| {s.peak:.4g}{limit}{jump}, max |du/dt| {s.rate:.4g}")
     return lines
+
+
+#: check's "flat" warning: the gradient flow would cover less than this share of the way.
+FLAT_SHARE = 0.01
+
+
+def flat_potential_warning(package, model) -> str | None:
+    """A warning when |grad P| at x0 is so small that the gradient flow, at that speed,
+    would move less than 1 % of the way to the target in t_final - t0."""
+    if model.target is None:
+        return None
+    x0 = np.asarray(model.x0, dtype=float)
+    way = float(distance_to_target(package, x0[None, :], [model.t0])[0])
+    gradient = package.gradient(x0, model.t0)
+    if not np.all(np.isfinite(gradient)):
+        return (f"warning: grad P is not finite at x0 (P = {package.potential(x0, model.t0):.3g}):"
+                " the potential overflows or underflows there (a navigation function's "
+                "product of many obstacle functions does on large maps); use potential: "
+                "{barrier: {target: ...}}")
+    speed = model.gamma * float(np.linalg.norm(gradient))
+    if not (way > 0 and speed * (model.t_final - model.t0) < FLAT_SHARE * way):
+        return None
+    return (f"warning: the potential is flat here: |grad P(x0)| = {speed / model.gamma:.3g}, "
+            f"so the gradient flow would move about {speed * (model.t_final - model.t0):.3g} "
+            f"in t_final - t0 of the {way:.3g} to the target (less than {FLAT_SHARE:.0%}); "
+            "on a cluttered map use potential: {barrier: {target: ...}} instead of the "
+            "navigation function")
+
+
+def jump_warning(package, model, trajectory) -> str | None:
+    """A warning when a sampled step eps |a_j| of the pi_eps run is longer than the clearance
+    at its sampling instant (the sampled path can jump over an obstacle there)."""
+    if model.obstacles is None or trajectory.mode != "pi" or not len(trajectory.t_samples):
+        return None
+    substeps = (len(trajectory.t) - 1) // max(len(trajectory.t_samples) - 1, 1)
+    rows = trajectory.x[::substeps][:len(trajectory.t_samples)]
+    times = trajectory.t_samples[:len(rows)]
+    steps = model.epsilon * np.linalg.norm(package.coefficients(rows, times), axis=1)
+    position = rows[:, list(model.obstacles.coordinates)]
+    clearance = np.min(model.obstacles.distances(position, times), axis=1)
+    jumps = np.flatnonzero(steps > clearance)
+    if not len(jumps):
+        return None
+    first = jumps[0]
+    return (f"warning: the sampled step eps |a| exceeds the clearance at {len(jumps)} of "
+            f"{len(rows)} sampling instants (first at t = {times[first]:.4g}: step "
+            f"{steps[first]:.3g}, clearance {clearance[first]:.3g}): the sampled path can jump "
+            "over an obstacle; lower epsilon or gamma")

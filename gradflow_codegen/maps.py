@@ -60,20 +60,36 @@ def free_starts(seed: int, disks: list[Disk], count: int, workspace_radius: floa
     return np.array(starts)
 
 
+def map_parameters(disks: list[Disk]) -> dict[str, float]:
+    """The parameter values of a map in a model made with ``parameterized=True``."""
+    values = {}
+    for i, ((x, y), r) in enumerate(disks):
+        values.update({f"cx{i}": x, f"cy{i}": y, f"r{i}": r})
+    return values
+
+
 def unicycle_map_model(name: str, disks: list[Disk], workspace_radius: float = 10.0,
                        potential: str = "barrier", target=(0, 0, 0), x0=None,
                        gamma: float = 0.1, epsilon: float = 0.05, t_final: float = 200,
-                       substeps: int = 10, K: int = 5) -> str:
+                       substeps: int = 10, K: int = 5, parameterized: bool = False) -> str:
     """A model file (YAML text) of the unicycle in this map. ``potential`` is ``barrier``
-    (the defaults of DESIGN.md section 1) or ``navigation`` (with K)."""
+    (the defaults of DESIGN.md section 1) or ``navigation`` (with K). With
+    ``parameterized``, the disks' centres and radii are parameters (``cx3, cy3, r3``) with
+    this map as their defaults: one package then serves every map of as many disks
+    (``params=map_parameters(other)``)."""
     x0 = list(free_starts(0, disks, 1, workspace_radius)[0]) if x0 is None else list(x0)
     kind = "{barrier: {target: %s}}" % list(target) if potential == "barrier" \
         else "{navigation: {target: %s, K: %d}}" % (list(target), K)
-    lines = [f"name: {name}", "states: [x1, x2, x3]", "angles: [x3]", "vector_fields:",
-             "  f1: [cos(x3), sin(x3), 0]", "  f2: [0, 0, 1]", "obstacles:",
-             "  coordinates: [x1, x2]",
-             f"  workspace: {{center: [0, 0], radius: {workspace_radius!r}}}", "  disks:"]
-    lines += [f"    - {{center: [{c[0]!r}, {c[1]!r}], radius: {r!r}}}" for c, r in disks]
+    lines = [f"name: {name}", "states: [x1, x2, x3]", "angles: [x3]"]
+    if parameterized:
+        lines += ["parameters:"] + [f"  {key}: {value!r}"
+                                    for key, value in map_parameters(disks).items()]
+    lines += ["vector_fields:", "  f1: [cos(x3), sin(x3), 0]", "  f2: [0, 0, 1]",
+              "obstacles:", "  coordinates: [x1, x2]",
+              f"  workspace: {{center: [0, 0], radius: {workspace_radius!r}}}", "  disks:"]
+    lines += [f"    - {{center: [cx{i}, cy{i}], radius: r{i}}}" if parameterized
+              else f"    - {{center: [{c[0]!r}, {c[1]!r}], radius: {r!r}}}"
+              for i, (c, r) in enumerate(disks)]
     lines += [f"potential: {kind}", "basis: {fields: [f1, f2], brackets: [[f1, f2]]}",
               f"controller: {{gamma: {gamma!r}, epsilon: {epsilon!r}}}",
               f"simulation: {{x0: {[float(v) for v in x0]}, t0: 0, t_final: {t_final!r}, "

@@ -120,7 +120,12 @@ class Obstacles:
         if not self.moving:
             times = times[:1]
         centres, radii = self.geometry(times, params)
-        squared = np.sum((positions[:, None, :] - centres) ** 2, axis=2)
+        if len(times) == 1:  # |p|^2 - 2 p.c + |c|^2: one matrix product, no (N, D, d) array
+            centre = centres[0]
+            squared = np.maximum(np.sum(positions ** 2, axis=1)[:, None] - 2 * positions
+                                 @ centre.T + np.sum(centre ** 2, axis=1)[None, :], 0.0)
+        else:
+            squared = np.sum((positions[:, None, :] - centres) ** 2, axis=2)
         values = outside(squared, radii)
         if self.workspace is None:
             return np.hstack([np.full((len(positions), 1), np.inf), values])

@@ -71,8 +71,7 @@ def _plane_panel(plane, curves: Curves) -> None:
     """The (x_i, x_j) plane with the obstacles, the paths and their starting points."""
     i, j = curves.plane
     if curves.obstacles is not None:
-        times = next(iter(curves.trajectories.values())).t if curves.trajectories else [0.0]
-        _draw_obstacles(plane, curves.obstacles, times)
+        _draw_obstacles(plane, curves.obstacles, _snapshot_times(curves))
     for mode, trajectory in curves.trajectories.items():
         plane.plot(trajectory.x[:, i], trajectory.x[:, j], color=COLOURS[mode],
                    label=LABELS[mode], linewidth=1.0)
@@ -131,15 +130,33 @@ def _draw_robots(axes, trajectory, i: int, j: int, heading: int, count: int = 12
 MOVING_SNAPSHOTS = 5
 
 
+def _snapshot_times(curves: Curves) -> np.ndarray:
+    """Instants at equal shares of the first path's length: where the robot was when the
+    moving obstacles are drawn (the time axis would crowd them after it has arrived)."""
+    if not curves.trajectories:
+        return np.zeros(1)
+    trajectory = next(iter(curves.trajectories.values()))
+    steps = np.linalg.norm(np.diff(trajectory.x[:, list(curves.plane)], axis=0), axis=1)
+    travelled = np.concatenate([[0.0], np.cumsum(steps)])
+    if travelled[-1] <= 0:
+        return np.linspace(trajectory.t[0], trajectory.t[-1], MOVING_SNAPSHOTS)
+    shares = np.linspace(0.0, travelled[-1], MOVING_SNAPSHOTS)
+    return trajectory.t[np.minimum(np.searchsorted(travelled, shares), len(travelled) - 1)]
+
+
 def _draw_obstacles(axes, obstacles, times) -> None:
-    """The workspace and the disks; moving ones at a few instants of the run, labelled."""
+    """The workspace and the disks; moving ones at the given instants, labelled."""
     import matplotlib.patches as patches
 
-    instants = np.linspace(times[0], times[-1], MOVING_SNAPSHOTS) if obstacles.moving \
-        else [times[0]]
+    instants = times if obstacles.moving else times[:1]
     for k, instant in enumerate(instants):
         workspace, disks = obstacles.drawing(instant)
         shade = 0.25 + 0.6 * (k + 1) / len(instants)
+        if workspace is not None and k == 0:
+            (cx, cy), radius = workspace
+            axes.set_xlim(cx - 1.05 * radius, cx + 1.05 * radius)
+            axes.set_ylim(cy - 1.05 * radius, cy + 1.05 * radius)
+            axes.set_autoscale_on(False)
         if workspace is not None:
             axes.add_patch(patches.Circle(workspace[0], workspace[1], fill=False,
                                           edgecolor="black", linewidth=1.2, alpha=shade))
