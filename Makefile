@@ -40,6 +40,7 @@ bench: $(BENCH_STAMP) cross-compiler
 	$(BIN)/python benchmarks/run.py
 	$(BIN)/python benchmarks/controller.py
 	$(BIN)/python benchmarks/robots.py
+	$(BIN)/python benchmarks/obstacles.py
 
 ## figures: regenerate docs/figures/ (the README's gallery)
 figures: $(STAMP)

@@ -24,8 +24,9 @@ _PUBLIC = {
     "Functions": "functions", "build_functions": "functions",
     "EmitResult": "emit", "emit_package": "emit",
     "generate": "pipeline", "generate_model": "pipeline", "import_package": "pipeline",
+    "sweep": "studies",
 }
-__all__ = ["__version__", "Basis", "lie_bracket", "Derivation", "BasisError",
+__all__ = ["__version__", "sweep", "Basis", "lie_bracket", "Derivation", "BasisError",
            "ExpressionError", "ModelError", "UsageError", "parse_expression", "Model",
            "load_model", "load_model_text", "model", "model_from_dict", "compile",
            "cache_folder", *_PUBLIC]

@@ -20,7 +20,7 @@ import time
 
 from .errors import BudgetExceeded, ModelError, UsageError
 
-COMMANDS = ("simulate", "check", "report", "schema")
+COMMANDS = ("simulate", "check", "report", "sweep", "schema")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -61,6 +61,42 @@ def _parser(command: str | None) -> argparse.ArgumentParser:
         parser.add_argument("--animate", metavar="F.gif",
                             help="write an animation of the robot along its path")
         parser.add_argument("-o", "--outdir", default="build",
+                            help="where the generated package is kept (default: build)")
+    if command == "sweep":
+        parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUES",
+                            help="sweep epsilon, gamma, substeps, t_final or a parameter over "
+                                 "a:b:n (n values from a to b) or v1,v2,... (repeatable; "
+                                 "the grid is the full product)")
+        parser.add_argument("--x0-box", action="append", default=[], dest="x0_box",
+                            metavar="[STATE=]LO,HI",
+                            help="draw initial states uniformly from this box (every state, "
+                                 "or one state per option)")
+        parser.add_argument("--samples", type=int, default=100,
+                            help="how many initial states --x0-box draws (default 100)")
+        parser.add_argument("--x0-file", dest="x0_file", metavar="F.csv",
+                            help="initial states from a CSV file whose header names the states")
+        parser.add_argument("--seed", type=int, default=0,
+                            help="seeds the initial states and the noise (default 0)")
+        parser.add_argument("--mode", choices=("pi", "classical", "gradient"), default="pi")
+        parser.add_argument("--noise", type=float, default=0.0, metavar="SIGMA",
+                            help="Gaussian measurement noise on the sampled state (pi mode)")
+        parser.add_argument("--plant-set", action="append", default=[], dest="plant_set",
+                            metavar="PARAM=VALUE",
+                            help="run the plant with this parameter value (the controller "
+                                 "keeps the model's): a model mismatch (pi mode)")
+        parser.add_argument("--limit", action="append", default=[], metavar="CONTROL=U")
+        parser.add_argument("--no-limits", action="store_true")
+        parser.add_argument("--scheduler", metavar="ADDRESS",
+                            help="tcp://host:port of a Dask scheduler, or local:N for a "
+                                 "LocalCluster of N worker processes (default: local threads)")
+        parser.add_argument("--chunk", type=int, default=1000,
+                            help="initial states per chunk (one task; default 1000)")
+        parser.add_argument("--yes", action="store_true",
+                            help="run a grid of more than 10^8 runs")
+        parser.add_argument("--quiet", action="store_true", help="no progress bar")
+        parser.add_argument("-o", "--outdir", default=None,
+                            help="the study's folder (default: sweeps/<name>)")
+        parser.add_argument("--build", default="build",
                             help="where the generated package is kept (default: build)")
     if command == "report":
         parser.add_argument("-o", "--output", help="write the Markdown here (default: stdout)")
@@ -113,6 +149,8 @@ def _run(command: str | None, args) -> int:
         return 0
     if command == "simulate":
         return _simulate(args)
+    if command == "sweep":
+        return _sweep(args)
     return _generate(args)
 
 
@@ -297,6 +335,26 @@ def _run_settings(args, model) -> dict:
     def fail(option: str, message: str):
         return UsageError(message, file=args.model, field=option)
 
+    limits = _limits(args, model)
+    settings = {"t_final": args.t_final, "epsilon": args.epsilon, "gamma": args.gamma,
+                "substeps": args.substeps, "limits": limits}
+    if args.slow_down is not None:
+        slow = args.slow_down
+        if not (math.isfinite(slow) and slow > 0):
+            raise fail("--slow-down", f"expected a positive number, got {slow:g}")
+        settings["t_final"] = (model.t_final if args.t_final is None else args.t_final) * slow
+        settings["epsilon"] = (model.epsilon if args.epsilon is None else args.epsilon) * slow
+        settings["gamma"] = (model.gamma if args.gamma is None else args.gamma) / slow
+    return settings
+
+
+def _limits(args, model) -> dict:
+    """The model's limits (unless --no-limits) with each --limit CONTROL=U over them."""
+    import math
+
+    def fail(option: str, message: str):
+        return UsageError(message, file=args.model, field=option)
+
     limits = {} if args.no_limits else dict(model.limits)
     for item in args.limit:
         name, equals, text = item.partition("=")
@@ -310,16 +368,66 @@ def _run_settings(args, model) -> dict:
         if not (math.isfinite(value) and value > 0):
             raise fail("--limit", f"expected a positive number for {name}, got {text!r}")
         limits[name] = value
-    settings = {"t_final": args.t_final, "epsilon": args.epsilon, "gamma": args.gamma,
-                "substeps": args.substeps, "limits": limits}
-    if args.slow_down is not None:
-        slow = args.slow_down
-        if not (math.isfinite(slow) and slow > 0):
-            raise fail("--slow-down", f"expected a positive number, got {slow:g}")
-        settings["t_final"] = (model.t_final if args.t_final is None else args.t_final) * slow
-        settings["epsilon"] = (model.epsilon if args.epsilon is None else args.epsilon) * slow
-        settings["gamma"] = (model.gamma if args.gamma is None else args.gamma) / slow
-    return settings
+    return limits
+
+
+def _sweep(args) -> int:
+    """gradflow-gen sweep: a study over a grid of run-time inputs and initial states."""
+    from pathlib import Path
+
+    from . import studies as study_tool
+
+    model = _load(args.model)
+    located = {"file": args.model}
+    try:
+        grid = study_tool.parse_assignments(args.set, "--set")
+        plant = {name: values[0] for name, values in
+                 study_tool.parse_assignments(args.plant_set, "--plant-set").items()}
+        for name, values in study_tool.parse_assignments(args.plant_set, "--plant-set").items():
+            if len(values) != 1:
+                raise UsageError(f"give one value for {name}", field="--plant-set")
+        if args.x0_file and args.x0_box:
+            raise UsageError("give --x0-box or --x0-file, not both", field="--x0-file")
+        if args.x0_file:
+            x0 = study_tool.file_states(model, args.x0_file)
+        elif args.x0_box:
+            x0 = study_tool.box_states(model, args.x0_box, args.samples, args.seed)
+        else:
+            import numpy as np
+
+            x0 = np.array([model.x0])
+        study = study_tool.plan(model, grid, x0, seed=args.seed, mode=args.mode,
+                                noise=args.noise, plant=plant, limits=_limits(args, model),
+                                chunk=args.chunk, allow_huge=args.yes)
+        outdir = Path(args.outdir or f"sweeps/{model.name}")
+        runner = study_tool.engine(args.scheduler)  # before anything is written
+    except UsageError as error:
+        raise error.located(**located) from None
+    try:
+        package_path = str(_generated(model, args.build).path)
+        study_tool.prepare_outdir(study, outdir)
+        start = time.perf_counter()
+        try:
+            table, computed = study_tool.execute(study, package_path, outdir,
+                                                 progress=not args.quiet, engine_object=runner)
+        except KeyboardInterrupt:
+            done = len(list((outdir / "chunks").glob("*.parquet")))
+            print(f"gradflow-gen: interrupted; {done} of {len(study.chunks())} chunks are kept "
+                  f"in {outdir}: run the same command again to resume", file=sys.stderr)
+            return 130
+    except UsageError as error:
+        raise error.located(**located) from None
+    finally:
+        runner.close()
+    written = study_tool.write_outputs(study, table, outdir)
+    seconds = time.perf_counter() - start
+    counts = table["status"].value_counts().to_dict()
+    print(f"{model.name}: {len(table):,} runs ({computed} chunks run now, "
+          f"{len(study.chunks()) - computed} reused) in {seconds:.2f} s on {runner.name}; "
+          f"status {counts}")
+    print(f"  reached the target: {study_tool.success(table).mean():.1%} of the runs")
+    print(f"  wrote {', '.join(str(path) for path in written)}")
+    return 0
 
 
 def _feasibility(package, model, trajectory, limits, unlimited=None, settings=None):

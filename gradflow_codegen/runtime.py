@@ -50,10 +50,11 @@ C_SIGNATURES = {
     # x0, t0, intervals, substeps, eps, gamma, p, limits, mode, store, t_out, x_out, u_out,
     # t_samples, stretch, used, fault
     "simulate": (_I, [_P, _D, _L, _I, _D, _D, _P, _P, _I, _I, _P, _P, _P, _P, _P, _P, _P]),
-    # B, X0, t0, intervals, substeps, eps, gamma, p, limits, mode, store, threads,
-    # t_per_member, t_out, x_out, u_out, t_samples, stretch, used, status, fault
-    "simulate_batch": (_L, [_L, _P, _D, _L, _I, _D, _D, _P, _P, _I, _I, _I, _I, _P, _P, _P,
-                            _P, _P, _P, _P, _P]),
+    # B, X0, t0, intervals, substeps, eps, gamma, p, limits, plant_p, noise, effort, mode,
+    # store, threads, t_per_member, t_out, x_out, u_out, t_samples, stretch, used, status,
+    # fault
+    "simulate_batch": (_L, [_L, _P, _D, _L, _I, _D, _D, _P, _P, _P, _P, _P, _I, _I, _I, _I,
+                            _P, _P, _P, _P, _P, _P, _P, _P]),
     "coefficients_checked": (_I, [_P, _D, _P, _D, _P]),  # x, t, p, gamma, a
     "controller_size": (ctypes.c_size_t, []),
     # controller, p, gamma, eps, t0, limits
@@ -638,14 +639,27 @@ class Runtime:
                        gamma: float | None = None, epsilon: float | None = None,
                        substeps: int | None = None, threads: int | None = None,
                        keep: str = "all", controls: bool = True,
-                       limits: dict | None = None) -> TrajectoryBatch:
+                       limits: dict | None = None, plant_params: dict | None = None,
+                       noise=None, failures: str = "raise") -> TrajectoryBatch:
         """Simulate from every row of X0 (B, n) on ``threads`` threads (default: all cores).
 
         The threads run inside the compiled code, which releases the GIL. Returns ``t`` (N,),
         ``x`` (B, N, n) and ``u`` (B, N, m) (``None`` with ``controls=False``, to save memory);
         under limits in mode ``"pi"`` each member has its own clock (see
         :class:`TrajectoryBatch`). Raises SimulationError listing the members that failed.
+
+        Robustness studies (mode ``"pi"`` only): ``plant_params`` overrides some of the
+        parameters for the plant only (the controller keeps ``params``: a model mismatch);
+        ``noise`` (B, intervals, n) is added to the state the controller samples at each
+        sampling instant (measurement errors; the plant integrates the true state).
+
+        ``failures="keep"`` returns instead of raising when members fail: the batch's
+        ``status`` (B,) holds each member's code (0 ok, see :data:`STATUS`), ``failure_time``
+        (B,) the time of failure (NaN for ok), and a failed member's rows after its failure
+        are NaN.
         """
+        if failures not in ("raise", "keep"):
+            raise ArgumentError(f"failures must be 'raise' or 'keep', got {failures!r}")
         X0 = np.ascontiguousarray(X0, dtype=np.float64)
         if X0.ndim != 2 or X0.shape[1] != self.n:
             raise ArgumentError(f"X0 must have shape (B, {self.n}), got {X0.shape}")
@@ -667,32 +681,66 @@ class Runtime:
         t_samples, stretch = np.full((B, J + 1), np.nan), np.full((B, J + 1), np.nan)
         used = np.zeros(B, dtype=np.int_)
         status, fault = np.zeros(B, dtype=np.intc), np.empty((B, self.n + 1))
+        plant, noise = self._robustness(run, B, params, plant_params, noise)
+        effort = np.zeros((B, self.m + 1))
         if self.compiled:
             self.c["simulate_batch"](
                 B, address(X0), run.t0, run.intervals, run.substeps, run.epsilon, run.gamma,
-                address(run.p), address(run.limits), MODES.index(mode), KEEP.index(keep),
+                address(run.p), address(run.limits), address(plant), address(noise),
+                address(effort), MODES.index(mode), KEEP.index(keep),
                 int(threads), int(own_clock), address(t), address(x), address(u),
                 address(t_samples), address(stretch), address(used), address(status),
                 address(fault))
         else:
-            loop, scratch = _Loop(self, run), np.empty((rows, self.m))
+            loop, scratch = _Loop(self, run, plant), np.empty((rows, self.m))
             for b in range(B):
+                loop.noise = None if noise is None else noise[b]
+                loop.effort = effort[b]
                 status[b] = loop.integrate(X0[b], t[b] if own_clock else t, x[b],
                                            scratch if u is None else u[b], fault[b],
                                            t_samples[b], stretch[b], used[b:b + 1])
         members = [int(b) for b in np.flatnonzero(status)]
-        if members:
+        if members and failures == "raise":
             first = members[0]
             error = self.fault(int(status[first]), float(fault[first, 0]), fault[first, 1:])
             raise SimulationError(
                 f"{len(members)} of {B} batch members failed (members {members[:10]}"
                 f"{'...' if len(members) > 10 else ''}); member {first}: {error}",
                 time=error.time, state=error.state, members=members)
-        longest = int(used.max(initial=0))
+        longest = int(used.max(initial=0)) if not members else run.intervals
         rows = run.rows(longest)
-        return self._named(TrajectoryBatch(
+        batch = self._named(TrajectoryBatch(
             t[..., :rows], x[:, :rows], None if u is None else u[:, :rows], mode,
             t_samples[:, :longest + 1], stretch[:, :longest], used.copy()))
+        batch.status = status.astype(int)
+        # max |u_k| and the integral of |u|^2 over every RK4 step, whatever ``keep`` is
+        batch.max_abs_u = np.full((B, self.m), np.nan) if mode == "gradient" else effort[:, :-1]
+        batch.control_energy = effort[:, -1].copy()
+        batch.failure_time = np.where(status != OK, fault[:, 0], np.nan)
+        return batch
+
+    def _robustness(self, run: _Run, members: int, params, plant_params, noise):
+        """The plant's parameter vector and the noise array (each None when not asked)."""
+        if (plant_params is not None or noise is not None) and run.mode != "pi":
+            raise ArgumentError("plant_params and noise are for pi_eps runs (mode='pi'): the "
+                                "controller samples the state at the sampling instants")
+        plant = None
+        if plant_params is not None:
+            if not isinstance(plant_params, dict):
+                raise ArgumentError(f"plant_params must be a dict, got {plant_params!r}")
+            plant = self.params({**(params or {}), **plant_params})
+        if noise is not None:
+            try:
+                noise = np.ascontiguousarray(noise, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ArgumentError("noise must be an array of numbers") from None
+            shape = (members, run.intervals, self.n)
+            if noise.shape != shape:
+                raise ArgumentError(f"noise must have shape {shape} (members, intervals, "
+                                    f"states), got {noise.shape}")
+            if not np.all(np.isfinite(noise)):
+                raise ArgumentError("noise must hold finite numbers")
+        return plant, noise
 
     def _check_output(self, rows: int, members: int, keep: str) -> None:
         """Refuse, before allocating, a run whose outputs would not fit MAX_OUTPUT_BYTES."""
@@ -770,12 +818,23 @@ class _Loop:
     """The C loop (``integrate_pi``, ``integrate_continuous`` in loop.c.j2) in Python over the
     serialized functions."""
 
-    def __init__(self, runtime: Runtime, run: _Run):
+    def __init__(self, runtime: Runtime, run: _Run, plant_p: np.ndarray | None = None):
         self.rt, self.run = runtime, run
         self.p = run.p[:-1]
+        self.plant_p = self.p if plant_p is None else plant_p[:-1]  # the pi_eps plant's
+        self.noise = None  # (intervals, n) added to the sampled states, or None
+        self.effort = None  # (m + 1): max |u_k| and the integral of |u|^2, or None
         # The dither table: the dithers at tau_i = i h / 2 after a sampling instant.
         stages = (0.5 * run.epsilon / run.substeps * np.arange(2 * run.substeps + 1))[:, None]
         self.cosines, self.sines = _dithers(runtime, stages, run.epsilon)
+
+    def account(self, u: np.ndarray, h: float) -> None:
+        """C's account: the effort of one step from its starting control."""
+        if self.effort is not None:
+            with np.errstate(invalid="ignore"):
+                self.effort[:-1] = np.where(np.abs(u) > self.effort[:-1], np.abs(u),
+                                            self.effort[:-1])
+            self.effort[-1] += float(np.sum(u * u)) * h
 
     def limit(self, frozen: _Frozen, feedforward) -> None:
         if self.run.limited:
@@ -884,7 +943,8 @@ class _Loop:
             tj = run.t0 + elapsed * run.epsilon
             if j == run.intervals or (run.limited and tj >= t_end - 1e-9 * run.epsilon):
                 break
-            status, frozen, feedforward = self.sample(x, tj, run.t0 + j * run.epsilon)
+            measured = x if self.noise is None else x + self.noise[j]
+            status, frozen, feedforward = self.sample(measured, tj, run.t0 + j * run.epsilon)
             if status:
                 return _failed(fault, status, tj, x)
             h = frozen.stretch * run.h
@@ -894,7 +954,8 @@ class _Loop:
                 u = self.stage_controls(frozen, feedforward, 2 * s)
                 u2 = self.stage_controls(frozen, feedforward, 2 * s + 1)
                 u4 = self.stage_controls(frozen, feedforward, 2 * s + 2)
-                following = rt.call("step_pi", x, t, h, self.p, u, u2, u4).reshape(-1)
+                following = rt.call("step_pi", x, t, h, self.plant_p, u, u2, u4).reshape(-1)
+                self.account(u, h)
                 if self.keeps(s):
                     t_out[row], x_out[row], u_out[row] = t, x, u
                     row += 1
@@ -934,6 +995,7 @@ class _Loop:
                 if self.keeps(s):
                     t_out[row], x_out[row], u_out[row] = t, y[:-1], slope[1]
                     row += 1
+                self.account(slope[1], h)
                 if fused:
                     status = OK
                     following = np.append(rt.call("step_gradient", y[:-1], t, h, self.p,

@@ -162,8 +162,8 @@ def check_start(reader: Reader, obstacles: Obstacles, target: tuple[float, ...] 
 def values_at_start(reader: Reader, expressions, path, t0: float) -> tuple[float, ...]:
     """Expressions in time and the parameters at t0 with the default parameters, each a
     finite number (or an error at its field)."""
-    substitution = {sympy.Symbol(reader.time_name, real=True): t0,
-                    **{sympy.Symbol(name, real=True): value
+    substitution = {sympy.Symbol(reader.time_name, real=True): sympy.Float(t0),
+                    **{sympy.Symbol(name, real=True): sympy.Float(value)
                        for name, value in reader.parameter_defaults}}
     values = []
     for index, expr in enumerate(expressions):

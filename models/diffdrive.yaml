@@ -12,7 +12,7 @@ vector_fields:
   omega: [0, 0, 1]
 potential: (x - xs)**2 + (y - ys)**2 + 2 - 2*cos(theta - thetas)
 angles: [theta]
-target: [1, -1, pi/2]
+target: [xs, ys, thetas]
 plot: {position: [x, y], heading: theta}
 controller: {gamma: 1.0, epsilon: 0.1, limits: {v: 0.5, omega: 3}}
 simulation: {x0: [0, 0, 0], t0: 0, t_final: 40, substeps: 50}

@@ -11,6 +11,7 @@ vector_fields:
   f1: [cos(x3), sin(x3), 0]
   f2: [0, 0, 1]
 potential: e2
+target: [xs1, xs2, xs3]          # what sweeps measure final_distance against
 basis:
   fields: [f1, f2]
   brackets: [[f1, f2]]

@@ -1,0 +1,284 @@
+"""Studies: `gradflow-gen sweep` and `gradflow_codegen.sweep()`, the local engine and a real
+Dask scheduler with two workers on 127.0.0.1, resuming, and the bad inputs."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gradflow_codegen.errors import UsageError
+from gradflow_codegen.model import load_model
+from gradflow_codegen.studies import box_states, columns, parse_values, plan, sweep
+
+from .conftest import ROOT
+
+MODELS = ROOT / "models"
+UNICYCLE = MODELS / "unicycle_stabilize.yaml"
+GRID = {"epsilon": [0.1, 0.2], "gamma": [0.5, 1.0]}
+
+
+def _states(count=24, seed=3):
+    return np.random.default_rng(seed).uniform(-1, 1, (count, 3))
+
+
+@pytest.fixture(scope="module")
+def build(tmp_path_factory):
+    return tmp_path_factory.mktemp("sweep-build")
+
+
+def test_one_row_per_run_with_the_named_columns_and_metrics(build, tmp_path, generated):
+    x0 = _states()
+    table = sweep(UNICYCLE, GRID, x0, outdir=tmp_path / "study", build=build)
+    package = generated(UNICYCLE)
+    assert len(table) == 4 * len(x0)
+    assert list(table.columns) == ["epsilon", "gamma", "x0_x1", "x0_x2", "x0_x3", "seed", "run",
+                                   *columns(package)]
+    assert (table["status"] == "ok").all()
+    # every row is the run it names: final distance against a plain simulate() of its inputs
+    for row in table.sample(5, random_state=0).itertuples():
+        start = [row.x0_x1, row.x0_x2, row.x0_x3]
+        run = package.simulate(start, epsilon=row.epsilon, gamma=row.gamma)
+        distance = np.linalg.norm(run.x[-1] - package.TARGET)
+        assert math.isclose(row.final_distance, distance, rel_tol=1e-12, abs_tol=1e-15)
+        assert math.isclose(row.max_abs_u_f1, np.max(np.abs(run.u[:-1, 0])), rel_tol=1e-12)
+        h = row.epsilon / package.SIMULATION["substeps"]
+        energy = np.sum(run.u[:-1] ** 2) * h
+        assert math.isclose(row.control_energy, energy, rel_tol=1e-9)
+        assert row.intervals == len(run.t_samples) - 1
+    assert np.isnan(table["min_clearance"]).all()  # no obstacles in this model
+    for name in ("sweep.parquet", "sweep.csv", "summary.md", "heatmap_epsilon_gamma.png"):
+        assert (tmp_path / "study" / name).stat().st_size > 0
+    assert pd.read_parquet(tmp_path / "study" / "sweep.parquet").equals(table)
+    assert "| 0.1 | 0.5 | 100% |" in (tmp_path / "study" / "summary.md").read_text()
+
+
+def test_noise_and_plant_mismatch_change_the_runs_reproducibly(build):
+    x0 = _states(6)
+    clean = sweep(UNICYCLE, {"gamma": [1.0]}, x0, build=build)
+    noisy = sweep(UNICYCLE, {"gamma": [1.0]}, x0, build=build, noise=0.05, seed=7)
+    again = sweep(UNICYCLE, {"gamma": [1.0]}, x0, build=build, noise=0.05, seed=7)
+    other = sweep(UNICYCLE, {"gamma": [1.0]}, x0, build=build, noise=0.05, seed=8)
+    assert noisy.equals(again)
+    assert not np.allclose(noisy["final_distance"], clean["final_distance"])
+    assert not np.allclose(noisy["final_distance"], other["final_distance"])
+    # the car model's fields depend on its wheelbase: a plant with another one drifts
+    car = MODELS / "car_stabilize.yaml"
+    parameter = next(iter(load_model(str(car)).parameters))[0]
+    nominal = sweep(car, {"gamma": [1.0]}, build=build)
+    mismatch = sweep(car, {"gamma": [1.0]}, build=build,
+                     plant={parameter: 1.3 * dict(load_model(str(car)).parameters)[parameter]})
+    assert nominal["final_distance"][0] != mismatch["final_distance"][0]
+
+
+def test_obstacle_models_report_clearance_and_collisions(build):
+    table = sweep(MODELS / "unicycle_obstacles.yaml", {"epsilon": [0.1, 0.25]}, build=build)
+    assert (table["status"] == "ok").all() and (table["min_clearance"] > 0).all()
+    artificial = ROOT / "tests" / "models" / "unicycle_obstacles_artificial.yaml"
+    crossing = sweep(artificial, {"epsilon": [0.25]}, build=build)
+    assert crossing["status"][0] == "collision" and crossing["min_clearance"][0] < 0
+
+
+def test_an_interrupted_study_resumes_without_recomputing(build, tmp_path, monkeypatch):
+    from gradflow_codegen import studies
+
+    outdir, x0 = tmp_path / "study", _states(40)
+    model = load_model(str(UNICYCLE))
+    study = plan(model, GRID, x0, chunk=10)
+    package = str(__import__("gradflow_codegen.pipeline", fromlist=["x"]).generate_model(
+        model, build).path)
+    studies.prepare_outdir(study, outdir)
+    calls = []
+    real = studies.run_chunk
+
+    def interrupted(*args, **kwargs):
+        if len(calls) == 5:
+            raise KeyboardInterrupt
+        calls.append(args[2].key)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(studies, "run_chunk", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        studies.execute(study, package, outdir, progress=False)
+    assert len(list((outdir / "chunks").glob("*.parquet"))) == 5
+    monkeypatch.setattr(studies, "run_chunk", real)
+    table, computed = studies.execute(study, package, outdir, progress=False)
+    assert computed == len(study.chunks()) - 5 and len(table) == 160
+    fresh = sweep(UNICYCLE, GRID, x0, build=build, chunk=10)
+    assert table.equals(fresh)
+
+
+# -- a real scheduler and two real workers --------------------------------------------------
+
+def _free_port() -> int:
+    with socket.socket() as handle:
+        handle.bind(("127.0.0.1", 0))
+        return handle.getsockname()[1]
+
+
+def _start(command, tmp_path, name):
+    with open(tmp_path / f"{name}.log", "w") as log:  # the child keeps its own copy
+        return subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path,
+                                start_new_session=True)
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """`dask scheduler` and two `dask worker` processes on 127.0.0.1."""
+    dask = str(Path(sys.executable).parent / "dask")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    processes = [_start([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                         "--no-dashboard"], tmp_path, "scheduler")]
+    from distributed import Client
+
+    deadline = time.monotonic() + 60
+    workers = []
+    for k in range(2):
+        workers.append(_start([dask, "worker", address, "--nthreads", "1", "--nworkers", "1",
+                               "--no-dashboard", "--name", f"w{k}"], tmp_path, f"worker{k}"))
+    processes += workers
+    client = None
+    try:
+        while time.monotonic() < deadline:
+            try:
+                client = Client(address, timeout=5)
+                if len(client.scheduler_info()["workers"]) == 2:
+                    break
+                client.close()
+                client = None
+            except OSError:
+                pass
+            time.sleep(0.5)
+        assert client is not None, "the cluster did not come up"
+        client.close()
+        yield address, workers
+    finally:
+        for process in processes:
+            if process.poll() is None:
+                os.killpg(process.pid, signal.SIGTERM)
+        for process in processes:
+            try:
+                process.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+
+
+def test_a_dask_cluster_gives_the_local_result_bit_for_bit_even_when_a_worker_dies(
+        build, cluster, tmp_path):
+    address, workers = cluster
+    x0 = _states(60)
+    grid = {"epsilon": [0.05, 0.1, 0.2], "gamma": [0.5, 1.0]}
+    local = sweep(UNICYCLE, grid, x0, build=build, noise=0.02, seed=5, chunk=10)
+    from gradflow_codegen import studies
+
+    model = load_model(str(UNICYCLE))
+    study = plan(model, grid, x0, noise=0.02, seed=5, chunk=10)
+    package = str(__import__("gradflow_codegen.pipeline", fromlist=["x"]).generate_model(
+        model, build).path)
+    outdir = tmp_path / "distributed"
+    studies.prepare_outdir(study, outdir)
+    runner = studies.DaskEngine(address)
+    killed = False
+    try:
+        stream = runner.run(package, studies._spec(study), study.chunks())
+        rows = []
+        for chunk, table in stream:
+            rows.append(table)
+            if not killed and len(rows) == 3:  # mid-sweep: one worker dies hard
+                os.killpg(workers[0].pid, signal.SIGKILL)
+                killed = True
+    finally:
+        runner.close()
+    distributed = pd.concat(rows).sort_values("run", kind="stable").reset_index(drop=True)
+    assert killed and len(distributed) == len(local) == 6 * 60
+    pd.testing.assert_frame_equal(distributed, local, check_exact=True)
+
+
+def test_the_command_line_on_a_local_cluster_and_resuming(build, tmp_path):
+    command = [sys.executable, "-m", "gradflow_codegen.cli", "sweep", str(UNICYCLE),
+               "--set", "epsilon=0.1:0.2:2", "--set", "gamma=0.5,1", "--x0-box=-1,1",
+               "--samples", "20", "--seed", "4", "--chunk", "10", "--build", str(build),
+               "-o", str(tmp_path / "study"), "--quiet"]
+    first = subprocess.run(command + ["--scheduler", "local:2"], capture_output=True,
+                           text=True, timeout=240)
+    assert first.returncode == 0, first.stderr
+    assert "80 runs (8 chunks run now, 0 reused)" in first.stdout
+    again = subprocess.run(command, capture_output=True, text=True, timeout=240)
+    assert again.returncode == 0, again.stderr
+    assert "(0 chunks run now, 8 reused)" in again.stdout
+    table = pd.read_parquet(tmp_path / "study" / "sweep.parquet")
+    expected = box_states(load_model(str(UNICYCLE)), ["-1,1"], 20, 4)
+    assert np.array_equal(table[["x0_x1", "x0_x2", "x0_x3"]].to_numpy()[:20], expected)
+
+
+# -- bad input ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("arguments, option, message", [
+    (["--set", "kappa=1,2"], "--set kappa", "unknown swept name 'kappa'"),
+    (["--set", "epsilon="], "--set epsilon", "expected values"),
+    (["--set", "epsilon=0.1:0.2:0"], "--set epsilon", "whole n from 1"),
+    (["--set", "epsilon=0.1:0.2:2000000"], "--set epsilon", "whole n from 1"),
+    (["--set", "gamma=1,nan"], "--set gamma", "finite number"),
+    (["--set", "epsilon=-0.1,0.1"], "--set epsilon", "must be positive"),
+    (["--set", "gamma=1", "--set", "gamma=2"], "--set", "given twice"),
+    (["--set", "epsilon=0.1:1:10000", "--set", "gamma=0.1:1:10001"], "--set",
+     "100,010,000 runs, more than 100,000,000; give --yes"),
+    (["--noise", "-1"], "--noise", "noise level >= 0"),
+    (["--noise", "0.1", "--mode", "gradient"], "--noise", "use --mode pi"),
+    (["--plant-set", "nope=1"], "--plant-set", "unknown parameter 'nope'"),
+    (["--x0-box=1,-1"], "--x0-box", "LO <= HI"),
+    (["--x0-box=x9=0,1"], "--x0-box", "unknown state 'x9'"),
+    (["--x0-file", "missing.csv"], "--x0-file", "cannot read"),
+    (["--scheduler", "local:x"], "--scheduler", "local:N"),
+])
+def test_bad_study_inputs_exit_2_naming_the_option(tmp_path, arguments, option, message):
+    outdir = tmp_path / "study"
+    result = subprocess.run([sys.executable, "-m", "gradflow_codegen.cli", "sweep",
+                             str(UNICYCLE), *arguments, "-o", str(outdir), "--build",
+                             str(tmp_path / "build")], capture_output=True, text=True,
+                            timeout=120, cwd=tmp_path)
+    assert result.returncode == 2, result.stderr
+    line = result.stderr.strip().splitlines()[-1]
+    assert f"unicycle_stabilize.yaml: {option}: " in line, line
+    assert message in line, line
+    assert not outdir.exists() and not (tmp_path / "build").exists()
+
+
+def test_an_unreachable_scheduler_fails_within_ten_seconds_and_writes_nothing(tmp_path):
+    port = _free_port()  # nothing listens there
+    start = time.monotonic()
+    result = subprocess.run([sys.executable, "-m", "gradflow_codegen.cli", "sweep",
+                             str(UNICYCLE), "--set", "gamma=1", "--scheduler",
+                             f"tcp://127.0.0.1:{port}", "-o", str(tmp_path / "study"),
+                             "--build", str(tmp_path / "build")], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 2
+    assert "--scheduler: cannot reach the scheduler" in result.stderr
+    assert time.monotonic() - start < 30  # 10 s of connection timeout plus start-up
+    assert not (tmp_path / "study").exists() and not (tmp_path / "build").exists()
+
+
+def test_an_outdir_of_another_study_is_refused_naming_the_difference(build, tmp_path):
+    sweep(UNICYCLE, {"gamma": [1.0]}, outdir=tmp_path / "study", build=build)
+    with pytest.raises(UsageError, match="another study .its grid differ"):
+        sweep(UNICYCLE, {"gamma": [2.0]}, outdir=tmp_path / "study", build=build)
+    with pytest.raises(UsageError, match="its seed, noise differ"):
+        sweep(UNICYCLE, {"gamma": [1.0]}, outdir=tmp_path / "study", build=build, seed=1,
+              noise=0.1)
+
+
+def test_value_lists_and_ranges():
+    assert parse_values("0.05:0.25:5") == pytest.approx((0.05, 0.1, 0.15, 0.2, 0.25))
+    assert parse_values("0.5,1,2") == (0.5, 1.0, 2.0)
+    assert parse_values("3") == (3.0,)
+    assert parse_values("1:1:1") == (1.0,)
