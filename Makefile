@@ -41,6 +41,7 @@ bench: $(BENCH_STAMP) cross-compiler
 	$(BIN)/python benchmarks/controller.py
 	$(BIN)/python benchmarks/robots.py
 	$(BIN)/python benchmarks/obstacles.py
+	$(BIN)/python benchmarks/sweep.py
 
 ## figures: regenerate docs/figures/ (the README's gallery)
 figures: $(STAMP)

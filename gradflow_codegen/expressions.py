@@ -81,6 +81,12 @@ def parse_expression(text: object, names: Mapping[str, sympy.Expr], *,
             f"expression is {len(text)} characters long; the limit is {MAX_CHARS}", field=field)
     if not text.strip():
         raise ExpressionError("expected an expression, got empty text", field=field)
+    if not text.isascii():
+        # Python's parser NFKC-normalizes identifiers: a mathematical-italic x1 or a
+        # superscript pi would silently read as the declared name; refuse them instead
+        character = next(c for c in text if not c.isascii())
+        raise ExpressionError(f"non-ASCII character U+{ord(character):04X} in "
+                              f"{_quote(text)}: expressions are plain ASCII", field=field)
     try:
         tree = ast.parse(text.strip(), mode="eval")
     except (SyntaxError, ValueError) as error:

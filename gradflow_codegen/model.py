@@ -248,10 +248,11 @@ class _Builder(Reader):
         x0, t0, t_final, substeps = self.simulation(data.get("simulation", {}), len(states))
         angles = self.angles(data.get("angles", []), states)
         plot = self.plot(data["plot"], states) if "plot" in data else None
-        target_path = ("target",) if "target" in data else \
-            ("potential", next(iter(potential_value), ""), "target")
-        target_values = None if target is None else \
-            values_at_start(self, target, target_path, t0)
+        target_values = None
+        if target is not None:  # declared at the top level or by the potential's kind
+            target_path = ("target",) if "target" in data else \
+                ("potential", next(iter(potential_value)), "target")
+            target_values = values_at_start(self, target, target_path, t0)
         warnings = () if obstacles is None else \
             tuple(check_start(self, obstacles, target_values, x0, t0))
 

@@ -46,8 +46,8 @@ TOLERANCE = 0.05
 CHUNK_RUNS = 1000
 CHUNK_BYTES = 256 * 2 ** 20
 STATUS_NAMES = {0: "ok", 1: "singular", 2: "nonfinite", 3: "nomem", 4: "badarg"}
-#: How long a scheduler may take to answer.
-CONNECT_SECONDS = 10
+#: How long a scheduler may take to answer ($GRADFLOW_CONNECT_SECONDS overrides).
+CONNECT_SECONDS = 10.0
 
 
 def columns(package) -> list[str]:
@@ -202,8 +202,10 @@ class Study:
             settings = {**defaults, **{k: v for k, v in inputs.items() if k in SETTINGS}}
             settings["substeps"] = int(settings["substeps"])
             params = {**parameters, **{k: v for k, v in inputs.items() if k not in SETTINGS}}
-            rows = round((settings["t_final"] - model.t0) / settings["epsilon"]) \
-                * settings["substeps"] + 1
+            intervals = round((settings["t_final"] - model.t0) / settings["epsilon"])
+            # what a chunk keeps while its metrics are computed (see run_chunk)
+            rows = intervals * settings["substeps"] + 1 if model.obstacles is not None \
+                else intervals + 1
             size = max(1, min(self.chunk, CHUNK_BYTES // max(per_state * rows, 1)))
             for first in range(0, len(self.x0), size):
                 states = self.x0[first:first + size]
@@ -409,6 +411,9 @@ class DaskEngine:
         except ImportError:  # pragma: no cover - dask is a dependency
             raise UsageError("Dask is not installed (pip install 'dask[distributed]')",
                              field="--scheduler") from None
+        from .budget import seconds_from_environment
+
+        seconds = seconds_from_environment("GRADFLOW_CONNECT_SECONDS", CONNECT_SECONDS)
         self.cluster = None
         self.name = address
         try:
@@ -419,14 +424,14 @@ class DaskEngine:
                                      field="--scheduler")
                 self.cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1,
                                             processes=True, dashboard_address=None)
-                self.client = Client(self.cluster, timeout=CONNECT_SECONDS)
+                self.client = Client(self.cluster, timeout=seconds)
             else:
-                self.client = Client(address, timeout=CONNECT_SECONDS)
+                self.client = Client(address, timeout=seconds)
         except UsageError:
             raise
         except (OSError, TimeoutError, ValueError) as error:
-            raise UsageError(f"cannot reach the scheduler {address!r} within "
-                             f"{CONNECT_SECONDS} s: {error}", field="--scheduler") from None
+            raise UsageError(f"cannot reach the scheduler {address!r} within {seconds:g} s: "
+                             f"{error}", field="--scheduler") from None
 
     def run(self, package_path: str, spec: dict, chunks: list[Chunk]):
         from distributed import as_completed

@@ -31,6 +31,13 @@ _SCALAR_TAGS = {
 }
 
 
+#: Line breaks for YAML that editors and grep do not show (NEL, LINE/PARAGRAPH SEPARATOR).
+HIDDEN_BREAKS = "\x85\u2028\u2029"
+#: The largest integer a YAML scalar may hold (about 400 digits, a double's range and then
+#: some; far below Python's 4,300-digit int-to-text limit).
+MAX_INTEGER_BITS = 1330
+
+
 def render_path(path: Path) -> str:
     """``("vector_fields", "f1", 2)`` -> ``vector_fields.f1[2]``."""
     text = ""
@@ -80,6 +87,13 @@ def read_document(path: str) -> Document:
 
 def parse_document(text: str, file: str = "<model>") -> Document:
     """Parse YAML text into a :class:`Document` (one document, safe tags only)."""
+    for number, line in enumerate(text.split("\n"), start=1):
+        hidden = next((c for c in line if c in HIDDEN_BREAKS), None)
+        if hidden is not None:
+            # YAML breaks lines there, editors and grep do not: a comment line could hide a
+            # real key behind one
+            raise ModelError(f"the line holds U+{ord(hidden):04X}, a line break that editors "
+                             "do not show; remove it", file=file, line=number)
     try:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.composer.ComposerError as error:
@@ -125,11 +139,31 @@ class _Walker:
         if node.tag not in _SCALAR_TAGS:
             raise self.bad_tag(node, path)
         try:
-            return self.constructor.construct_object(node, deep=True)
+            value = self.constructor.construct_object(node, deep=True)
         except (yaml.YAMLError, ValueError, OverflowError) as error:
-            raise ModelError(f"bad YAML scalar {node.value!r}: {error}", file=self.file,
+            raise ModelError(f"bad YAML scalar {node.value[:40]!r}: {error}", file=self.file,
                              field=render_path(path) or None,
                              line=node.start_mark.line + 1) from None
+        return self.checked(value, node, path)
+
+    def checked(self, value: object, node: yaml.Node, path: Path) -> object:
+        """Refuse integers too long for Python's int-to-text conversion (hex, base 60) and
+        text that no generated file can hold (NUL, lone surrogates, other control bytes)."""
+        def fail(message: str) -> ModelError:
+            return ModelError(message, file=self.file, field=render_path(path) or None,
+                              line=node.start_mark.line + 1)
+
+        if isinstance(value, int) and not isinstance(value, bool) \
+                and value.bit_length() > MAX_INTEGER_BITS:
+            raise fail(f"the integer {node.value[:20]}... has more than "
+                       f"{MAX_INTEGER_BITS * 3 // 10} digits")
+        if isinstance(value, str):
+            bad = next((c for c in value if (ord(c) < 32 and c not in "\t\n\r")
+                        or 0xD800 <= ord(c) <= 0xDFFF or c == "\x7f"), None)
+            if bad is not None:
+                raise fail(f"the text holds the control or surrogate character "
+                           f"U+{ord(bad):04X}, which no generated file can carry")
+        return value
 
     def mapping(self, node: yaml.MappingNode, path: Path) -> dict:
         if node.tag != "tag:yaml.org,2002:map":

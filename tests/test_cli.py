@@ -177,8 +177,8 @@ def test_animate_needs_position_states(tmp_path, capsys):
 
 def test_limits_on_the_command_line_report_their_cost_in_time(tmp_path, capsys):
     path = ROOT / "models" / "unicycle_stabilize.yaml"
-    text = path.read_text().replace("name: unicycle_stabilize",
-                                    "name: unicycle_target\ntarget: [1, -1, pi]")
+    text = path.read_text().replace("name: unicycle_stabilize", "name: unicycle_target")
+    assert "\ntarget: [xs1, xs2, xs3]" in text  # (1, -1, pi) by default
     model = tmp_path / "unicycle_target.yaml"
     model.write_text(text)
     assert main(["simulate", str(model), "-o", str(tmp_path / "out"), "--t-final", "30",

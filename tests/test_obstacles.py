@@ -83,7 +83,7 @@ def test_a_moving_obstacle_is_avoided_and_the_target_reached(generated):
 
 def test_a_moving_target_is_the_package_target_at_each_time(generated, tmp_path):
     text = (MODELS / "unicycle_stabilize.yaml").read_text()
-    text = text.replace("potential:", "target: [cos(0.1*t), sin(0.1*t), 0]\npotential:")
+    text = text.replace("target: [xs1, xs2, xs3]", "target: [cos(0.1*t), sin(0.1*t), 0]")
     path = _write(tmp_path, "moving_target", text)
     package = generated(path)
     times = np.array([0.0, 1.0, 2.5])

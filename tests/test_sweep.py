@@ -241,30 +241,36 @@ def test_the_command_line_on_a_local_cluster_and_resuming(build, tmp_path):
     (["--x0-file", "missing.csv"], "--x0-file", "cannot read"),
     (["--scheduler", "local:x"], "--scheduler", "local:N"),
 ])
-def test_bad_study_inputs_exit_2_naming_the_option(tmp_path, arguments, option, message):
+def test_bad_study_inputs_exit_2_naming_the_option(tmp_path, arguments, option, message,
+                                                    capsys, monkeypatch):
+    from gradflow_codegen.cli import main
+
+    monkeypatch.chdir(tmp_path)
     outdir = tmp_path / "study"
-    result = subprocess.run([sys.executable, "-m", "gradflow_codegen.cli", "sweep",
-                             str(UNICYCLE), *arguments, "-o", str(outdir), "--build",
-                             str(tmp_path / "build")], capture_output=True, text=True,
-                            timeout=120, cwd=tmp_path)
-    assert result.returncode == 2, result.stderr
-    line = result.stderr.strip().splitlines()[-1]
+    status = main(["sweep", str(UNICYCLE), *arguments, "-o", str(outdir), "--build",
+                   str(tmp_path / "build")])
+    stderr = capsys.readouterr().err
+    assert status == 2, stderr
+    line = stderr.strip().splitlines()[-1]
     assert f"unicycle_stabilize.yaml: {option}: " in line, line
     assert message in line, line
     assert not outdir.exists() and not (tmp_path / "build").exists()
 
 
 def test_an_unreachable_scheduler_fails_within_ten_seconds_and_writes_nothing(tmp_path):
+    """(With the connection timeout at 3 s instead of the default 10 s, to save time.)"""
     port = _free_port()  # nothing listens there
     start = time.monotonic()
     result = subprocess.run([sys.executable, "-m", "gradflow_codegen.cli", "sweep",
                              str(UNICYCLE), "--set", "gamma=1", "--scheduler",
                              f"tcp://127.0.0.1:{port}", "-o", str(tmp_path / "study"),
                              "--build", str(tmp_path / "build")], capture_output=True,
-                            text=True, timeout=60)
+                            text=True, timeout=60,
+                            env={**os.environ, "GRADFLOW_CONNECT_SECONDS": "3"})
     assert result.returncode == 2
     assert "--scheduler: cannot reach the scheduler" in result.stderr
-    assert time.monotonic() - start < 30  # 10 s of connection timeout plus start-up
+    assert "within 3 s" in result.stderr
+    assert time.monotonic() - start < 20  # the timeout plus start-up
     assert not (tmp_path / "study").exists() and not (tmp_path / "build").exists()
 
 
