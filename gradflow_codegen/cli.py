@@ -17,6 +17,7 @@ import os
 import signal
 import sys
 import time
+from pathlib import Path
 
 from .errors import BudgetExceeded, ModelError, UsageError
 
@@ -249,7 +250,7 @@ def _report(args) -> int:
                 handle.write(text)
         except OSError as error:
             raise UsageError(f"cannot write {args.output}: {error.strerror}",
-                             field="-o") from None
+                             file=args.model, field="-o") from None
         print(f"wrote {args.output}")
     else:
         sys.stdout.write(text)
@@ -284,6 +285,10 @@ def _simulate(args) -> int:
     start = time.perf_counter()
     model = _load(args.model)
     settings = _run_settings(args, model)  # checked before anything is written
+    for option, suffixes in (("--csv", None), ("--plot", (".png",)), ("--animate", (".gif",))):
+        value = getattr(args, option[2:])
+        if value is not None:
+            _check_output_path(args.model, option, value, suffixes)
     if args.animate and _position(model) is None:
         raise UsageError("--animate needs the position states: declare obstacles.coordinates "
                          "or plot: {position: [x, y]} in the model", file=args.model,
@@ -310,15 +315,35 @@ def _simulate(args) -> int:
         for line in _feasibility(package, model, trajectory, settings["limits"],
                                  unlimited.get(mode), settings):
             print(line)
-    if args.csv:
-        _write_csv(args.csv, model, trajectories, potentials)
-        print(f"wrote {args.csv}")
-    if args.plot:
+    figure = None
+    if args.plot:  # drawn first, to a temporary file: a figure that fails writes nothing
         from .plot import Curves, plot
 
-        plot(Curves(title=f"{model.name}", states=model.states, trajectories=trajectories,
-                    potentials=potentials, obstacles=model.obstacles), args.plot)
-        print(f"wrote {args.plot}")
+        figure = _scratch_path(args.plot)
+        position = _position(model)
+        try:
+            plot(Curves(title=f"{model.name}", states=model.states, trajectories=trajectories,
+                        potentials=potentials, obstacles=model.obstacles,
+                        plane=position[:2] if position else (0, 1),
+                        heading=None), figure)
+        except BaseException:
+            Path(figure).unlink(missing_ok=True)
+            raise
+    try:
+        if args.csv:
+            _write_csv(args.csv, model, trajectories, potentials)
+            print(f"wrote {args.csv}")
+        if figure is not None:
+            try:
+                os.replace(figure, args.plot)
+            except OSError as error:
+                raise UsageError(f"cannot write {args.plot}: {error.strerror}",
+                                 file=args.model, field="--plot") from None
+            figure = None
+            print(f"wrote {args.plot}")
+    finally:
+        if figure is not None:
+            Path(figure).unlink(missing_ok=True)
     if args.animate:
         from .animate import animate
 
@@ -482,10 +507,55 @@ def _position(model):
     return None
 
 
+def _check_output_path(model_file: str, option: str, path: str, suffixes) -> None:
+    """An output file's path, checked before anything runs: the right suffix, not a folder,
+    in an existing folder that can be written."""
+    from pathlib import Path
+
+    def fail(message: str):
+        return UsageError(message, file=model_file, field=option)
+
+    target = Path(path)
+    if suffixes and target.suffix.lower() not in suffixes:
+        raise fail(f"expected a file name ending in {' or '.join(suffixes)}, got {path!r}")
+    if target.is_dir():
+        raise fail(f"{path} is a folder; give a file name")
+    parent = target.parent
+    if not parent.is_dir():
+        raise fail(f"the folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK) or (target.exists()
+                                                     and not os.access(target, os.W_OK)):
+        raise fail(f"{path} cannot be written (permissions)")
+
+
+def _scratch_path(path: str) -> str:
+    """A temporary file next to ``path`` (renamed into place when complete)."""
+    from pathlib import Path
+
+    target = Path(path)
+    return str(target.with_name(f".{target.stem}.tmp-{os.getpid()}{target.suffix}"))
+
+
+def csv_header(model) -> list[str]:
+    """The CSV's columns: mode, time, the states, u_<control> and P; a fixed column whose
+    name a state already has gets a leading underscore (a state named P keeps "P", the
+    potential becomes "_P"), so that every column has its own name."""
+    states = list(model.states) + [model.time]
+    fixed = ["mode", *(f"u_{c}" for c in model.controls), "P"]
+    taken = set(states)
+    renamed = []
+    for name in fixed:
+        while name in taken:
+            name = "_" + name
+        taken.add(name)
+        renamed.append(name)
+    return [renamed[0], model.time, *model.states, *renamed[1:]]
+
+
 def _write_csv(path: str, model, trajectories, potentials) -> None:
     import numpy as np
 
-    header = ["mode", model.time, *model.states, *(f"u_{c}" for c in model.controls), "P"]
+    header = csv_header(model)
     try:
         with open(path, "w", encoding="utf-8") as handle:
             handle.write(",".join(header) + "\n")
@@ -495,7 +565,8 @@ def _write_csv(path: str, model, trajectories, potentials) -> None:
                 for row in table:
                     handle.write(mode + "," + ",".join(f"{value:.17g}" for value in row) + "\n")
     except OSError as error:
-        raise UsageError(f"cannot write {path}: {error.strerror}", field="--csv") from None
+        raise UsageError(f"cannot write {path}: {error.strerror}", file=model.file,
+                         field="--csv") from None
 
 
 if __name__ == "__main__":

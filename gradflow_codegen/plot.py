@@ -43,11 +43,13 @@ def plot(curves: Curves, path: str) -> None:
     figure.suptitle(curves.title)
     for index in range(n):
         _state_panel(figure.add_subplot(grid[index, 0]), curves, index)
-    split = max(1, n // 2 + n % 2)
-    _plane_panel(figure.add_subplot(grid[:split, 1]), curves)
-    if n > 1:
+    if n == 1:  # no plane to draw: the potential's panel takes the right column
+        _progress_panel(figure.add_subplot(grid[:, 1]), curves)
+    else:
+        split = max(1, n // 2 + n % 2)
+        _plane_panel(figure.add_subplot(grid[:split, 1]), curves)
         _progress_panel(figure.add_subplot(grid[split:, 1]), curves)
-    figure.savefig(path, dpi=110)
+    figure.savefig(path, dpi=110, format="png")
     plt.close(figure)
 
 
@@ -70,7 +72,7 @@ def _state_panel(axes, curves: Curves, index: int) -> None:
 def _plane_panel(plane, curves: Curves) -> None:
     """The (x_i, x_j) plane with the obstacles, the paths and their starting points."""
     i, j = curves.plane
-    if curves.obstacles is not None:
+    if curves.obstacles is not None and tuple(curves.obstacles.coordinates) == (i, j):
         _draw_obstacles(plane, curves.obstacles, _snapshot_times(curves))
     for mode, trajectory in curves.trajectories.items():
         plane.plot(trajectory.x[:, i], trajectory.x[:, j], color=COLOURS[mode],
@@ -169,7 +171,10 @@ def _draw_obstacles(axes, obstacles, times) -> None:
 
 
 def _tex(name: str) -> str:
-    """x1 -> x_{1}, theta -> theta (plain text names in math mode)."""
+    """x1 -> x_{1} (letters then digits), any other name as upright text with its
+    underscores escaped (x_1 -> \\mathrm{x\\_1}: mathtext would read x_1's _ as a subscript)."""
     stripped = name.rstrip("0123456789")
     digits = name[len(stripped):]
-    return f"{stripped}_{{{digits}}}" if digits and stripped else name.replace("_", r"\_")
+    if digits and stripped.isalpha():
+        return f"{stripped}_{{{digits}}}"
+    return r"\mathrm{" + name.replace("_", r"\_") + "}"

@@ -244,3 +244,50 @@ def test_a_closed_pipe_is_not_an_internal_error(tmp_path):
     result = subprocess.run(["bash", "-c", command], capture_output=True, text=True,
                             env=clean_env(), cwd=ROOT)
     assert result.stderr == "" and result.returncode == 141, result.stderr
+
+
+# -- figures and tables of unusual models (hostile round two) ----------------------------
+
+ODD_MODELS = {
+    "underscored": "states: [x_1, x_2]\nvector_fields: {f1: [1, 0], f2: [0, 1]}\n"
+                   "potential: x_1**2 + x_2**2\nsimulation: {x0: [1, 1], t_final: 0.5}\n",
+    "one_state": "states: [x]\nvector_fields: {f1: [1]}\npotential: x**2\n"
+                 "simulation: {x0: [1], t_final: 0.5}\n",
+    "line_obstacle": "states: [x, y]\nvector_fields: {f1: [1, 0], f2: [0, 1]}\n"
+                     "obstacles: {coordinates: [x], disks: [{center: [3], radius: 0.5}]}\n"
+                     "potential: x**2 + y**2\nsimulation: {x0: [1, 1], t_final: 0.5}\n",
+    "clashing": "states: [P, mode, u_f1]\n"
+                "vector_fields: {f1: [1, 0, 0], f2: [0, 1, 0], f3: [0, 0, 1]}\n"
+                "potential: P**2 + mode**2 + u_f1**2\n"
+                "simulation: {x0: [1, 1, 1], t_final: 0.5}\n",
+}
+
+
+@pytest.mark.parametrize("name", sorted(ODD_MODELS))
+def test_unusual_models_plot_and_tabulate(name, tmp_path, capsys):
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(f"name: odd_{name}\n" + ODD_MODELS[name])
+    figure, table = tmp_path / "f.png", tmp_path / "t.csv"
+    assert main(["simulate", str(path), "-o", str(tmp_path / "out"), "--plot", str(figure),
+                 "--csv", str(table)]) == 0, capsys.readouterr().err
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    header = table.read_text().splitlines()[0].split(",")
+    assert len(header) == len(set(header)), header
+    if name == "clashing":
+        assert header == ["_mode", "t", "P", "mode", "u_f1", "_u_f1", "u_f2", "u_f3", "_P"]
+
+
+@pytest.mark.parametrize("plot, message", [
+    ("x.txt", "ending in .png"), ("missing/x.png", "does not exist"),
+    ("folder", "ending in .png"), ("folder.png", "is a folder"),
+])
+def test_bad_figure_paths_exit_2_before_anything_is_written(plot, message, tmp_path, capsys,
+                                                            monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "folder.png").mkdir()
+    model = ROOT / "models" / "unicycle_stabilize.yaml"
+    assert main(["simulate", str(model), "-o", "out", "--csv", "t.csv", "--plot", plot]) == 2
+    error = capsys.readouterr().err
+    assert "unicycle_stabilize.yaml: --plot: " in error and message in error, error
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["folder", "folder.png"]
