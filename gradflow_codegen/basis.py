@@ -281,6 +281,11 @@ def resolve_basis(model: Model, fields: sympy.Matrix, x: sympy.Matrix) -> tuple[
             basis, more, capped_too = _choose(model, pairs, triples, matrices_over(values))
             scored, capped = scored + more, capped or capped_too
         if basis is None:
+            diagnosis = _why_no_basis(model, pairs, triples, values, samples)
+            if diagnosis is not None:
+                raise BasisError(diagnosis, file=model.file, field="simulation.x0"
+                                 if diagnosis.startswith("F is singular at x0") else
+                                 "vector_fields")
             searched = (f"the search was capped at {MAX_CANDIDATES} candidates per size, "
                         f"{scored} scored" if capped else f"none of the {scored} choices")
             raise BasisError(
@@ -342,6 +347,33 @@ def _candidates(m: int, size: int, pairs, square: int, triples, cubic: int):
         for chosen_pairs in itertools.combinations(pairs, square):
             for chosen_triples in itertools.combinations(triples, cubic):
                 yield s1, chosen_pairs, chosen_triples
+
+
+def _why_no_basis(model: Model, pairs, triples, values, samples) -> str | None:
+    """When no basis works at all the sample points, whether that is because the fields are
+    not finite at some of them (outside their domain: sqrt(x1), log(x1)) or because F is
+    singular only at x0; None when the system really is not bracket-generating there."""
+    finite = [index for index, (f, b) in enumerate(values)
+              if np.all(np.isfinite(f)) and all(np.all(np.isfinite(v)) for v in b.values())]
+    if len(finite) < len(values):
+        bad = next(index for index in range(len(values)) if index not in finite)
+        point, time, _ = samples[bad]
+        where = "x0" if bad == 0 else "x = " + np.array2string(point, precision=4)
+        return (f"the fields or their brackets are not finite at {len(values) - len(finite)} "
+                f"of {len(values)} sample points (e.g. at {where}, t = {time:.4g}): the "
+                "sample points spread around x0 and the potential's minimiser, so fields "
+                "defined only on part of the space (sqrt, log) must be finite there, or give "
+                "'basis' to choose one yourself")
+    if len(values) > 1:
+        def matrices(s1, s2):
+            return [np.column_stack([f[:, i] for i in s1] + [b[entry] for entry in s2])
+                    for f, b in values[1:]]
+        found, _, _ = _choose(model, pairs, triples, matrices)
+        if found is not None:
+            return ("F is singular at x0 for every choice of basis (it is nonsingular at the "
+                    f"other {len(values) - 1} sample points with {found.summary(model.controls)}):"
+                    " start the simulation off the singular set")
+    return None
 
 
 def _singular_reason(model: Model, s1, s2, brackets, values, samples, singular) -> str:

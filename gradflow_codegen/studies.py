@@ -327,7 +327,8 @@ def metrics(package, batch, chunk: Chunk, settings: dict, obstacles) -> dict:
     tolerance."""
     x, t = batch.x, batch.t                       # (B, N, n), (N,) or (B, N)
     B = x.shape[0]
-    last = _last_rows(x)
+    failed = np.asarray(batch.status) != 0
+    last = _last_rows(x) if failed.any() else np.full(B, x.shape[1] - 1)
     final = x[np.arange(B), last]
     times = t if t.ndim == 2 else np.broadcast_to(t, x.shape[:2])
     final_time = times[np.arange(B), last]
@@ -340,7 +341,7 @@ def metrics(package, batch, chunk: Chunk, settings: dict, obstacles) -> dict:
         for name in package.ANGLES:
             k = package.STATES.index(name)
             difference[..., k] = np.angle(np.exp(1j * difference[..., k]))
-        distance = np.linalg.norm(difference, axis=2)
+        distance = np.sqrt(np.einsum("bni,bni->bn", difference, difference))
         out["final_distance"] = distance[np.arange(B), last]
         close = distance <= TOLERANCE
         first = np.argmax(close, axis=1)
@@ -348,7 +349,7 @@ def metrics(package, batch, chunk: Chunk, settings: dict, obstacles) -> dict:
                                             np.nan)
     else:
         out["final_distance"] = out["time_to_tolerance"] = np.full(B, np.nan)
-    ok = np.all(np.isfinite(final), axis=1)
+    ok = ~failed if not failed.any() else np.all(np.isfinite(final), axis=1)
     potential = np.full(B, np.nan)
     if ok.any():
         potential[ok] = package.potential(final[ok], final_time[ok], chunk.params)
@@ -507,17 +508,21 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
     done_runs = sum(len(c.states) for c in chunks) - sum(len(c.states) for c in todo)
     bar = tqdm(total=study.runs, initial=done_runs, unit="run", disable=not progress,
                desc=f"sweep {study.model.name} ({runner.name})", smoothing=0.1)
+    computed = {}
     try:
         for chunk, table in runner.run(package_path, _spec(study), todo):
             scratch = folder / f".{chunk.key}.tmp-{os.getpid()}"
             table.to_parquet(scratch, index=False)
             os.replace(scratch, folder / f"{chunk.key}.parquet")
+            computed[chunk.key] = table
             bar.update(len(chunk.states))
     finally:
         bar.close()
         if engine_object is None:
             runner.close()
-    tables = [pd.read_parquet(folder / f"{chunk.key}.parquet") for chunk in chunks]
+    # the chunks of earlier runs from their files, this run's from memory
+    tables = [computed.get(chunk.key) if chunk.key in computed
+              else pd.read_parquet(folder / f"{chunk.key}.parquet") for chunk in chunks]
     table = pd.concat(tables, ignore_index=True).sort_values("run", kind="stable")
     return table.reset_index(drop=True), len(todo)
 
