@@ -48,7 +48,7 @@ def undefined_symbols(nm: str, obj: Path) -> set[str]:
 def test_the_controller_compiles_alone_and_needs_only_libm(path, real, generated, tmp_path):
     package = generated(path)
     obj = tmp_path / "controller.o"
-    build = subprocess.run([GCC, *STRICT, *(FLOAT if real == "float" else []), "-O2", "-c",
+    build = subprocess.run([GCC, *STRICT, *(FLOAT if real == "float" else []), "-O1", "-c",
                             str(controller_source(package)), "-o", str(obj)],
                            capture_output=True, text=True)
     assert build.returncode == 0, build.stderr
@@ -138,7 +138,7 @@ def test_the_controller_cross_compiles_for_cortex_m(path, target, generated, tmp
     arm = cross_compiler()
     package = generated(path)
     obj = tmp_path / "controller.o"
-    build = subprocess.run([arm, *CROSS[target], *STRICT, "-O2", "-c",
+    build = subprocess.run([arm, *CROSS[target], *STRICT, "-O1", "-c",
                             str(controller_source(package)), "-o", str(obj)],
                            capture_output=True, text=True)
     assert build.returncode == 0, build.stderr

@@ -1,5 +1,7 @@
 """Hostile model files (tests/hostile/): each is refused cleanly by a real process.
 
+Every file runs in its own process (forked from the test, so that 85 files do not pay 85
+interpreter start-ups; a few also run as a fresh ``python -m gradflow_codegen.cli``).
 For every file: exit status 2, one line on stderr naming the file and the field, no
 traceback, bounded CPU time (the child's own, so a busy machine cannot fail it) and memory, nothing written (the working folder stays empty,
 an existing package in the output folder stays byte-identical), and the MARKER file that a
@@ -14,7 +16,7 @@ import hashlib
 import os
 import re
 import subprocess
-from concurrent.futures import ThreadPoolExecutor
+import sys
 from pathlib import Path
 
 import pytest
@@ -84,7 +86,46 @@ def run_measured(command: list[str], cwd: Path) -> tuple[int, str, str, float, f
                 usage.ru_maxrss / 1024)
 
 
+def run_forked(argv: list[str], cwd: Path) -> tuple[int, str, str, float, float]:
+    """Run the command line in a child forked from this process (its modules already
+    imported): (exit status, stdout, stderr, the child's CPU seconds, peak memory MB). Each
+    file still gets a process of its own, without paying the interpreter's start-up."""
+    with open(cwd / ".." / f"{cwd.name}.out", "w+b") as out, \
+            open(cwd / ".." / f"{cwd.name}.err", "w+b") as err:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        pid = os.fork()
+        if pid == 0:  # the child: never returns into pytest
+            code = 1
+            try:
+                os.chdir(cwd)
+                os.dup2(out.fileno(), 1)
+                os.dup2(err.fileno(), 2)
+                sys.stdout = open(1, "w", closefd=False)
+                sys.stderr = open(2, "w", closefd=False)
+                from gradflow_codegen.cli import main
+
+                code = main(argv)
+                sys.stdout.flush()
+                sys.stderr.flush()
+            finally:
+                os._exit(code)
+        _, status, usage = os.wait4(pid, 0)
+        out.seek(0)
+        err.seek(0)
+        return (os.waitstatus_to_exitcode(status), out.read().decode(errors="replace"),
+                err.read().decode(errors="replace"), usage.ru_utime + usage.ru_stime,
+                usage.ru_maxrss / 1024)
+
+
+#: Files that also run as a fresh ``python -m gradflow_codegen.cli`` (the whole entry path).
+FRESH = ("exec-eval", "exec-yaml-apply", "name-shadows-PIL", "resource-alias-bomb",
+         "text-nul-description")
+
+
 def test_every_hostile_file_is_refused_cleanly(tmp_path):
+    import gradflow_codegen.cli  # noqa: F401 (imported before forking)
+
     outdir = tmp_path / "out"
     outdir.mkdir()
     valid = tmp_path / "valid.yaml"
@@ -92,16 +133,22 @@ def test_every_hostile_file_is_refused_cleanly(tmp_path):
     generate(str(valid), outdir)  # an existing package the hostile runs must not touch
     before = snapshot(outdir)
     files = sorted(HOSTILE.glob("*.yaml")) + generated_cases(tmp_path)
+    assert all((HOSTILE / f"{name}.yaml").exists() for name in FRESH)
 
-    def check(path: Path):
-        workdir = tmp_path / "work" / path.stem
+    def check(path: Path, fresh: bool):
+        workdir = tmp_path / ("fresh" if fresh else "work") / path.stem
         workdir.mkdir(parents=True)
-        status, stdout, stderr, seconds, _ = run_measured(
-            [PYTHON, "-m", "gradflow_codegen.cli", str(path), "-o", str(outdir)], workdir)
+        arguments = [str(path), "-o", str(outdir)]
+        if fresh:
+            measured = run_measured([PYTHON, "-m", "gradflow_codegen.cli", *arguments],
+                                    workdir)
+        else:
+            measured = run_forked(arguments, workdir)
+        status, stdout, stderr, seconds, _ = measured
         return path, status, stdout, stderr, seconds, workdir
 
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        results = list(pool.map(check, files))
+    results = [check(path, False) for path in files]
+    results += [check(HOSTILE / f"{name}.yaml", True) for name in FRESH]
     failures, slowest = [], 0.0
     for path, status, stdout, stderr, seconds, workdir in results:
         field, message = expectations(path.read_text(errors="replace")[:400])
