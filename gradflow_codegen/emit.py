@@ -382,6 +382,9 @@ def _umask() -> int:
 
 
 def _refuse_foreign(target: Path) -> None:
+    if target.is_symlink():
+        raise UsageError(f"{target} is a symbolic link; the package must be a real folder: "
+                         "remove the link or choose another -o", field="-o")
     if target.exists() and not (target / HASH_FILE).exists():
         raise UsageError(f"{target} exists and is not a package made by gradflow-codegen; "
                          "move it away or choose another -o", field="-o")
@@ -471,7 +474,13 @@ def _exchange(first: Path, second: Path) -> bool:
 def _install(scratch: Path, target: Path) -> None:
     """Put ``scratch`` in place of ``target`` under a lock; the old package ends in scratch."""
     lock_path = target.parent / f".{target.name}.lock"
-    with open(lock_path, "a") as lock:
+    try:  # never through a planted symlink (it would create or lock the file it points to)
+        descriptor = os.open(lock_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND | os.O_NOFOLLOW,
+                             0o666)
+    except OSError as error:
+        raise UsageError(f"cannot use the lock file {lock_path} ({error.strerror}); remove "
+                         "it if it is a symlink", field="-o") from None
+    with os.fdopen(descriptor, "a") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         _remove_stale(target)
         _refuse_foreign(target)

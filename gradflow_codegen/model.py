@@ -246,6 +246,7 @@ class _Builder(Reader):
         gamma, epsilon, feedforward, limits = self.controller(data.get("controller", {}),
                                                               controls)
         x0, t0, t_final, substeps = self.simulation(data.get("simulation", {}), len(states))
+        self.check_clock(epsilon, t0, t_final, substeps)
         angles = self.angles(data.get("angles", []), states)
         plot = self.plot(data["plot"], states) if "plot" in data else None
         target_values = None
@@ -469,6 +470,21 @@ class _Builder(Reader):
         if "heading" in data:
             heading = self.state_name(data["heading"], ("plot", "heading"), states)
         return position, heading
+
+    def check_clock(self, epsilon: float, t0: float, t_final: float, substeps: int) -> None:
+        """The sampling schedule must have at least one interval, and time must advance by
+        every RK4 step at t0 and t_final (at |t| = 1e17 a double cannot tell t + 0.1 from t)."""
+        if t_final - t0 < epsilon / 2:
+            raise self.fail(("controller", "epsilon"),
+                            f"epsilon = {epsilon:g} is longer than the horizon t_final - t0 = "
+                            f"{t_final - t0:g}: the run would have no sampling interval")
+        step = epsilon / substeps
+        for name, value in (("t0", t0), ("t_final", t_final)):
+            if abs(value) * 2.0 ** -40 > step:
+                raise self.fail(("simulation", name),
+                                f"{name} = {value:g} is so large that the RK4 step eps/"
+                                f"substeps = {step:g} is below the resolution of time there; "
+                                "shift the time origin")
 
     def simulation(self, value: object, n: int):
         data = self.mapping(value, ("simulation",), _SIMULATION_KEYS)

@@ -14,6 +14,13 @@ def _latex(expr: sympy.Basic) -> str:
     return sympy.latex(expr.subs(symbols))
 
 
+def _markdown_text(text: str) -> str:
+    """Plain text for Markdown with LaTeX: every character that Markdown, HTML or the math
+    renderer would interpret ($ \\ ` * _ { } [ ] < > # | ~) escaped."""
+    escaped = "".join("\\" + c if c in "\\`*_{}[]<>#|~$" else c for c in text)
+    return escaped.replace("&", "&amp;")
+
+
 def report_markdown(derivation: Derivation) -> str:
     """Brackets, F, F^-1 (when small), grad P, a and u as Markdown."""
     model, basis = derivation.model, derivation.basis
@@ -24,7 +31,7 @@ def report_markdown(derivation: Derivation) -> str:
                    for label in labels])
     out = [f"# {model.name}", ""]
     if model.description:
-        out += [model.description.strip(), ""]
+        out += [_markdown_text(model.description.strip()), ""]
     out += [f"States $x = ({', '.join(model.states)})$, time ${model.time}$, "
             f"inputs ${', '.join(model.controls)}$.", ""]
     out += ["## Vector fields", ""]

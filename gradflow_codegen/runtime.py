@@ -291,10 +291,18 @@ def _finite(value, what: str) -> float:
     return number
 
 
+#: The smallest epsilon the controllers accept: below it the dithers' amplitudes
+#: (eps^-1/2, eps^-2/3) and phases (t / eps) leave the range where a double keeps them
+#: meaningful, and the controls come out NaN.
+MIN_EPSILON = 1e-9
+
+
 def _positive(value, default: float, what: str) -> float:
     number = default if value is None else _finite(value, what)
     if number <= 0:
         raise ArgumentError(f"{what} must be positive, got {value!r}")
+    if what == "epsilon" and number < MIN_EPSILON:
+        raise ArgumentError(f"epsilon must be at least {MIN_EPSILON:g}, got {value!r}")
     return number
 
 
@@ -756,8 +764,11 @@ class Runtime:
                 self.functions["sampling"](x[:self.n], t, p[:-1]))
         if not (np.all(np.isfinite(F)) and np.all(np.isfinite(g))):
             return NONFINITE, None
-        a = solve_checked(F.reshape(self.n, self.n, order="F"), -gamma * g.reshape(-1))
-        return (SINGULAR, None) if a is None else (OK, a)
+        F = F.reshape(self.n, self.n, order="F")
+        a = solve_checked(F, -gamma * g.reshape(-1))
+        if a is None:  # as C: an F that passes the pivot test overflowed a instead
+            return (SINGULAR if is_singular(F) else NONFINITE), None
+        return OK, a
 
     def _feedforward(self, t: float, p: np.ndarray) -> np.ndarray | None:
         """The feedforward at t (None for a model without one), as C's feedforward_at."""

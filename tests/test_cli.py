@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import re
 import subprocess
 from pathlib import Path
 
@@ -291,3 +292,17 @@ def test_bad_figure_paths_exit_2_before_anything_is_written(plot, message, tmp_p
     error = capsys.readouterr().err
     assert "unicycle_stabilize.yaml: --plot: " in error and message in error, error
     assert sorted(p.name for p in tmp_path.iterdir()) == ["folder", "folder.png"]
+
+
+def test_the_report_escapes_the_description(tmp_path):
+    text = (ROOT / "models" / "unicycle_stabilize.yaml").read_text()
+    text = re.sub(r"description: >\n(  .*\n)+", "", text)  # drop its own description
+    text = text.replace("name: unicycle_stabilize",
+                        'name: escaped\ndescription: "$\\\\input{/etc/passwd}$ <script>x</script> '
+                        '*bold* [link](http://x) | cell"')
+    path = tmp_path / "escaped.yaml"
+    path.write_text(text)
+    assert main(["report", str(path), "-o", str(tmp_path / "r.md")]) == 0
+    line = (tmp_path / "r.md").read_text().splitlines()[2]
+    assert line == (r"\$\\input\{/etc/passwd\}\$ \<script\>x\</script\> \*bold\* "
+                    r"\[link\](http://x) \| cell")

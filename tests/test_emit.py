@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from gradflow_codegen.cli import main
+from gradflow_codegen.errors import UsageError
 from gradflow_codegen.pipeline import generate
 
 from .conftest import PYTHON, ROOT, assert_close, clean_env
@@ -327,3 +328,25 @@ def test_the_package_folder_follows_the_umask(tmp_path):
     finally:
         os.umask(previous)
     assert stat.S_IMODE(result.path.stat().st_mode) == 0o755
+
+
+def test_a_planted_lock_symlink_is_not_followed(tmp_path):
+    outdir = tmp_path / "out"
+    outdir.mkdir()
+    victim = tmp_path / "victim"
+    (outdir / ".unicycle_stabilize.lock").symlink_to(victim)
+    with pytest.raises(UsageError, match="lock file .* symlink"):
+        generate(str(UNICYCLE), outdir)
+    assert not victim.exists()
+    assert sorted(p.name for p in outdir.iterdir()) == [".unicycle_stabilize.lock"]
+
+
+def test_a_symlink_in_the_packages_place_is_refused_and_nothing_left(tmp_path):
+    outdir, elsewhere = tmp_path / "out", tmp_path / "elsewhere"
+    outdir.mkdir()
+    elsewhere.mkdir()
+    (outdir / "unicycle_stabilize").symlink_to(elsewhere)
+    with pytest.raises(UsageError, match="is a symbolic link"):
+        generate(str(UNICYCLE), outdir)
+    assert sorted(p.name for p in outdir.iterdir()) == ["unicycle_stabilize"]
+    assert not list(elsewhere.iterdir())

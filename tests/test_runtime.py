@@ -134,3 +134,19 @@ def test_bad_arguments_are_argument_errors(generated):
         with pytest.raises(package.ArgumentError, match=message):
             call()
     assert issubclass(package.ArgumentError, ValueError)
+
+
+def test_an_overflowing_gain_is_not_called_singular(generated):
+    package = generated(ROOT / "models" / "unicycle_stabilize.yaml")
+    with pytest.raises(package.SimulationError, match="NaN or Inf") as caught:
+        package.simulate(gamma=1e308, t_final=1)
+    assert "singular" not in str(caught.value)
+
+
+@pytest.mark.parametrize("epsilon", [1e-300, 1e-10])
+def test_an_epsilon_too_small_for_doubles_is_refused(generated, epsilon):
+    package = generated(ROOT / "models" / "unicycle_stabilize.yaml")
+    with pytest.raises(package.ArgumentError, match="epsilon must be at least 1e-09"):
+        package.SampledController(epsilon=epsilon)
+    with pytest.raises(package.ArgumentError, match="epsilon must be at least"):
+        package.simulate(epsilon=epsilon, t_final=1e-9)
