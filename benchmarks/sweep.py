@@ -8,7 +8,7 @@
 2. A 2-worker ``LocalCluster`` (``--scheduler local:2``) against the local engine on 200,000
    unicycle runs: Dask's task overhead, with chunks of 2,000 runs (about 0.15 s of work
    each, so that a task's ~2 ms of scheduling is ~1 %).
-Ratios of medians (or of single long runs) measured in this run.
+Ratios of medians of interleaved rounds measured in this run.
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ def main() -> None:
         study = studies.plan(model, grid, x0, chunk=2000)
         local = studies.LocalEngine()
         rounds = [(raw(package, study), run_study(study, package_path, local))
-                  for _ in range(5)]
+                  for _ in range(7)]
         raw_time = statistics.median(r for r, _ in rounds)
         sweep_time = statistics.median(s for _, s in rounds)
         throughput = raw_time / sweep_time
@@ -71,16 +71,18 @@ def main() -> None:
         big = studies.plan(model, {"epsilon": list(np.linspace(0.05, 0.25, 10)),
                                    "gamma": list(np.linspace(0.5, 2.0, 10))},
                            np.random.default_rng(1).uniform(-1, 1, (2000, 3)), chunk=2000)
-        local_big = run_study(big, package_path, local)
         cluster = studies.DaskEngine("local:2")
         try:
             run_study(studies.plan(model, {"gamma": [1.0]}, x0[:10]), package_path, cluster)
-            dask_big = run_study(big, package_path, cluster)
+            pairs = [(run_study(big, package_path, local), run_study(big, package_path, cluster))
+                     for _ in range(3)]  # interleaved: a busy spell hits both alike
         finally:
             cluster.close()
+        local_big = statistics.median(a for a, _ in pairs)
+        dask_big = statistics.median(b for _, b in pairs)
     body = ["## 10. Studies: the sweep's engines", "",
             f"`benchmarks/sweep.py`, unicycle_stabilize, t_final = {model.t_final:g}, 50 "
-            "substeps; medians of 5 interleaved rounds for row 1.", "",
+            "substeps; medians of 7 (row 1) and 3 (row 2) interleaved rounds.", "",
             "| what | baseline | ratio |", "|---|---|---|",
             f"| local sweep, {study.runs:,} runs, against raw simulate_batch over the same "
             f"runs | {raw_time:.2f} s | throughput {throughput:.2f} × |",

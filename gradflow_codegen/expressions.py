@@ -61,6 +61,24 @@ _COMPARE = {ast.Lt: sympy.StrictLessThan, ast.LtE: sympy.LessThan,
 _NOT_FINITE = (sympy.zoo, sympy.oo, -sympy.oo, sympy.nan)
 
 
+def _first_atom(expr: sympy.Basic, wanted) -> sympy.Basic | None:
+    """The first subexpression for which ``wanted`` holds, each distinct one visited once.
+
+    sympy's ``has`` and ``free_symbols`` walk the expression as a tree: definitions that
+    reuse the one before twice (d_k = sin(d_{k-1}) + cos(d_{k-1})) make that tree 2^k nodes
+    of a DAG of 3k; this walk is linear in the DAG."""
+    seen, stack = set(), [expr]
+    while stack:
+        item = stack.pop()
+        if item in seen:
+            continue
+        seen.add(item)
+        if wanted(item):
+            return item
+        stack.extend(item.args)
+    return None
+
+
 def parse_expression(text: object, names: Mapping[str, sympy.Expr], *,
                      field: str | None = None) -> sympy.Expr:
     """Parse one expression of the model language into sympy.
@@ -101,7 +119,7 @@ def parse_expression(text: object, names: Mapping[str, sympy.Expr], *,
     if _is_condition(expr):
         raise ExpressionError(f"{_quote(text)} is a condition, expected a number-valued "
                               "expression", field=field)
-    if expr.has(*_NOT_FINITE):
+    if _first_atom(expr, lambda e: e in _NOT_FINITE) is not None:
         raise ExpressionError(f"{_quote(text)} is not finite (it evaluates to {expr})",
                               field=field)
     return expr
@@ -289,7 +307,7 @@ class _Translator:
                                   f"got {len(node.args)}")
         args = [self._number(arg, self.build(arg)) for arg in node.args]
         value = self._finite(node, constructor(*args))
-        if not value.free_symbols and not value.is_Number:
+        if not value.is_Number and _first_atom(value, lambda e: e.is_Symbol) is None:
             # a constant such as exp(1000), asin(2) or cosh(800): what the generated double
             # code will compute must be a finite real
             number = complex(value.evalf(30))
@@ -303,7 +321,8 @@ class _Translator:
     def _Compare(self, node: ast.Compare) -> sympy.Basic:
         operands = [node.left, *node.comparators]
         values = [self._number(operand, self.build(operand)) for operand in operands]
-        if any(value.has(sympy.Piecewise) for value in values):
+        if any(_first_atom(value, lambda e: isinstance(e, sympy.Piecewise)) is not None
+               for value in values):
             # sympy would rewrite the condition into sets and simplify it: unboundedly slow
             raise self.fail(node, "where(...) cannot be used inside a condition")
         parts = []
@@ -331,9 +350,10 @@ class _Translator:
         return value
 
     def _finite(self, node: ast.AST, value: sympy.Expr) -> sympy.Expr:
-        if value.has(*_NOT_FINITE):
+        found = _first_atom(value, lambda e: e in _NOT_FINITE or e is sympy.I)
+        if found is not None and found is not sympy.I:
             raise self.fail(node, "the result is not finite")
-        if value.has(sympy.I):
+        if found is sympy.I:
             raise self.fail(node, "the result is not a real number")
         if value.is_Number and abs(value) > MAX_MAGNITUDE:
             raise self.fail(node, "the result is too large to be a finite double")

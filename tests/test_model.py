@@ -249,3 +249,20 @@ def test_the_load_budget_cannot_be_swallowed(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1 and "loading took longer than" in err[0], err
     assert not (tmp_path / "out").exists()
+
+
+def test_definitions_that_reuse_the_one_before_load_in_linear_time(tmp_path):
+    """d_k = sin(d_{k-1}) + cos(d_{k-1}): a DAG of 3k nodes whose tree has 2^k (the issue's
+    chain ran sympy for minutes). Bounded by CPU time, not wall-clock."""
+    import resource
+
+    lines = ["name: chain", "states: [x1, x2, x3]", "definitions:", "  d0: x1 + x2"]
+    lines += [f"  d{k}: sin(d{k - 1}) + cos(d{k - 1})" for k in range(1, 25)]
+    lines += ["vector_fields:", "  f1: [cos(x3), sin(x3), 0]", "  f2: [0, 0, 1]",
+              "potential: d24**2 + x3**2"]
+    path = tmp_path / "chain.yaml"
+    path.write_text("\n".join(lines) + "\n")
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_utime
+    model = load_model(str(path))
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_utime - before < 5.0
+    assert model.n == 3

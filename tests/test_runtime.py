@@ -126,7 +126,7 @@ def test_bad_arguments_are_argument_errors(generated):
         (lambda: package.coefficients([0, 0, 0], None), "t must be a number"),
         (lambda: package.potential([0, 0, 0], "abc"), "t must be a number"),
         (lambda: package.simulate(t0=-1e308, t_final=1e308), "intervals"),
-        (lambda: package.simulate(epsilon=5e-324), "intervals"),
+        (lambda: package.simulate(epsilon=5e-324), "epsilon must be at least"),
         (lambda: package.simulate(t_final=1e6), "GiB"),
         (lambda: package.simulate(t_final=0, substeps=2 ** 31), "substeps"),
         (lambda: package.simulate_batch(np.zeros((0, 3))), "no initial state"),
