@@ -72,6 +72,8 @@ EXAMPLES = [
      "Chained form, n = 4, degree 3"),
     ("car_obstacles", ("classical", "pi", "gradient"), None, None, None, None,
      "Car among the paper's seven disks, degree 3, steering kept in |phi| < 1"),
+    ("unicycle_moving_obstacles", ("classical", "pi", "gradient"), None, None, None, None,
+     "Moving obstacles, barrier potential (disks drawn where the robot was)"),
 ]
 
 
@@ -112,7 +114,8 @@ def figure(outdir: Path, name, modes, reference, target, bound, bound_label, tit
     if model.obstacles is not None:
         target = package.TARGET or [-2, 1, 0]
         for mode, tr in trajectories.items():
-            clearance = model.obstacles.clearances(tr.x[:, list(model.obstacles.coordinates)])
+            clearance = model.obstacles.clearances(tr.x[:, list(model.obstacles.coordinates)],
+                                                   tr.t)
             line += f" {mode}: min phi_i {clearance.min():.3g}, final |x - x*| " \
                     f"{np.linalg.norm(tr.x[-1] - target):.2g};"
     elif package.TARGET is not None or name == "chained_form_4":
@@ -124,6 +127,47 @@ def figure(outdir: Path, name, modes, reference, target, bound, bound_label, tit
     print(line.rstrip(";"), "->", path.relative_to(ROOT))
 
 
+def clutter_figure(outdir: Path, seed: int = 0, starts: int = 20) -> None:
+    """Twenty pi_eps runs across a random map of 50 disks with the barrier potential."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.patches as patches
+    import matplotlib.pyplot as plt
+
+    from gradflow_codegen.maps import free_starts, random_disks, unicycle_map_model
+
+    disks = random_disks(seed, 50, 10.0)
+    path = ROOT / "build" / "figures" / "clutter50.yaml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(unicycle_map_model("clutter50", disks, 10.0))
+    model, result = generate(str(path), ROOT / "build" / "figures")
+    package = import_package(result.path)
+    batch = package.simulate_batch(free_starts(100 + seed, disks, starts, 10.0))
+    figure_, axes = plt.subplots(figsize=(7, 7))
+    axes.add_patch(patches.Circle((0, 0), 10.0, fill=False, edgecolor="black"))
+    for center, radius in disks:
+        axes.add_patch(patches.Circle(center, radius, facecolor="0.75", edgecolor="0.35"))
+    reached = 0
+    for x in batch.x:
+        axes.plot(x[:, 0], x[:, 1], color="tab:green", linewidth=0.8)
+        axes.plot(x[0, 0], x[0, 1], "o", color="black", markersize=3)
+        reached += np.hypot(x[-1, 0], x[-1, 1]) < 0.05
+    clearance = min(float(np.min(model.obstacles.distances(x[:, :2]))) for x in batch.x)
+    axes.plot(0, 0, "*", color="tab:red", markersize=12)
+    axes.set_aspect("equal")
+    axes.set_xlim(-10.5, 10.5)
+    axes.set_ylim(-10.5, 10.5)
+    axes.set_title(f"50 disks, barrier potential: {reached} of {starts} pi_eps runs reach x*\n"
+                   f"(eps = {model.epsilon:g}, gamma = {model.gamma:g}, no collision)")
+    figure_.tight_layout()
+    target = outdir / "clutter50.png"
+    figure_.savefig(target, dpi=100)
+    plt.close(figure_)
+    print(f"clutter50: {reached} of {starts} reached, smallest clearance {clearance:.3g} ->",
+          target.relative_to(ROOT))
+
+
 def main(outdir: str, only: list[str] | None = None) -> None:
     folder = Path(outdir).resolve()
     folder.mkdir(parents=True, exist_ok=True)
@@ -131,6 +175,8 @@ def main(outdir: str, only: list[str] | None = None) -> None:
     for example in EXAMPLES:
         if not only or example[0] in only:
             figure(folder, *example)
+    if not only or "clutter50" in only:
+        clutter_figure(folder)
     if only:
         return
     obstacles = next(example for example in EXAMPLES if example[0] == "unicycle_obstacles")
