@@ -38,17 +38,29 @@ def generated(tmp_path_factory):
     """generated(model_path) -> the imported generated package (one build per session)."""
     from gradflow_codegen.pipeline import generate, import_package
 
-    outdir = tmp_path_factory.mktemp("generated")
+    import fcntl
+    import hashlib
+
+    # Under xdist the workers share one folder (their common temporary root), so each model
+    # is compiled once per run, not once per worker; the second worker finds it complete
+    # and reuses it (the cache's own test is in test_emit.py).
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        outdir = tmp_path_factory.getbasetemp().parent / "generated-shared"
+        outdir.mkdir(exist_ok=True)
+    else:
+        outdir = tmp_path_factory.mktemp("generated")
     cache: dict = {}
 
     def build(path):
-        path = Path(path)
+        path = Path(path).resolve()
         if path not in cache:
             # One folder per model file: a process cannot load two different libraries
             # from one path (dlopen hands back the first), so same-named models stay apart.
-            folder = outdir / str(len(cache))
-            folder.mkdir()
-            _, result = generate(str(path), folder)
+            folder = outdir / hashlib.sha256(str(path).encode()).hexdigest()[:16]
+            folder.mkdir(exist_ok=True)
+            with open(folder / ".fixture.lock", "a") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)  # one worker builds, the other waits
+                _, result = generate(str(path), folder)
             cache[path] = import_package(result.path)
         return cache[path]
 

@@ -13,7 +13,7 @@ import pytest
 from gradflow_codegen.emit import c_sources
 from gradflow_codegen.runtime import address, bind_library
 
-from .conftest import MODEL_IDS, MODELS, ROOT, assert_close
+from .conftest import MODELS, ROOT, assert_close
 
 UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"
 GCC = shutil.which("gcc") or shutil.which("cc")
@@ -21,9 +21,19 @@ pytestmark = pytest.mark.skipif(GCC is None, reason="needs a C compiler")
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 
 
-@pytest.mark.parametrize("path", MODELS, ids=MODEL_IDS)
-@pytest.mark.parametrize("options", [[], ["-DGRADFLOW_DIRECT_DITHERS", "-DGRADFLOW_NO_THREADS"]],
-                         ids=["default", "direct-dithers-no-threads"])
+#: The build options' other branches, compiled for one model of each kind (degree 2 with
+#: one and with three brackets, degree 3, fully actuated, with obstacles): the branches do
+#: not depend on the model's expressions, only on its sizes.
+OPTION_MODELS = ("unicycle_stabilize", "nonholonomic_integrator_3", "car_stabilize",
+                 "omnidirectional_robot", "unicycle_moving_obstacles")
+CASES = [(path, []) for path in MODELS] + [
+    (path, ["-DGRADFLOW_DIRECT_DITHERS", "-DGRADFLOW_NO_THREADS"]) for path in MODELS
+    if path.stem in OPTION_MODELS]
+
+
+@pytest.mark.parametrize("path, options", CASES,
+                         ids=[f"{path.stem}-{'default' if not options else 'direct-no-threads'}"
+                              for path, options in CASES])
 def test_generated_c_compiles_strictly_alone(path, options, generated, tmp_path):
     package = generated(path)
     folder = Path(package.__file__).parent

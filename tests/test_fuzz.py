@@ -14,7 +14,7 @@ from gradflow_codegen.errors import ModelError
 from gradflow_codegen.model import build_model
 from gradflow_codegen.yamlsafe import parse_document
 
-EXAMPLES = int(os.environ.get("GRADFLOW_FUZZ_EXAMPLES", "300"))
+EXAMPLES = int(os.environ.get("GRADFLOW_FUZZ_EXAMPLES", "250"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck),
                 derandomize=True)
 

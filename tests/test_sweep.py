@@ -31,14 +31,18 @@ def _states(count=24, seed=3):
     return np.random.default_rng(seed).uniform(-1, 1, (count, 3))
 
 
-@pytest.fixture(scope="module")
-def build(tmp_path_factory):
-    return tmp_path_factory.mktemp("sweep-build")
+@pytest.fixture
+def build(generated):
+    """build(model) -> the folder holding the session's package of that model (the sweeps
+    reuse it instead of compiling their own)."""
+    def folder(path=UNICYCLE):
+        return Path(generated(path).__file__).parent.parent
+    return folder
 
 
 def test_one_row_per_run_with_the_named_columns_and_metrics(build, tmp_path, generated):
     x0 = _states()
-    table = sweep(UNICYCLE, GRID, x0, outdir=tmp_path / "study", build=build)
+    table = sweep(UNICYCLE, GRID, x0, outdir=tmp_path / "study", build=build())
     package = generated(UNICYCLE)
     assert len(table) == 4 * len(x0)
     assert list(table.columns) == ["epsilon", "gamma", "x0_x1", "x0_x2", "x0_x3", "seed", "run",
@@ -64,27 +68,28 @@ def test_one_row_per_run_with_the_named_columns_and_metrics(build, tmp_path, gen
 
 def test_noise_and_plant_mismatch_change_the_runs_reproducibly(build):
     x0 = _states(6)
-    clean = sweep(UNICYCLE, {"gamma": [1.0]}, x0, build=build)
-    noisy = sweep(UNICYCLE, {"gamma": [1.0]}, x0, build=build, noise=0.05, seed=7)
-    again = sweep(UNICYCLE, {"gamma": [1.0]}, x0, build=build, noise=0.05, seed=7)
-    other = sweep(UNICYCLE, {"gamma": [1.0]}, x0, build=build, noise=0.05, seed=8)
+    clean = sweep(UNICYCLE, {"gamma": [1.0]}, x0, build=build())
+    noisy = sweep(UNICYCLE, {"gamma": [1.0]}, x0, build=build(), noise=0.05, seed=7)
+    again = sweep(UNICYCLE, {"gamma": [1.0]}, x0, build=build(), noise=0.05, seed=7)
+    other = sweep(UNICYCLE, {"gamma": [1.0]}, x0, build=build(), noise=0.05, seed=8)
     assert noisy.equals(again)
     assert not np.allclose(noisy["final_distance"], clean["final_distance"])
     assert not np.allclose(noisy["final_distance"], other["final_distance"])
     # the car model's fields depend on its wheelbase: a plant with another one drifts
     car = MODELS / "car_stabilize.yaml"
     parameter = next(iter(load_model(str(car)).parameters))[0]
-    nominal = sweep(car, {"gamma": [1.0]}, build=build)
-    mismatch = sweep(car, {"gamma": [1.0]}, build=build,
+    nominal = sweep(car, {"gamma": [1.0]}, build=build(car))
+    mismatch = sweep(car, {"gamma": [1.0]}, build=build(car),
                      plant={parameter: 1.3 * dict(load_model(str(car)).parameters)[parameter]})
     assert nominal["final_distance"][0] != mismatch["final_distance"][0]
 
 
 def test_obstacle_models_report_clearance_and_collisions(build):
-    table = sweep(MODELS / "unicycle_obstacles.yaml", {"epsilon": [0.1, 0.25]}, build=build)
+    table = sweep(MODELS / "unicycle_obstacles.yaml", {"epsilon": [0.1, 0.25]},
+                  build=build(MODELS / "unicycle_obstacles.yaml"))
     assert (table["status"] == "ok").all() and (table["min_clearance"] > 0).all()
     artificial = ROOT / "tests" / "models" / "unicycle_obstacles_artificial.yaml"
-    crossing = sweep(artificial, {"epsilon": [0.25]}, build=build)
+    crossing = sweep(artificial, {"epsilon": [0.25]}, build=build(artificial))
     assert crossing["status"][0] == "collision" and crossing["min_clearance"][0] < 0
 
 
@@ -95,7 +100,7 @@ def test_an_interrupted_study_resumes_without_recomputing(build, tmp_path, monke
     model = load_model(str(UNICYCLE))
     study = plan(model, GRID, x0, chunk=10)
     package = str(__import__("gradflow_codegen.pipeline", fromlist=["x"]).generate_model(
-        model, build).path)
+        model, build()).path)
     studies.prepare_outdir(study, outdir)
     calls = []
     real = studies.run_chunk
@@ -113,7 +118,7 @@ def test_an_interrupted_study_resumes_without_recomputing(build, tmp_path, monke
     monkeypatch.setattr(studies, "run_chunk", real)
     table, computed = studies.execute(study, package, outdir, progress=False)
     assert computed == len(study.chunks()) - 5 and len(table) == 160
-    fresh = sweep(UNICYCLE, GRID, x0, build=build, chunk=10)
+    fresh = sweep(UNICYCLE, GRID, x0, build=build(), chunk=10)
     assert table.equals(fresh)
 
 
@@ -178,13 +183,13 @@ def test_a_dask_cluster_gives_the_local_result_bit_for_bit_even_when_a_worker_di
     address, workers = cluster
     x0 = _states(60)
     grid = {"epsilon": [0.05, 0.1, 0.2], "gamma": [0.5, 1.0]}
-    local = sweep(UNICYCLE, grid, x0, build=build, noise=0.02, seed=5, chunk=10)
+    local = sweep(UNICYCLE, grid, x0, build=build(), noise=0.02, seed=5, chunk=10)
     from gradflow_codegen import studies
 
     model = load_model(str(UNICYCLE))
     study = plan(model, grid, x0, noise=0.02, seed=5, chunk=10)
     package = str(__import__("gradflow_codegen.pipeline", fromlist=["x"]).generate_model(
-        model, build).path)
+        model, build()).path)
     outdir = tmp_path / "distributed"
     studies.prepare_outdir(study, outdir)
     runner = studies.DaskEngine(address)
@@ -207,7 +212,7 @@ def test_a_dask_cluster_gives_the_local_result_bit_for_bit_even_when_a_worker_di
 def test_the_command_line_on_a_local_cluster_and_resuming(build, tmp_path):
     command = [sys.executable, "-m", "gradflow_codegen.cli", "sweep", str(UNICYCLE),
                "--set", "epsilon=0.1:0.2:2", "--set", "gamma=0.5,1", "--x0-box=-1,1",
-               "--samples", "20", "--seed", "4", "--chunk", "10", "--build", str(build),
+               "--samples", "20", "--seed", "4", "--chunk", "10", "--build", str(build()),
                "-o", str(tmp_path / "study"), "--quiet"]
     first = subprocess.run(command + ["--scheduler", "local:2"], capture_output=True,
                            text=True, timeout=240)
@@ -275,11 +280,11 @@ def test_an_unreachable_scheduler_fails_within_ten_seconds_and_writes_nothing(tm
 
 
 def test_an_outdir_of_another_study_is_refused_naming_the_difference(build, tmp_path):
-    sweep(UNICYCLE, {"gamma": [1.0]}, outdir=tmp_path / "study", build=build)
+    sweep(UNICYCLE, {"gamma": [1.0]}, outdir=tmp_path / "study", build=build())
     with pytest.raises(UsageError, match="another study .its grid differ"):
-        sweep(UNICYCLE, {"gamma": [2.0]}, outdir=tmp_path / "study", build=build)
+        sweep(UNICYCLE, {"gamma": [2.0]}, outdir=tmp_path / "study", build=build())
     with pytest.raises(UsageError, match="its seed, noise differ"):
-        sweep(UNICYCLE, {"gamma": [1.0]}, outdir=tmp_path / "study", build=build, seed=1,
+        sweep(UNICYCLE, {"gamma": [1.0]}, outdir=tmp_path / "study", build=build(), seed=1,
               noise=0.1)
 
 
