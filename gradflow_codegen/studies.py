@@ -15,7 +15,7 @@ run's noise comes from its own seed (``seed`` and the run's index), not from the
 which chunks happen to run.
 
 Metrics are computed from each chunk's trajectories and the trajectories dropped (see
-:data:`COLUMNS`). Which engine runs the chunks changes nothing in the numbers.
+:func:`columns`). Which engine runs the chunks changes nothing in the numbers.
 """
 
 from __future__ import annotations
@@ -25,7 +25,6 @@ import itertools
 import json
 import math
 import os
-import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -295,27 +294,27 @@ def run_chunk(package_path: str, study: dict, chunk: Chunk, threads: int | None 
     import pandas as pd
 
     package = _package(package_path)
-    model_obstacles = study.get("obstacles")
+    obstacles = study["obstacles"]
     settings = chunk.settings
     noise = None
     intervals = round((settings["t_final"] - study["t0"]) / settings["epsilon"])
     if study["noise"] > 0:
         noise = np.stack([np.random.default_rng([study["seed"], int(run)]).standard_normal(
-            (intervals, package.STATES.__len__())) for run in chunk.runs]) * study["noise"]
+            (intervals, len(package.STATES))) for run in chunk.runs]) * study["noise"]
     batch = package.simulate_batch(
         chunk.states, t_final=settings["t_final"], mode=study["mode"], params=chunk.params,
         gamma=settings["gamma"], epsilon=settings["epsilon"], substeps=settings["substeps"],
         threads=threads, limits=study["limits"], failures="keep",
         plant_params=study["plant"] or None, noise=noise, controls=False,
         # the clearance needs every RK4 step; the rest needs only the sampling instants
-        keep="all" if model_obstacles is not None else "samples")
+        keep="all" if obstacles is not None else "samples")
     table = pd.DataFrame({name: np.full(len(chunk.states), value)
                           for name, value in chunk.inputs.items()})
     for k, state in enumerate(package.STATES):
         table[f"x0_{state}"] = chunk.states[:, k]
     table["seed"] = np.full(len(chunk.states), study["seed"], dtype=np.int64)
     table["run"] = chunk.runs.astype(np.int64)  # its noise comes from (seed, run)
-    for name, values in metrics(package, batch, chunk, settings, model_obstacles).items():
+    for name, values in metrics(package, batch, chunk, settings, obstacles).items():
         table[name] = values
     return table
 
@@ -457,7 +456,7 @@ def engine(scheduler: str | None):
     return LocalEngine() if scheduler is None else DaskEngine(scheduler)
 
 
-def _spec(study: Study) -> dict:
+def worker_spec(study: Study) -> dict:
     """What a worker needs besides the package and the chunk (picklable)."""
     from dataclasses import replace
 
@@ -510,7 +509,7 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
                desc=f"sweep {study.model.name} ({runner.name})", smoothing=0.1)
     computed = {}
     try:
-        for chunk, table in runner.run(package_path, _spec(study), todo):
+        for chunk, table in runner.run(package_path, worker_spec(study), todo):
             scratch = folder / f".{chunk.key}.tmp-{os.getpid()}"
             table.to_parquet(scratch, index=False)
             os.replace(scratch, folder / f"{chunk.key}.parquet")

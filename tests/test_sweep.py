@@ -195,7 +195,7 @@ def test_a_dask_cluster_gives_the_local_result_bit_for_bit_even_when_a_worker_di
     runner = studies.DaskEngine(address)
     killed = False
     try:
-        stream = runner.run(package, studies._spec(study), study.chunks())
+        stream = runner.run(package, studies.worker_spec(study), study.chunks())
         rows = []
         for chunk, table in stream:
             rows.append(table)
