@@ -4,6 +4,7 @@
     gradflow-gen simulate MODEL.yaml [--mode pi|classical|gradient|all] [--csv F] [--plot F.png]
     gradflow-gen check MODEL.yaml
     gradflow-gen report MODEL.yaml [-o FILE]
+    gradflow-gen sweep MODEL.yaml --set NAME=VALUES ... [--scheduler ADDRESS] [-o OUTDIR]
     gradflow-gen schema                       # the model file's JSON Schema (draft 2020-12)
 
 Exit status: 0 success; 2 bad model or usage (one line on stderr naming the file and the
@@ -33,7 +34,8 @@ def _parser(command: str | None) -> argparse.ArgumentParser:
     if command is None:
         parser = _Parser(prog="gradflow-gen", description=(
             "Generate a controller package from a model file. Other commands: "
-            "gradflow-gen simulate|check|report MODEL.yaml (each has --help)."))
+            "gradflow-gen simulate|check|report|sweep MODEL.yaml, gradflow-gen schema "
+            "(each has --help)."))
         parser.add_argument("model", help="the model file (YAML)")
         parser.add_argument("-o", "--outdir", default="build",
                             help="where OUTDIR/<name>/ goes (default: build)")

@@ -327,7 +327,10 @@ def metrics(package, batch, chunk: Chunk, settings: dict, obstacles) -> dict:
     x, t = batch.x, batch.t                       # (B, N, n), (N,) or (B, N)
     B = x.shape[0]
     failed = np.asarray(batch.status) != 0
-    last = _last_rows(x) if failed.any() else np.full(B, x.shape[1] - 1)
+    # failed members stop early, and under limits every member keeps its own clock and ends
+    # after its own number of intervals (NaN-padded after): find each one's last row
+    ragged = failed.any() or t.ndim == 2
+    last = _last_rows(x) if ragged else np.full(B, x.shape[1] - 1)
     final = x[np.arange(B), last]
     times = t if t.ndim == 2 else np.broadcast_to(t, x.shape[:2])
     final_time = times[np.arange(B), last]
@@ -348,7 +351,7 @@ def metrics(package, batch, chunk: Chunk, settings: dict, obstacles) -> dict:
                                             np.nan)
     else:
         out["final_distance"] = out["time_to_tolerance"] = np.full(B, np.nan)
-    ok = ~failed if not failed.any() else np.all(np.isfinite(final), axis=1)
+    ok = np.all(np.isfinite(final), axis=1) if ragged else ~failed
     potential = np.full(B, np.nan)
     if ok.any():
         potential[ok] = package.potential(final[ok], final_time[ok], chunk.params)

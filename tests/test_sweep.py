@@ -84,6 +84,21 @@ def test_noise_and_plant_mismatch_change_the_runs_reproducibly(build):
     assert nominal["final_distance"][0] != mismatch["final_distance"][0]
 
 
+def test_limited_runs_end_on_their_own_clocks(build, generated):
+    """Under limits each member needs its own number of intervals (NaN-padded after)."""
+    x0 = _states(8)
+    table = sweep(UNICYCLE, {"gamma": [1.0, 2.0]}, x0, build=build(), limits={"f1": 0.5})
+    assert (table["status"] == "ok").all() and table["final_distance"].notna().all()
+    assert (table["max_abs_u_f1"] <= 0.5 + 1e-12).all()
+    package = generated(UNICYCLE)
+    row = table.iloc[3]
+    run = package.simulate([row.x0_x1, row.x0_x2, row.x0_x3], gamma=row.gamma,
+                           limits={"f1": 0.5})
+    assert row.intervals == len(run.stretch)
+    assert math.isclose(row.final_distance, np.linalg.norm(run.x[-1] - package.TARGET),
+                        rel_tol=1e-12)
+
+
 def test_obstacle_models_report_clearance_and_collisions(build):
     table = sweep(MODELS / "unicycle_obstacles.yaml", {"epsilon": [0.1, 0.25]},
                   build=build(MODELS / "unicycle_obstacles.yaml"))
