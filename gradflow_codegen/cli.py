@@ -326,8 +326,7 @@ def _simulate(args) -> int:
         try:
             plot(Curves(title=f"{model.name}", states=model.states, trajectories=trajectories,
                         potentials=potentials, obstacles=model.obstacles,
-                        plane=position[:2] if position else (0, 1),
-                        heading=None), figure)
+                        plane=position[:2] if position else (0, 1)), figure)
         except BaseException:
             Path(figure).unlink(missing_ok=True)
             raise
@@ -400,19 +399,17 @@ def _limits(args, model) -> dict:
 
 def _sweep(args) -> int:
     """gradflow-gen sweep: a study over a grid of run-time inputs and initial states."""
-    from pathlib import Path
-
     from . import studies as study_tool
 
     model = _load(args.model)
     located = {"file": args.model}
     try:
         grid = study_tool.parse_assignments(args.set, "--set")
-        plant = {name: values[0] for name, values in
-                 study_tool.parse_assignments(args.plant_set, "--plant-set").items()}
+        plant = {}
         for name, values in study_tool.parse_assignments(args.plant_set, "--plant-set").items():
             if len(values) != 1:
                 raise UsageError(f"give one value for {name}", field="--plant-set")
+            plant[name] = values[0]
         if args.x0_file and args.x0_box:
             raise UsageError("give --x0-box or --x0-file, not both", field="--x0-file")
         if args.x0_file:
@@ -439,7 +436,7 @@ def _sweep(args) -> int:
                                                  progress=not args.quiet, engine_object=runner)
         except KeyboardInterrupt:
             done = len(list((outdir / "chunks").glob("*.parquet")))
-            print(f"gradflow-gen: interrupted; {done} of {len(study.chunks())} chunks are kept "
+            print(f"gradflow-gen: interrupted; {done} of {len(study.chunks)} chunks are kept "
                   f"in {outdir}: run the same command again to resume", file=sys.stderr)
             return 130
     except UsageError as error:
@@ -450,7 +447,7 @@ def _sweep(args) -> int:
     seconds = time.perf_counter() - start
     counts = table["status"].value_counts().to_dict()
     print(f"{model.name}: {len(table):,} runs ({computed} chunks run now, "
-          f"{len(study.chunks()) - computed} reused) in {seconds:.2f} s on {runner.name}; "
+          f"{len(study.chunks) - computed} reused) in {seconds:.2f} s on {runner.name}; "
           f"status {counts}")
     print(f"  reached the target: {study_tool.success(table).mean():.1%} of the runs")
     print(f"  wrote {', '.join(str(path) for path in written)}")
@@ -512,7 +509,6 @@ def _position(model):
 def _check_output_path(model_file: str, option: str, path: str, suffixes) -> None:
     """An output file's path, checked before anything runs: the right suffix, not a folder,
     in an existing folder that can be written."""
-    from pathlib import Path
 
     def fail(message: str):
         return UsageError(message, file=model_file, field=option)
@@ -532,8 +528,6 @@ def _check_output_path(model_file: str, option: str, path: str, suffixes) -> Non
 
 def _scratch_path(path: str) -> str:
     """A temporary file next to ``path`` (renamed into place when complete)."""
-    from pathlib import Path
-
     target = Path(path)
     return str(target.with_name(f".{target.stem}.tmp-{os.getpid()}{target.suffix}"))
 

@@ -54,9 +54,10 @@ class Obstacles:
     time: sympy.Symbol = sympy.Symbol("t", real=True)
     parameters: tuple[tuple[sympy.Symbol, float], ...] = ()     # symbols and defaults
 
-    @property
+    @functools.cached_property
     def moving(self) -> bool:
-        """Whether a centre or a radius depends on time."""
+        """Whether a centre or a radius depends on time (asked per frame and per check:
+        computed once)."""
         return any(self.time in expr.free_symbols for expr in self._expressions())
 
     def _expressions(self) -> list[sympy.Expr]:

@@ -20,6 +20,7 @@ Metrics are computed from each chunk's trajectories and the trajectories dropped
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
@@ -189,7 +190,9 @@ class Study:
                 "seed": self.seed, "mode": self.mode, "noise": self.noise,
                 "plant": self.plant, "limits": self.limits}
 
+    @functools.cached_property
     def chunks(self) -> list[Chunk]:
+        """The study's chunks in run order (computed once: each key hashes its states)."""
         model, names = self.model, list(self.grid)
         defaults = {"epsilon": model.epsilon, "gamma": model.gamma,
                     "substeps": model.substeps, "t_final": model.t_final}
@@ -503,7 +506,7 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
     import pandas as pd
     from tqdm import tqdm
 
-    chunks = study.chunks()
+    chunks = study.chunks
     folder = outdir / "chunks"
     todo = [chunk for chunk in chunks if not (folder / f"{chunk.key}.parquet").exists()]
     runner = engine_object or engine(scheduler)

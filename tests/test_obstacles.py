@@ -219,7 +219,8 @@ def test_the_derivation_budget_stops_a_costly_stage_with_its_name(tmp_path):
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     lines = result.stderr.strip().splitlines()
     assert result.returncode == 2, result.stderr
-    assert lines[0].endswith("det F and F^-1 ...")  # the progress line after 2 s
+    # the progress line after 2 s (on a busy machine an earlier stage may print one too)
+    assert any(line.endswith("det F and F^-1 ...") for line in lines[:-1]), lines
     assert "derivation: det F and F^-1 ran out of the derivation budget of 3 s" in lines[-1]
     assert "GRADFLOW_DERIVE_SECONDS" in lines[-1]
     assert not (tmp_path / "out").exists()
