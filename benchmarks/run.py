@@ -41,7 +41,7 @@ sys.path.insert(0, str(HERE))
 import baselines  # noqa: E402
 from gradflow_codegen.pipeline import generate, import_package  # noqa: E402
 from gradflow_codegen.emit import c_sources  # noqa: E402
-from gradflow_codegen.runtime import address, bind_library  # noqa: E402
+from gradflow_codegen.runtime.library import address, bind_library  # noqa: E402
 
 OUT = HERE / "out"
 UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"

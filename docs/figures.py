@@ -65,7 +65,7 @@ EXAMPLES = [
     ("unicycle_varying_gains", ("classical", "pi", "gradient"), None, None, None, None,
      "Time-varying vector fields"),
     ("car_stabilize", ("classical", "pi", "gradient"), None, None, None, None,
-     "Kinematic car, degree 3: [drive, [drive, steer]] (DESIGN 1b)"),
+     "Kinematic car, degree 3: [drive, [drive, steer]] (docs/method.md, degree 3)"),
     ("car_parallel_park", ("classical", "pi", "gradient"), None, None, None, None,
      "Parallel parking, degree 3: 0.5 L sideways, same heading"),
     ("chained_form_4", ("classical", "pi", "gradient"), None, None, None, None,

@@ -1,5 +1,5 @@
 """The basis of F: S1 (fields), S2 (ordered bracket pairs, paper Assumption 2, eq. (4)) and
-S3 (degree-3 brackets [f_i, [f_i, f_j]], DESIGN 1b).
+S3 (degree-3 brackets [f_i, [f_i, f_j]], docs/method.md).
 
 A bracket entry is ``(j1, j2)`` for [f_j1, f_j2] or ``(i, (a, b))`` for [f_i, [f_a, f_b]]
 with i one of a, b (indices into the controls). A given basis is checked: sizes, that F is
@@ -9,7 +9,7 @@ in S1 as the paper does (m < n), then the n - m brackets whose F is nonsingular 
 sample point and best conditioned, scored by the worst ratio sigma_min / sigma_max of F over
 the samples (:func:`sample_points`): degree 2 first, degree-3 brackets only when no degree-2
 choice works, as few as possible. Fields are dropped from S1 only when no choice with all of
-them is nonsingular. "Singular" is the runtime's one test (:func:`.runtime.is_singular`), the
+them is nonsingular. "Singular" is the runtime's one test (:func:`.runtime.linalg.is_singular`), the
 same as the generated code's.
 """
 
@@ -23,7 +23,8 @@ import sympy
 
 from .errors import BasisError
 from .model import Model
-from .runtime import SINGULAR_TOL, is_singular
+from .runtime.constants import SINGULAR_TOL
+from .runtime.linalg import is_singular
 
 #: Most candidate bases scored when choosing.
 MAX_CANDIDATES = 5_000
@@ -115,7 +116,7 @@ def entry_field(entry, fields: sympy.Matrix, x: sympy.Matrix, inner: dict) -> sy
     return lie_bracket(fields[:, first], entry_field(second, fields, x, inner), x)
 
 
-# -- frequencies (DESIGN 1b) --------------------------------------------------------------
+# -- frequencies (docs/method.md, degree 3) --------------------------------------------------------------
 
 def _components(entries, kappa):
     """Per dither component: (entry index, input, kind, frequency): degree 2 gives a cos
@@ -164,7 +165,7 @@ def resonance(entries, kappa) -> tuple[int, int, str] | None:
 
 def default_frequencies(entries) -> tuple[int, ...]:
     """Degree-2 entries 1, 2, 3, ...; each degree-3 entry the smallest k that resonates with
-    nothing before it (DESIGN 1b's rule: kappa 1 and k = 2 for the car)."""
+    nothing before it (the degree-3 rule: kappa 1 and k = 2 for the car)."""
     kappa: list[int] = []
     chosen: list = []
     next_kappa = 1

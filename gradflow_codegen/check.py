@@ -8,7 +8,8 @@ import sympy
 from .basis import entry_label, sample_points
 from .derive import Derivation
 from .numeric import potential_and_gradient
-from .runtime import SINGULAR_TOL, is_singular
+from .runtime.constants import SINGULAR_TOL
+from .runtime.linalg import is_singular
 
 
 def check_text(derivation: Derivation) -> str:

@@ -1,4 +1,4 @@
-"""The command line (DESIGN.md section 3). The only module that prints.
+"""The command line. The only module that prints.
 
     gradflow-gen MODEL.yaml [-o OUTDIR]
     gradflow-gen simulate MODEL.yaml [--mode pi|classical|gradient|all] [--csv F] [--plot F.png]
@@ -20,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import BudgetExceeded, ModelError, UsageError
+from .errors import BudgetExceeded, CompileError, ModelError, UsageError, printable
 
 COMMANDS = ("simulate", "check", "report", "sweep", "schema")
 
@@ -126,6 +126,9 @@ def main(argv: list[str] | None = None) -> int:
     except BudgetExceeded as budget:
         print(f"gradflow-gen: {budget.error.render()}", file=sys.stderr)
         return 2
+    except CompileError as error:  # generated code rejected: a bug, not the user's input
+        print(f"gradflow-gen: {printable(str(error))}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("gradflow-gen: interrupted", file=sys.stderr)
         return 130
@@ -456,13 +459,15 @@ def _sweep(args) -> int:
 
 def _feasibility(package, model, trajectory, limits, unlimited=None, settings=None):
     """The lines that say what a run asks of the actuators and what limits cost in time."""
-    from .feasibility import control_statistics, format_statistics, reach_time, schedule_lag
+    from .feasibility import (REACH_TOLERANCE, control_statistics, format_statistics, reach_time,
+                              schedule_lag)
 
     settings = settings or {}
     epsilon = settings.get("epsilon") or model.epsilon
     substeps = settings.get("substeps") or model.substeps
-    lines = format_statistics(control_statistics(package, trajectory, substeps, epsilon,
-                                                 limits))
+    lines = format_statistics(control_statistics(
+        package, trajectory, substeps, epsilon, limits, gamma=settings.get("gamma"),
+        params=settings.get("params")))
     if trajectory.mode == "gradient":
         return lines
     if not limits:
@@ -475,7 +480,7 @@ def _feasibility(package, model, trajectory, limits, unlimited=None, settings=No
             free = reach_time(package, unlimited)
             text += " with the limits, " + ("never" if free != free else f"at t = {free:.4g}") \
                 + " without them"
-        lines.append(f"  within 0.05 of the target: {text}")
+        lines.append(f"  within {REACH_TOLERANCE} of the target: {text}")
     if limits and trajectory.mode == "pi":
         stretched = int(sum(trajectory.stretch > 1))
         lines.append(f"  limits stretched {stretched} of {len(trajectory.stretch)} intervals "

@@ -1,4 +1,4 @@
-"""Derive stage: Model -> Derivation, exact in sympy (paper section 3, DESIGN.md section 1).
+"""Derive stage: Model -> Derivation, exact in sympy (paper section 3; docs/method.md).
 
 Brackets in the paper's convention, grad_x P, F in basis order, and the coefficients
 a = -gamma F^{-1} grad_x P (eq. (5)) with the controls u^eps (eqs. (4), (6)). F^{-1} is
@@ -95,7 +95,7 @@ def control_law(model: Model, basis: Basis, a: sympy.Matrix) -> sympy.Matrix:
 
     ``a`` holds one entry per column of F, in F's order (S1 then S2). The dithers run on
     the clock :data:`PHASE`: the time since the sampling instant t_j in a pi_eps-solution
-    (DESIGN 1c), absolute time in the classical feedback.
+    (docs/method.md, actuator limits), absolute time in the classical feedback.
     """
     u = [sympy.Integer(0)] * model.m
     for position, field in enumerate(basis.fields):
@@ -110,7 +110,7 @@ def control_law(model: Model, basis: Basis, a: sympy.Matrix) -> sympy.Matrix:
                 * 2 * sympy.sqrt(sympy.pi * kappa)
             u[first] += amplitude * sympy.sign(coefficient) * sympy.cos(phase)
             u[second] += amplitude * sympy.sin(phase)
-        else:  # DESIGN 1b: c = (32 pi^2 k^2 |a|)^(1/3), amplitudes c eps^(-2/3) at W and 2 W
+        else:  # degree 3 (docs/method.md): c = (32 pi^2 k^2 |a|)^(1/3), amplitudes c eps^(-2/3) at W and 2 W
             amplitude = sympy.cbrt(32 * sympy.pi**2 * kappa**2 * sympy.Abs(coefficient)) \
                 / EPSILON ** sympy.Rational(2, 3)
             u[first] += amplitude * sympy.cos(phase)

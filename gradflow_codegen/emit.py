@@ -1,4 +1,4 @@
-"""Emit stage: CasADi functions -> the generated package on disk (DESIGN.md section 4).
+"""Emit stage: CasADi functions -> the generated package on disk.
 
 The only stage that touches the disk. The package is rendered and compiled in a private
 temporary folder next to the target and then swapped in atomically (``renameat2`` with
@@ -31,8 +31,9 @@ import jinja2
 from .basis import entry_degree, entry_inputs
 from .derive import Derivation
 from .budget import compile_seconds, stage
-from .errors import BudgetExceeded, ModelError, UsageError
-from .functions import CONTROLLER_FUNCTIONS, FUNCTION_NAMES, Functions
+from .errors import BudgetExceeded, CompileError, ModelError, UsageError
+from .functions import CONTROLLER_FUNCTIONS, FUNCTION_NAMES, PYTHON_FUNCTIONS, Functions
+from .runtime import constants
 from .version import __version__
 
 HASH_FILE = "model.sha256"
@@ -45,8 +46,13 @@ COMPILE_FLAGS = ("-O3", "-fPIC", "-shared", "-std=c99", "-pthread")
 #: (1,000 disks: 24 s and 1.1 GB per file at -O2, 11 s and 0.5 GB at -O1).
 LARGE_SOURCE_BYTES = 256 * 1024
 LARGE_SOURCE_FLAG = "-O1"
-#: The package's runtime, copied verbatim (gradflow_codegen/runtime.py).
-RUNTIME_FILE = "_runtime.py"
+#: The package's runtime: gradflow_codegen/runtime/, copied whole into this subfolder.
+RUNTIME_FOLDER = "_runtime"
+#: The generator's modules whose code shapes a package's files (the build key hashes them
+#: with the templates and the runtime); the command line, plots, studies and analysis do not.
+OUTPUT_MODULES = ("basis.py", "derive.py", "emit.py", "expressions.py", "functions.py",
+                  "model.py", "numeric.py", "obstacles.py", "reader.py", "schema.py",
+                  "sugar.py", "translate.py", "yamlsafe.py")
 
 
 @dataclass(frozen=True)
@@ -77,13 +83,26 @@ def template_environment() -> jinja2.Environment:
         loader=jinja2.FunctionLoader(lambda name: (folder / name).read_text(encoding="utf-8")),
         undefined=jinja2.StrictUndefined, keep_trailing_newline=True, autoescape=False)
     environment.filters["pyrepr"] = repr
+    environment.filters["c_double"] = c_double
     return environment
+
+
+def c_double(value: float) -> str:
+    """A C literal of the double ``value``, exact (Python's repr round-trips)."""
+    text = repr(float(value))
+    return text if any(sign in text for sign in ".en") else text + ".0"
+
+
+def c_literal(value) -> str:
+    """A C literal: ints as ints (array sizes, codes), floats exactly."""
+    return str(value) if isinstance(value, int) else c_double(value)
 
 
 def build_key(model_hash: str) -> str:
     """What a package is reused on: everything that shapes it. The model hash, the tool's
-    version and a hash of its own sources (the generator and the runtime) and templates,
-    the CasADi version, the compile flags and the compiler's identity and version."""
+    version, a hash of the sources that shape the output (:data:`OUTPUT_MODULES`, the
+    runtime, the templates), the CasADi version, the compile flags and the compiler's
+    identity and version."""
     digest = hashlib.sha256(f"{model_hash}\ngradflow-codegen {__version__}\n"
                             f"casadi {casadi.__version__}\nflags {' '.join(COMPILE_FLAGS)}\n"
                             f"large {LARGE_SOURCE_BYTES} {LARGE_SOURCE_FLAG}\n"
@@ -93,12 +112,15 @@ def build_key(model_hash: str) -> str:
 
 
 def generator_digest() -> bytes:
-    """SHA-256 over the tool's Python sources and its templates (by name and content)."""
+    """SHA-256 over the sources that shape a package and the templates (by name and
+    content)."""
     digest = hashlib.sha256()
-    sources = sorted(Path(__file__).resolve().parent.glob("*.py"))
+    here = Path(__file__).resolve().parent
+    sources = [here / name for name in OUTPUT_MODULES]
+    runtime = sorted((here / "runtime").glob("*.py"))
     templates = sorted((entry for entry in template_folder().iterdir()
                         if entry.name.endswith(".j2")), key=lambda entry: entry.name)
-    for entry in (*sources, *templates):
+    for entry in (*sources, *runtime, *templates):
         digest.update(entry.name.encode() + b"\0" + entry.read_bytes() + b"\0")
     return digest.digest()
 
@@ -146,7 +168,7 @@ def _write_manifest(folder: Path) -> None:
 def _manifest_holds(folder: Path) -> bool:
     try:
         lines = (folder / MANIFEST_FILE).read_text().splitlines()
-        return bool(lines) and (folder / RUNTIME_FILE).exists() and all(
+        return bool(lines) and (folder / RUNTIME_FOLDER / "__init__.py").exists() and all(
             _file_digest(folder / relative) == digest
             for digest, relative in (line.split("  ", 1) for line in lines))
     except (OSError, ValueError):
@@ -195,7 +217,7 @@ def render_sources(derivation: Derivation, functions: Functions) -> dict[str, by
         s1=tuple(basis.fields), kappa=tuple(basis.kappa),
         brackets=tuple(entry_inputs(entry)[:2] for entry in basis.brackets),
         degrees=tuple(values["degrees"]), signs=tuple(values["signs"]),
-        model_hash=model.hash, library=library_name(name, key), function_names=FUNCTION_NAMES,
+        model_hash=model.hash, library=library_name(name, key), function_names=PYTHON_FUNCTIONS,
         build_key=key,
         limits=dict(model.limits), angles=list(model.angles),
         target=None if model.target is None else list(model.target_values),
@@ -204,7 +226,7 @@ def render_sources(derivation: Derivation, functions: Functions) -> dict[str, by
                   "basis": basis.names(model.controls), "model": json.loads(model.normalized)}
     files = {
         "__init__.py": init.encode(),
-        RUNTIME_FILE: runtime_source(),
+        **runtime_sources(),
         f"{name}.c": (_quiet_unused_parameters(casadi_c) + loop_header + loop_c).encode(),
         f"{name}.h": (casadi_h + loop_header).encode(),
         f"{name}_controller.c": environment.get_template("controller.c.j2").render(
@@ -237,10 +259,10 @@ def _casadi_code(file_stem: str, functions: list) -> tuple[str, str]:
 
 
 def _serialized(functions: Functions) -> dict[str, bytes]:
-    """Every function serialized (for the runtime without a compiler)."""
+    """The functions Python calls, serialized (for a package without a compiled library)."""
     with tempfile.TemporaryDirectory(prefix="gradflow-casadi-") as scratch:
         serialized = {}
-        for short in FUNCTION_NAMES:
+        for short in PYTHON_FUNCTIONS:
             path = Path(scratch, f"{short}.casadi")
             functions[short].save(str(path))
             serialized[f"functions/{short}.casadi"] = path.read_bytes()
@@ -256,7 +278,8 @@ def _work_sizes(functions: list, prefix: str = "") -> dict:
 
 
 def _loop_values(derivation: Derivation, functions: Functions) -> dict:
-    """The values the C templates fill in (sizes, the basis as indices, work arrays)."""
+    """The values the C templates fill in (sizes, the basis as indices, work arrays, the
+    runtime's shared numbers)."""
     model, basis = derivation.model, derivation.basis
     simulation = [functions[short] for short in FUNCTION_NAMES
                   if short not in CONTROLLER_FUNCTIONS]
@@ -275,12 +298,19 @@ def _loop_values(derivation: Derivation, functions: Functions) -> dict:
         "angle_names": list(model.angles),
         **_work_sizes(simulation),
         **_work_sizes([functions[short] for short in CONTROLLER_FUNCTIONS], "controller_"),
+        "constants": [(name, c_literal(value)) for name, value in constants.C_CONSTANTS],
+        "status_codes": constants.STATUS_CODES,
+        "modes": constants.MODES, "stores": constants.KEEP,
+        "tableau": {"c": constants.DP_C, "a": constants.DP_A, "b": constants.DP_B,
+                    "e": constants.DP_E},
     }
 
 
-def runtime_source() -> bytes:
-    """gradflow_codegen/runtime.py, the package's ``_runtime.py``."""
-    return Path(__file__).resolve().parent.joinpath("runtime.py").read_bytes()
+def runtime_sources() -> dict[str, bytes]:
+    """gradflow_codegen/runtime/*.py, the package's ``_runtime/``."""
+    folder = Path(__file__).resolve().parent / "runtime"
+    return {f"{RUNTIME_FOLDER}/{path.name}": path.read_bytes()
+            for path in sorted(folder.glob("*.py"))}
 
 
 def _quiet_unused_parameters(casadi_c: str) -> str:
@@ -393,8 +423,9 @@ def _refuse_foreign(target: Path) -> None:
 def _compile(folder: Path, name: str, key: str, model_file: str) -> tuple[bool, str]:
     compiler = find_compiler()
     if compiler is None:
-        return False, ("no C compiler found ($CC, cc, gcc): the package uses CasADi's "
-                       "serialized functions instead of compiled C")
+        return False, ("no C compiler found ($CC, cc, gcc): the package has its model "
+                       "functions but cannot simulate or control until one is installed "
+                       "and the package is generated again")
     seconds = compile_seconds()
     try:
         with stage("compiling the C code"):
@@ -410,8 +441,10 @@ def _compile(folder: Path, name: str, key: str, model_file: str) -> tuple[bool, 
         if any(sign in output for sign in _IO_FAILURES):
             raise UsageError("the C compiler could not write its output "
                              f"({' / '.join(detail)}); the old package is kept", field="-o")
-        return False, ("the C compiler failed, the package uses CasADi's serialized "
-                       f"functions: {' / '.join(detail)}")
+        raise CompileError(f"{model_file}: the C compiler rejected the generated code "
+                           f"({' / '.join(detail)}): a bug of gradflow-codegen or of the "
+                           "compiler, please report it with the model file; the old "
+                           "package is kept")
     return True, ""
 
 
@@ -443,8 +476,8 @@ def _run_compiler(compiler: str, folder: Path, name: str, key: str, seconds: flo
     return result
 
 
-#: What a compiler says when the disk, not the code, is at fault: then the generation
-#: fails (keeping the old package) instead of falling back to serialized functions.
+#: What a compiler says when the disk, not the code, is at fault: the generation fails as
+#: a write error naming -o (keeping the old package), not as a CompileError.
 _IO_FAILURES = ("No space left on device", "Disk quota exceeded", "Input/output error",
                 "Read-only file system", "File too large")
 

@@ -52,7 +52,7 @@ class ModelError(ValueError):
 
 
 class ExpressionError(ModelError):
-    """An expression is outside the language (DESIGN.md section 2) or not finite."""
+    """An expression is outside the language (docs/method.md, the model file) or not finite."""
 
 
 class BasisError(ModelError):
@@ -61,6 +61,11 @@ class BasisError(ModelError):
 
 class UsageError(ModelError):
     """Bad command-line usage or an unusable output location."""
+
+
+class CompileError(RuntimeError):
+    """The C compiler rejected code that gradflow-codegen generated: not the user's input
+    (exit status 1), a bug of the tool or of the compiler."""
 
 
 class BudgetExceeded(BaseException):

@@ -5,7 +5,7 @@ builds a syntax tree and runs nothing), every node is checked against a whitelis
 sympy expression is built by a small recursive translator. ``eval``, ``exec``, ``sympify``
 and ``parse_expr`` are never applied to user text.
 
-Language (DESIGN.md section 2): numbers, declared names, ``+ - * / **``, parentheses,
+Language (docs/method.md, the model file): numbers, declared names, ``+ - * / **``, parentheses,
 ``pi``, ``E``, the functions in :data:`FUNCTIONS`, and ``where(cond, a, b)`` whose condition
 may use comparisons, ``and``, ``or`` and ``not``.
 """

@@ -1,4 +1,4 @@
-"""What a run asks of the actuators, and how long it takes to arrive (issue: real robots).
+"""What a run asks of the actuators, and how long it takes to arrive.
 
 Pure functions over a generated package and its trajectories: the largest |u_k|, the
 largest jump of u_k at a sampling instant, the largest |du_k/dt| inside the intervals, and
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: "Reached" means within this distance of the target (DESIGN 1c's measurements).
+#: "Reached" means within this distance of the target (the limits' measurements).
 REACH_TOLERANCE = 0.05
 
 
@@ -29,8 +29,11 @@ class ControlStatistics:
 
 
 def control_statistics(package, trajectory, substeps: int, epsilon: float,
-                       limits: dict | None = None) -> list[ControlStatistics]:
-    """The statistics of every control of a ``keep="all"`` trajectory."""
+                       limits: dict | None = None, *, gamma: float | None = None,
+                       params: dict | None = None) -> list[ControlStatistics]:
+    """The statistics of every control of a ``keep="all"`` trajectory, run with these
+    ``substeps``, ``epsilon``, ``gamma`` and ``params`` (None: the model's): the jumps are
+    measured against the law the run itself froze."""
     u, t = trajectory.u, trajectory.t
     limits = package.LIMITS if limits is None else limits
     if trajectory.mode == "gradient":
@@ -47,9 +50,10 @@ def control_statistics(package, trajectory, substeps: int, epsilon: float,
     if trajectory.mode == "pi" and intervals > 1:
         # u just before t_j: the law frozen at t_{j-1} at the end of its interval (stacked)
         before = np.arange(intervals - 1)
-        a = package.coefficients(trajectory.x[before * substeps], trajectory.t_samples[before])
+        a = package.coefficients(trajectory.x[before * substeps], trajectory.t_samples[before],
+                                 params, gamma)
         theta = trajectory.t_samples[0] + before * epsilon  # the schedule starts with the run
-        left = package.control_law(a, theta + epsilon, theta, epsilon) \
+        left = package.control_law(a, theta + epsilon, theta, epsilon, params) \
             / trajectory.stretch[before, None]
         jump = np.max(np.abs(u[(before + 1) * substeps] - left), axis=0)
     return [ControlStatistics(name, float(peak[k]), float(jump[k]), float(rate[k]),

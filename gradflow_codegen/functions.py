@@ -16,14 +16,17 @@ from .translate import TranslationError, matrix_to_casadi
 
 #: The functions every generated package has, in the order they are emitted.
 FUNCTION_NAMES = (
-    "vector_fields", "brackets", "F", "potential", "gradient", "sampling", "coefficients",
-    "control", "control_law", "feedforward", "target", "field_action", "step_pi",
-    "step_gradient",
+    "vector_fields", "brackets", "F", "potential", "gradient", "sampling", "control_law",
+    "feedforward", "target", "field_action", "step_pi", "step_gradient",
 )
 
 #: The functions the sampled controller calls: they go into its own C file, the others into
 #: the simulation library's.
 CONTROLLER_FUNCTIONS = ("sampling", "feedforward")
+#: The functions the package's Python side calls (from the library, or serialized where
+#: there is no compiler): the model's own functions and the control law.
+PYTHON_FUNCTIONS = ("vector_fields", "brackets", "F", "potential", "gradient",
+                    "control_law", "target")
 
 
 @dataclass(frozen=True)
@@ -59,7 +62,6 @@ class _Inputs:
     tau: ca.SX
     a: ca.SX
     u: ca.SX
-    g: ca.SX                               # a value of grad P (input of the linear solve)
 
     @classmethod
     def of(cls, derivation: Derivation) -> "_Inputs":
@@ -67,7 +69,7 @@ class _Inputs:
         return cls(ca.SX.sym("x", model.n), ca.SX.sym("t"),
                    ca.SX.sym("p", len(model.parameters)), ca.SX.sym("gamma"),
                    ca.SX.sym("eps"), ca.SX.sym("tau"), ca.SX.sym("a", model.n),
-                   ca.SX.sym("u", model.m), ca.SX.sym("g", model.n))
+                   ca.SX.sym("u", model.m))
 
     def symbols(self, derivation: Derivation) -> dict:
         """The sympy symbols of the derivation -> these CasADi symbols."""
@@ -103,10 +105,6 @@ def _expressions(derivation: Derivation, inputs: _Inputs) -> dict[str, ca.SX]:
     # multiple of P's, where sympy's derivative of a product of N obstacle functions has N
     # products of N - 1 factors. Exact either way (no finite differences).
     e["gradient"] = ca.densify(ca.gradient(e["potential"], inputs.x))
-    # a from F and a given gradient g (an input: the gradient is evaluated once, elsewhere).
-    e["solve"] = -inputs.gamma * ca.mtimes(translate(derivation.F_inverse, "basis"),
-                                           inputs.g) \
-        if derivation.F_inverse is not None else ca.solve(e["F"], -inputs.gamma * inputs.g)
     e["action"] = ca.mtimes(e["fields"], inputs.u)
     return e
 
@@ -116,17 +114,18 @@ def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
 
     The functions of the model's expressions are SX (straight-line code, one common-
     subexpression pass each). Those that need grad P besides (``sampling``,
-    ``coefficients``, ``control``, ``step_gradient``) are MX compositions that call the
-    ``gradient`` function, so that P's derivative appears once in the C code, not five
-    times (one RK4 step of the gradient flow would otherwise inline it four times): the
-    code's size stays linear in the size of P (benchmarks/obstacles.py).
+    ``step_gradient``) are MX compositions that call the ``gradient`` function, so that P's
+    derivative appears once in the C code (one RK4 step of the gradient flow would
+    otherwise inline it four times): the code's size stays linear in the size of P
+    (benchmarks/obstacles.py). The coefficients a = -gamma F^-1 grad P are solved by the
+    generated C controller (with its singularity test), not by CasADi.
     """
     model = derivation.model
     i = _Inputs.of(derivation)
     x, t, p, gamma, eps, tau, a, u = i.x, i.t, i.p, i.gamma, i.eps, i.tau, i.a, i.u
     e = _expressions(derivation, i)
     names = {"x": x, "t": t, "p": p, "gamma": gamma, "eps": eps, "tau": tau, "a": a,
-             "u": u, "g": i.g}
+             "u": u}
 
     def function(name, inputs: str, outputs, kind=ca.SX):
         # A CasADi failure here (e.g. a free variable) is a bug of the translation, not of
@@ -147,7 +146,6 @@ def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
         "target": function("target", "t p", [e["target"]]),
         "field_action": function("field_action", "x t p u", [e["action"]]),
     }
-    solve = function("solve", "x t p gamma g", [e["solve"]])
 
     # pi_eps: the controls at t, t + h/2 and t + h are inputs (a is frozen); no P at all.
     h = ca.SX.sym("h")
@@ -160,13 +158,8 @@ def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
     mx = {name: ca.MX.sym(name, *symbol.shape) for name, symbol in names.items()}
     X, T, P, G = mx["x"], mx["t"], mx["p"], mx["gamma"]
     gradient = by_name["gradient"]
-    coefficients = solve(X, T, P, G, gradient(X, T, P))
     by_name["sampling"] = function("sampling", "x t p",
                                    [by_name["F"](X, T, P), gradient(X, T, P)], ca.MX)
-    by_name["coefficients"] = function("coefficients", "x t p gamma", [coefficients], ca.MX)
-    # The classical feedback: a = a(x, t), the dithers on absolute time.
-    by_name["control"] = function("control", "x t p gamma eps", [by_name["control_law"](
-        coefficients, T, T, P, mx["eps"])], ca.MX)
     by_name["step_gradient"] = function("step_gradient", "x t h p gamma", [_rk4(
         X, T, mx["h"], lambda state, time, _: -G * gradient(state, time, P))], ca.MX)
     return Functions(prefix=model.name, by_name={name: by_name[name]

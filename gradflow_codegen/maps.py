@@ -73,7 +73,7 @@ def unicycle_map_model(name: str, disks: list[Disk], workspace_radius: float = 1
                        gamma: float = 0.1, epsilon: float = 0.05, t_final: float = 200,
                        substeps: int = 10, K: int = 5, parameterized: bool = False) -> str:
     """A model file (YAML text) of the unicycle in this map. ``potential`` is ``barrier``
-    (the defaults of DESIGN.md section 1) or ``navigation`` (with K). With
+    (the defaults in docs/method.md, obstacles) or ``navigation`` (with K). With
     ``parameterized``, the disks' centres and radii are parameters (``cx3, cy3, r3``) with
     this map as their defaults: one package then serves every map of as many disks
     (``params=map_parameters(other)``)."""

@@ -1,4 +1,4 @@
-"""Load stage: a model file -> a validated, frozen :class:`Model` (DESIGN.md section 2).
+"""Load stage: a model file -> a validated, frozen :class:`Model` (docs/method.md, the model file).
 
 Every key is checked, unknown keys are refused, and every error names the file, the field
 path and the line. Expressions are parsed by :mod:`.expressions`; nothing in the file is
@@ -18,9 +18,10 @@ from .expressions import RESERVED_NAMES, describe
 from . import schema
 from .obstacles import Obstacles
 from .reader import Reader
+from .runtime.constants import MAX_SUBSTEPS
 from .sugar import check_start, expand_potential_sugar, read_target, values_at_start
 from .version import __version__
-from .yamlsafe import Document, Path, read_document
+from .yamlsafe import Document, FieldPath, read_document
 
 #: Most states and most inputs a model may declare.
 MAX_STATES = 64
@@ -110,13 +111,6 @@ class Model:
     def hash(self) -> str:
         return model_hash(self.normalized)
 
-    @classmethod
-    def from_dict(cls, mapping, name: str = "<dict>") -> "Model":
-        """A model from a mapping shaped like a model file (see :mod:`.python_api`)."""
-        from .python_api import model_from_dict
-
-        return model_from_dict(mapping, name)
-
     def _repr_latex_(self) -> str:
         """The model's formulas, for notebooks: the fields and the potential."""
         fields = ", ".join(f"{name} = {sympy.latex(sympy.Matrix(column))}"
@@ -193,7 +187,7 @@ class _Builder(Reader):
         super().__init__(document)
         self.state_names: set[str] = set()
 
-    def declare(self, name: str, path: Path, meaning: sympy.Expr) -> None:
+    def declare(self, name: str, path: FieldPath, meaning: sympy.Expr) -> None:
         if name in RESERVED_NAMES:
             raise self.fail(path, f"{name!r} is a function or constant of the expression "
                                   "language and cannot be declared")
@@ -333,7 +327,7 @@ class _Builder(Reader):
             if key not in data:
                 raise self.fail(("basis",), f"missing key {key!r} (use [] for none)")
 
-        def control_name(item: object, path: Path) -> str:
+        def control_name(item: object, path: FieldPath) -> str:
             if not isinstance(item, str) or item not in controls:
                 raise self.fail(path, f"expected one of the controls {list(controls)}, got "
                                       f"{describe(item)}")
@@ -371,9 +365,9 @@ class _Builder(Reader):
             kappa = tuple(items)
         return BasisSpec(fields, tuple(brackets), kappa)
 
-    def bracket(self, entry: object, path: Path, controls: tuple[str, ...]):
+    def bracket(self, entry: object, path: FieldPath, controls: tuple[str, ...]):
         """An S2 pair ``[a, b]`` -> (a, b), or an S3 triple ``[i, [a, b]]`` -> (i, (a, b))."""
-        def control_name(item: object, where: Path) -> str:
+        def control_name(item: object, where: FieldPath) -> str:
             if not isinstance(item, str) or item not in controls:
                 raise self.fail(where, f"expected one of the controls {list(controls)}, got "
                                        f"{describe(item)}")
@@ -405,7 +399,7 @@ class _Builder(Reader):
         if outer not in (a, b):
             raise self.fail(path, f"[{outer}, [{a}, {b}]] brackets three different fields: "
                                   "only [f_i, [f_i, f_j]] (the outer field one of the inner "
-                                  "pair) has a known averaging law (DESIGN 1b); [f_i, [f_j, "
+                                  "pair) has a known averaging law (docs/method.md, degree 3); [f_i, [f_j, "
                                   "f_l]] would need dithers of three inputs at once")
         return (outer, (a, b))
 
@@ -440,11 +434,11 @@ class _Builder(Reader):
                 limits += ((control, self.positive(bound, path + (control,))),)
         return gamma, epsilon, feedforward, limits
 
-    def numbers(self, value: object, path: Path, n: int) -> tuple[float, ...]:
+    def numbers(self, value: object, path: FieldPath, n: int) -> tuple[float, ...]:
         items = self.sequence(value, path, n, "numbers (one per state)")
         return tuple(self.constant(item, path + (index,)) for index, item in enumerate(items))
 
-    def state_name(self, value: object, path: Path, states: tuple[str, ...]) -> int:
+    def state_name(self, value: object, path: FieldPath, states: tuple[str, ...]) -> int:
         if not isinstance(value, str) or value not in states:
             raise self.fail(path, f"expected one of the states {list(states)}, got "
                                   f"{describe(value)}")
@@ -503,7 +497,7 @@ class _Builder(Reader):
         if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
             raise self.fail(("simulation", "substeps"), f"expected a whole number >= 1, got "
                                                         f"{describe(substeps)}")
-        if substeps > 100_000:
+        if substeps > MAX_SUBSTEPS:
             raise self.fail(("simulation", "substeps"), f"{substeps} substeps per interval is "
-                                                        "more than the limit of 100000")
+                                                        f"more than the limit of {MAX_SUBSTEPS}")
         return x0, t0, t_final, substeps

@@ -1,4 +1,4 @@
-"""Disk obstacles and the potentials that avoid them (paper section 3.5, DESIGN.md section 1).
+"""Disk obstacles and the potentials that avoid them (paper section 3.5; docs/method.md, obstacles).
 
 Pure domain code. Centres and radii are exact sympy expressions, constant or functions of
 time and the parameters (moving obstacles, the paper's remark in section 3.5). Two kinds of
@@ -10,7 +10,7 @@ obstacle function are used:
   potential ``P = |x - x*|^2 (1 + K / phi)``;
 * the signed distances ``s_0 = r_0 - |p - c_0|`` and ``s_i = |p - c_i| - r_i``: the obstacle
   functions normalized to unit slope, so neither the map's scale nor its number of disks
-  changes their size. They enter the short-range barrier (DESIGN.md section 1)
+  changes their size. They enter the short-range barrier (docs/method.md, obstacles)
   ``P = |x - x*|^2 (1 + w sum_i b(s_i))``, ``b(s) = (1/s - 1/s0)^2`` for ``s < s0`` and 0
   beyond, which is flat nowhere: far from every obstacle it is ``|x - x*|^2``.
 
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy
 
-#: The barrier's defaults (DESIGN.md section 1: 92 of 100 cluttered-map runs reached x*).
+#: The barrier's defaults (measured on cluttered maps: 92 of 100 cluttered-map runs reached x*).
 BARRIER_WEIGHT = 0.05
 BARRIER_RANGE = 0.3
 

@@ -1,4 +1,5 @@
-"""The stages chained: model file -> generated package, and loading that package."""
+"""The stages chained: model file -> generated package, loading that package, and the
+per-user cache that :func:`compile_model` (and ``sweep``) generate into."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ from pathlib import Path
 from types import ModuleType
 
 from .emit import EmitResult, emit_package, reused_package
+from .errors import ModelError
+from .expressions import describe
 from .model import Model, load_model
 
 
@@ -47,3 +50,38 @@ def import_package(path: str | os.PathLike) -> ModuleType:
         del sys.modules[name]
         raise
     return module
+
+
+def cache_folder() -> Path:
+    """The per-user package cache: $GRADFLOW_CACHE, else $XDG_CACHE_HOME/gradflow-codegen,
+    else ~/.cache/gradflow-codegen. A model's package goes to ``<cache>/<hash prefix>/<name>``
+    (:func:`cached_outdir`), so two models of one name never share a folder."""
+    chosen = os.environ.get("GRADFLOW_CACHE")
+    if chosen:
+        return Path(chosen)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "gradflow-codegen"
+
+
+def cached_outdir(model: Model) -> Path:
+    """The cache folder that gets ``<name>/`` for this model (made if missing)."""
+    folder = cache_folder() / model.hash[:16]
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def compile_model(model_or_path, outdir=None) -> ModuleType:
+    """Generate (or reuse) the package of a Model or a model file and import it.
+
+    By default the package goes to the per-user cache (:func:`cached_outdir`), keyed like
+    every package (a changed model, tool or compiler rebuilds it); ``outdir`` chooses the
+    folder that gets ``<name>/``.
+    """
+    if isinstance(model_or_path, Model):
+        chosen = model_or_path
+    elif isinstance(model_or_path, (str, os.PathLike)):
+        chosen = load_model(os.fspath(model_or_path))
+    else:
+        raise ModelError(f"expected a Model or a model file's path, got {describe(model_or_path)}")
+    folder = Path(outdir) if outdir is not None else cached_outdir(chosen)
+    return import_package(generate_model(chosen, folder).path)

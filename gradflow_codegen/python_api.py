@@ -1,4 +1,5 @@
-"""Models from Python: from text, from a mapping, from sympy objects, and compiled in one call.
+"""Models from Python: from text, from a mapping, from sympy objects (``compile_model`` in
+:mod:`.pipeline` generates and imports them in one call).
 
 Every way in ends in the same :func:`~.model.build_model` over a :class:`~.yamlsafe.Document`,
 so the validation, the limits and the messages are those of model files (the "file" of a
@@ -11,9 +12,7 @@ its YAML equivalent would give (so hashing, caching and the generated files are 
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Mapping
-from pathlib import Path
 
 import sympy
 from sympy.printing.str import StrPrinter
@@ -61,7 +60,7 @@ def _plain(value, path: tuple, name: str, count: list) -> object:
     if isinstance(value, float):
         return value
     raise ModelError(f"expected text, a number, a list or a mapping, got {describe(value)} "
-                     "(use gradflow_codegen.model(...) for sympy objects)", file=name,
+                     "(use gradflow_codegen.model_from_sympy(...) for sympy objects)", file=name,
                      field=render_path(path) or None)
 
 
@@ -134,7 +133,7 @@ def _name(item, field: str, name: str) -> str:
                      field=field)
 
 
-def model(name: str, states, fields: Mapping, potential, *, parameters: Mapping | None = None,
+def model_from_sympy(name: str, states, fields: Mapping, potential, *, parameters: Mapping | None = None,
           time=None, description: str = "", basis: Mapping | None = None,
           controller: Mapping | None = None, simulation: Mapping | None = None,
           obstacles: Mapping | None = None, angles=None, target=None,
@@ -197,35 +196,3 @@ def _convert_list(values, field: str, name: str):
     if not isinstance(values, (list, tuple, sympy.MatrixBase)):
         return values
     return [_text(value, f"{field}[{k}]", name) for k, value in enumerate(list(values))]
-
-
-def cache_folder() -> Path:
-    """Where :func:`compile` keeps packages by default: $GRADFLOW_CACHE, else
-    $XDG_CACHE_HOME/gradflow-codegen, else ~/.cache/gradflow-codegen."""
-    chosen = os.environ.get("GRADFLOW_CACHE")
-    if chosen:
-        return Path(chosen)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "gradflow-codegen"
-
-
-def compile(model_or_path, outdir=None):  # noqa: A001 (the name the issue asks for)
-    """Generate (or reuse) the package of a Model or a model file and import it.
-
-    By default the package goes to ``cache_folder() / <hash prefix> / <name>``, keyed like
-    every package (a changed model, tool or compiler rebuilds it); ``outdir`` chooses the
-    folder that gets ``<name>/``.
-    """
-    from .model import load_model
-    from .pipeline import generate_model, import_package
-
-    if isinstance(model_or_path, Model):
-        chosen = model_or_path
-    elif isinstance(model_or_path, (str, os.PathLike)):
-        chosen = load_model(os.fspath(model_or_path))
-    else:
-        raise ModelError(f"expected a Model or a model file's path, got {describe(model_or_path)}")
-    folder = Path(outdir) if outdir is not None else cache_folder() / chosen.hash[:16]
-    if outdir is None:
-        folder.mkdir(parents=True, exist_ok=True)
-    return import_package(generate_model(chosen, folder).path)

@@ -14,7 +14,7 @@ import sympy
 
 from .errors import ExpressionError, ModelError
 from .expressions import describe, parse_expression
-from .yamlsafe import Document, Path
+from .yamlsafe import Document, FieldPath
 
 
 class Reader:
@@ -24,11 +24,11 @@ class Reader:
         self.doc = document
         self.namespace: dict[str, sympy.Expr] = {}
 
-    def fail(self, path: Path, message: str) -> ModelError:
+    def fail(self, path: FieldPath, message: str) -> ModelError:
         """An error (to be raised by the caller) at ``path``."""
         return self.doc.error(path, message)
 
-    def mapping(self, value: object, path: Path, allowed: set[str]) -> dict:
+    def mapping(self, value: object, path: FieldPath, allowed: set[str]) -> dict:
         if not isinstance(value, dict):
             raise self.fail(path, f"expected a mapping, got {describe(value)}")
         unknown = [key for key in value if key not in allowed]
@@ -37,12 +37,12 @@ class Reader:
                                                   f"{', '.join(sorted(allowed))})")
         return value
 
-    def require(self, data: dict, path: Path, keys, hint: str = "") -> None:
+    def require(self, data: dict, path: FieldPath, keys, hint: str = "") -> None:
         for key in keys:
             if key not in data:
                 raise self.fail(path, f"missing key {key!r}{hint}")
 
-    def sequence(self, value: object, path: Path, length: int | None = None,
+    def sequence(self, value: object, path: FieldPath, length: int | None = None,
                  what: str = "items") -> list:
         if not isinstance(value, list):
             raise self.fail(path, f"expected a list of {what}, got {describe(value)}")
@@ -50,7 +50,7 @@ class Reader:
             raise self.fail(path, f"expected {length} {what}, got {len(value)}")
         return value
 
-    def identifier(self, value: object, path: Path, what: str = "name") -> str:
+    def identifier(self, value: object, path: FieldPath, what: str = "name") -> str:
         if not isinstance(value, str):
             raise self.fail(path, f"expected a {what} (an identifier), got {describe(value)}")
         if not value.isidentifier() or not value.isascii():
@@ -62,7 +62,7 @@ class Reader:
             raise self.fail(path, f"{value!r}: names starting with '_' are reserved")
         return value
 
-    def constant(self, value: object, path: Path, what: str = "a number") -> float:
+    def constant(self, value: object, path: FieldPath, what: str = "a number") -> float:
         """A number or a constant expression (``pi/2``), as a finite float."""
         if isinstance(value, bool) or value is None or not isinstance(value, (int, float, str)):
             raise self.fail(path, f"expected {what}, got {describe(value)}")
@@ -75,13 +75,13 @@ class Reader:
             raise self.fail(path, f"expected {what}, got {value!r} = {expr.evalf(6)}")
         return number.real
 
-    def positive(self, value: object, path: Path) -> float:
+    def positive(self, value: object, path: FieldPath) -> float:
         number = self.constant(value, path, "a positive number")
         if number <= 0:
             raise self.fail(path, f"expected a positive number, got {value!r}")
         return number
 
-    def expression(self, value: object, path: Path) -> sympy.Expr:
+    def expression(self, value: object, path: FieldPath) -> sympy.Expr:
         """An expression over the names declared so far."""
         try:
             return parse_expression(value, self.namespace)

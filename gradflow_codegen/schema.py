@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import json
 
+from .runtime.constants import MAX_SUBSTEPS
+
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
 SCHEMA_ID = "https://gradflow-codegen.invalid/model.schema.json"
 
@@ -69,7 +71,7 @@ SECTIONS: dict[str, dict] = {
                                                    "parameters) per state"},
         "plot": _ref("plot"),
     }, required=("name", "states", "vector_fields", "potential"),
-        description="a gradflow-codegen model file (DESIGN.md section 2)"),
+        description="a gradflow-codegen model file (docs/method.md, the model file)"),
     "basis": _mapping({
         "fields": _NAMES,
         "brackets": {"type": "array", "items": _BRACKET},
@@ -87,7 +89,7 @@ SECTIONS: dict[str, dict] = {
         "x0": _NUMBERS,
         "t0": _NUMBER,
         "t_final": _NUMBER,
-        "substeps": {"type": "integer", "minimum": 1, "maximum": 100000},
+        "substeps": {"type": "integer", "minimum": 1, "maximum": MAX_SUBSTEPS},
     }),
     "plot": _mapping({
         "position": {**_NAMES, "minItems": 2, "maxItems": 2},

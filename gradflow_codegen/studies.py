@@ -33,19 +33,18 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UsageError
+from .feasibility import REACH_TOLERANCE
+from .runtime.constants import MODES, STATUS_NAMES
 
 #: Run-time settings a study may sweep besides the model's parameters.
 SETTINGS = ("epsilon", "gamma", "substeps", "t_final")
 #: Most values one ``--set`` may give, and most runs without ``--yes``.
 MAX_VALUES = 10 ** 6
 MAX_RUNS = 10 ** 8
-#: "Reached" for ``time_to_tolerance`` (the feasibility lines' 0.05).
-TOLERANCE = 0.05
 #: Default initial states per chunk; a chunk is also capped by the memory its trajectories
 #: take while their metrics are computed.
 CHUNK_RUNS = 1000
 CHUNK_BYTES = 256 * 2 ** 20
-STATUS_NAMES = {0: "ok", 1: "singular", 2: "nonfinite", 3: "nomem", 4: "badarg"}
 #: How long a scheduler may take to answer ($GRADFLOW_CONNECT_SECONDS overrides).
 CONNECT_SECONDS = 10.0
 
@@ -229,7 +228,6 @@ def plan(model, grid: Mapping[str, Sequence[float]], x0, *, seed: int = 0, mode:
          noise: float = 0.0, plant: Mapping[str, float] | None = None, limits=None,
          chunk: int = CHUNK_RUNS, allow_huge: bool = False) -> Study:
     """Check a study's inputs against the model (UsageError naming the option)."""
-    from .runtime import MODES
 
     if mode not in MODES:
         raise UsageError(f"expected one of {list(MODES)}, got {mode!r}", field="--mode")
@@ -348,7 +346,7 @@ def metrics(package, batch, chunk: Chunk, settings: dict, obstacles) -> dict:
             difference[..., k] = np.angle(np.exp(1j * difference[..., k]))
         distance = np.sqrt(np.einsum("bni,bni->bn", difference, difference))
         out["final_distance"] = distance[np.arange(B), last]
-        close = distance <= TOLERANCE
+        close = distance <= REACH_TOLERANCE
         first = np.argmax(close, axis=1)
         out["time_to_tolerance"] = np.where(close.any(axis=1), times[np.arange(B), first],
                                             np.nan)
@@ -548,7 +546,7 @@ def write_outputs(study: Study, table, outdir: Path) -> list[Path]:
 
 def success(table):
     """Whether each run ended ok within the tolerance of the target."""
-    return (table["status"] == "ok") & (table["final_distance"] <= TOLERANCE)
+    return (table["status"] == "ok") & (table["final_distance"] <= REACH_TOLERANCE)
 
 
 def summary(study: Study, table) -> str:
@@ -564,7 +562,7 @@ def summary(study: Study, table) -> str:
     for status, count in table["status"].value_counts().items():
         lines.append(f"| {status} | {count} |")
     metrics_shown = ["final_distance", "time_to_tolerance", "min_clearance", "control_energy"]
-    lines += ["", f"Per grid point: share of runs within {TOLERANCE} of the target, and medians.",
+    lines += ["", f"Per grid point: share of runs within {REACH_TOLERANCE} of the target, and medians.",
               "", "| " + " | ".join(names + ["reached"] + metrics_shown) + " |",
               "|" + "---|" * (len(names) + 1 + len(metrics_shown))]
     grouped = table.assign(reached=success(table)).groupby(names, sort=True)
@@ -651,14 +649,13 @@ def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
     import tempfile
 
     from .model import Model, load_model
-    from .pipeline import generate_model
-    from .python_api import cache_folder
+    from .pipeline import cached_outdir, generate_model
 
     model = model_or_path if isinstance(model_or_path, Model) else load_model(str(model_or_path))
     x0 = np.array([model.x0]) if x0 is None else x0
     study = plan(model, grid, x0, seed=seed, mode=mode, noise=noise, plant=plant,
                  limits=limits, chunk=chunk)
-    package_path = str(generate_model(model, build or cache_folder()).path)
+    package_path = str(generate_model(model, build or cached_outdir(model)).path)
     runner = engine(scheduler)  # an unreachable scheduler fails before anything is written
     try:
         if outdir is None:

@@ -23,7 +23,7 @@ MAX_VALUES = 100_000
 #: Deepest nesting of lists and mappings.
 MAX_NESTING = 20
 
-Path = tuple[str | int, ...]
+FieldPath = tuple[str | int, ...]
 
 _SCALAR_TAGS = {
     "tag:yaml.org,2002:str", "tag:yaml.org,2002:int", "tag:yaml.org,2002:float",
@@ -38,7 +38,7 @@ HIDDEN_BREAKS = "\x85\u2028\u2029"
 MAX_INTEGER_BITS = 1330
 
 
-def render_path(path: Path) -> str:
+def render_path(path: FieldPath) -> str:
     """``("vector_fields", "f1", 2)`` -> ``vector_fields.f1[2]``."""
     text = ""
     for part in path:
@@ -52,9 +52,9 @@ class Document:
 
     file: str
     data: object
-    lines: dict[Path, int] = dataclass_field(default_factory=dict)
+    lines: dict[FieldPath, int] = dataclass_field(default_factory=dict)
 
-    def line(self, path: Path) -> int | None:
+    def line(self, path: FieldPath) -> int | None:
         """The line of ``path``, or of its nearest ancestor that has one."""
         while path:
             if path in self.lines:
@@ -62,7 +62,7 @@ class Document:
             path = path[:-1]
         return self.lines.get((), None)
 
-    def error(self, path: Path, message: str, kind: type[ModelError] = ModelError) -> ModelError:
+    def error(self, path: FieldPath, message: str, kind: type[ModelError] = ModelError) -> ModelError:
         """An error (to be raised by the caller) located at ``path``."""
         return kind(message, file=self.file, field=render_path(path) or None,
                     line=self.line(path))
@@ -115,11 +115,11 @@ def parse_document(text: str, file: str = "<model>") -> Document:
 class _Walker:
     def __init__(self, file: str) -> None:
         self.file = file
-        self.lines: dict[Path, int] = {}
+        self.lines: dict[FieldPath, int] = {}
         self.count = 0
         self.constructor = yaml.SafeLoader("")
 
-    def value(self, node: yaml.Node, path: Path) -> object:
+    def value(self, node: yaml.Node, path: FieldPath) -> object:
         self.count += 1
         if self.count > MAX_VALUES:
             raise ModelError(f"the document expands to more than {MAX_VALUES} values "
@@ -146,7 +146,7 @@ class _Walker:
                              line=node.start_mark.line + 1) from None
         return self.checked(value, node, path)
 
-    def checked(self, value: object, node: yaml.Node, path: Path) -> object:
+    def checked(self, value: object, node: yaml.Node, path: FieldPath) -> object:
         """Refuse integers too long for Python's int-to-text conversion (hex, base 60) and
         text that no generated file can hold (NUL, lone surrogates, other control bytes)."""
         def fail(message: str) -> ModelError:
@@ -165,7 +165,7 @@ class _Walker:
                            f"U+{ord(bad):04X}, which no generated file can carry")
         return value
 
-    def mapping(self, node: yaml.MappingNode, path: Path) -> dict:
+    def mapping(self, node: yaml.MappingNode, path: FieldPath) -> dict:
         if node.tag != "tag:yaml.org,2002:map":
             raise self.bad_tag(node, path)
         result: dict = {}
@@ -190,7 +190,7 @@ class _Walker:
             result[key] = self.value(value_node, path + (key,))
         return result
 
-    def bad_tag(self, node: yaml.Node, path: Path) -> ModelError:
+    def bad_tag(self, node: yaml.Node, path: FieldPath) -> ModelError:
         return ModelError(f"the YAML tag {node.tag!r} is not allowed (plain YAML only)",
                           file=self.file, field=render_path(path) or None,
                           line=node.start_mark.line + 1)

@@ -4,7 +4,7 @@ description: >
   Parallel parking of the kinematic car (wheelbase L): from the origin, straight wheels, to
   the pose 0.5 L to its left with the same heading. No path of the fields alone moves the car
   sideways; the brackets [drive, steer] (a sideways turn) and [drive, [drive, steer]] (the
-  sideways shift) do: the manoeuvre that shows why brackets matter (DESIGN 1b).
+  sideways shift) do: the manoeuvre that shows why brackets matter (docs/method.md, degree 3).
 states: [x, y, theta, phi]
 parameters: {L: 1.0, xs: 0, ys: 0.5, thetas: 0}
 vector_fields:

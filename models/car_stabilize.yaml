@@ -4,7 +4,7 @@ description: >
   Kinematic car (rear-axle position x, y, heading theta, steering angle phi, wheelbase L):
   drive f1 = (cos theta, sin theta, tan(phi) / L, 0), steer f2 = (0, 0, 0, 1). Stabilized at
   the pose (xs, ys, thetas) with straight wheels along P = |p - p*|^2 + 2 - 2 cos(theta -
-  thetas) + phi^2. The fields span R^4 only with [f1, f2] and [f1, [f1, f2]] (DESIGN 1b).
+  thetas) + phi^2. The fields span R^4 only with [f1, f2] and [f1, [f1, f2]] (docs/method.md, degree 3).
 states: [x, y, theta, phi]
 parameters: {L: 1.0, xs: 0, ys: 0, thetas: 0}
 vector_fields:

@@ -4,7 +4,7 @@ description: >
   Differential-drive robot (the MuJoCo example in examples/diffdrive/): drive from the origin
   to the pose (1, -1, pi/2) along P = |p - p*|^2 + 2 - 2 cos(theta - theta*), periodic in the
   heading so that a measured heading in any branch steers the same way, under the actuator
-  limits |v| <= 0.5 m/s and |omega| <= 3 rad/s (local time scaling, DESIGN 1c).
+  limits |v| <= 0.5 m/s and |omega| <= 3 rad/s (local time scaling, docs/method.md, actuator limits).
 states: [x, y, theta]
 parameters: {xs: 1, ys: -1, thetas: pi/2}
 vector_fields:

@@ -1,7 +1,7 @@
 """Write the two kitty-curve tracking models from the curve's Fourier coefficients.
 
-The "first kitty curve" (../shared/data/kitty_curve.md; whether the paper used exactly this
-curve is not confirmed): xc(s) = sum_k a_k sin(k s) + b_k cos(k s), yc likewise with c, d,
+The widely reproduced "first kitty curve" (its coefficients are below; whether the paper used exactly
+this curve is not confirmed): xc(s) = sum_k a_k sin(k s) + b_k cos(k s), yc likewise with c, d,
 k = 1..30, s in [0, 2 pi]. Both models trace it as x*(t) = 0.01 (xc, yc)(0.1 t) on
 t in [0, 20 pi], the paper's scaling for the non-feasible curve; the feasible model uses the
 same time scaling (the paper's 0.01 t would trace only a tenth of the curve in 20 pi).

@@ -3,8 +3,8 @@ name: unicycle_moving_obstacles
 description: >
   Unicycle from (-3, 0) to (3, 0) while a disk of radius 0.6 crosses the straight path
   (its centre swings along x1 = 0.5, x2 = -2.5 cos(0.6 speed t), speed 1 by default) and a second
-  disk sways beside the target; short-range barrier potential with range 0.5 (DESIGN.md
-  section 1, the paper's remark in section 3.5 on moving obstacles). The potential is
+  disk sways beside the target; short-range barrier potential with range 0.5 (docs/method.md,
+  obstacles; the paper's remark in section 3.5 on moving obstacles). The potential is
   time-varying: the controller steers along the current map's gradient at each sample.
 states: [x1, x2, x3]
 angles: [x3]

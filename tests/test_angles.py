@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 import sympy
 
-from gradflow_codegen import runtime
+from gradflow_codegen.runtime.library import address
 from gradflow_codegen.check import check_text
 from gradflow_codegen.derive import derive
 from gradflow_codegen.errors import ModelError
@@ -35,21 +34,13 @@ def wrapped(heading):
     return math.atan2(math.sin(heading), math.cos(heading))
 
 
-@pytest.mark.parametrize("compiled", [True, False])
-def test_wrapped_headings_give_the_continuous_headings_controls(compiled, angled, generated,
-                                                                monkeypatch):
+def test_wrapped_headings_give_the_continuous_headings_controls(angled, generated):
     package = generated(angled)
     assert package.ANGLES == ["x3"]
     trajectory = package.simulate(t_final=3)
     headings = trajectory.x[:, 2]
     assert headings.max() > math.pi and headings.min() < math.pi, "must cross the target pi"
-    if compiled:
-        make = package.SampledController
-    else:
-        monkeypatch.setenv("GRADFLOW_FORCE_FALLBACK", "1")
-        with pytest.warns(RuntimeWarning):
-            fallback = runtime.Runtime(package._RUNTIME.spec, Path(package.__file__).parent)
-        make = type("Python", (runtime.SampledController,), {"runtime": fallback})
+    make = package.SampledController
     continuous, branch = make(), make()
     jumps = 0
     for t, x in zip(trajectory.t[:-1:3], trajectory.x[:-1:3]):
@@ -107,7 +98,7 @@ def test_the_c_controller_unwraps_angles_itself(angled, generated):
     def controller():
         state = ctypes.create_string_buffer(c["controller_size"]())
         p = package._RUNTIME.params(None)
-        assert c["controller_init"](state, runtime.address(p), package.GAMMA, package.EPSILON,
+        assert c["controller_init"](state, address(p), package.GAMMA, package.EPSILON,
                                     0.0, None) == 0
         return state
 
@@ -118,9 +109,9 @@ def test_the_c_controller_unwraps_angles_itself(angled, generated):
         measured = np.array([x[0], x[1], wrapped(x[2])])
         jumps += measured[2] < 0
         x = np.ascontiguousarray(x)
-        assert c["controller_step"](continuous, runtime.address(x), t,
-                                    runtime.address(u_continuous)) == 0
-        assert c["controller_step"](branch, runtime.address(measured), t,
-                                    runtime.address(u_branch)) == 0
+        assert c["controller_step"](continuous, address(x), t,
+                                    address(u_continuous)) == 0
+        assert c["controller_step"](branch, address(measured), t,
+                                    address(u_branch)) == 0
         assert_close(u_branch, u_continuous, 1e-9, f"u at t = {t}")
     assert jumps > 0

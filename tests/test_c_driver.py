@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from gradflow_codegen.emit import c_sources
-from gradflow_codegen.runtime import address, bind_library
+from gradflow_codegen.runtime.library import address, bind_library
 
 from .conftest import MODELS, ROOT, assert_close
 

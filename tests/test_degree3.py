@@ -1,15 +1,13 @@
-"""Degree 3 (DESIGN 1b): the car and the chained form, their claims, and the basis rules."""
+"""Degree 3 (docs/method.md, degree 3): the car and the chained form, their claims, and the basis rules."""
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 from scipy.integrate import solve_ivp
 
-from gradflow_codegen import runtime
 from gradflow_codegen.basis import default_frequencies, resonance
 from gradflow_codegen.errors import ModelError
 from gradflow_codegen.model import load_model
@@ -44,7 +42,7 @@ def test_one_interval_moves_eps_F_a_up_to_eps_to_the_four_thirds(path, generated
 @pytest.mark.slow
 @pytest.mark.parametrize("path", [CHAINED, CAR], ids=["chained", "car"])
 def test_pi_eps_converges_to_the_gradient_flow(path, generated):
-    """Max error at the sampling instants on [0, 2] as eps halves 0.1 -> 0.0125; DESIGN 1b's
+    """Max error at the sampling instants on [0, 2] as eps halves 0.1 -> 0.0125; the prototype's
     prototype: orders 0.6-0.8 (chained form 0.089, 0.055, 0.035, 0.024)."""
     package = generated(path)
     errors = []
@@ -98,19 +96,20 @@ def test_the_package_keeps_the_nested_basis(generated):
     assert package.brackets([0.1, 0.2, 0.3, 0.4]).shape == (4, 2)
 
 
-def test_fallback_and_controller_run_degree_3_like_the_c_loop(generated, monkeypatch):
+def test_the_c_loop_runs_the_symbolic_degree_3_law_and_the_controller_matches_it(generated):
     package = generated(CAR)
-    monkeypatch.setenv("GRADFLOW_FORCE_FALLBACK", "1")
-    with pytest.warns(RuntimeWarning):
-        fallback = runtime.Runtime(package._RUNTIME.spec, Path(package.__file__).parent)
-    for limits in ({}, {"drive": 5.0, "steer": 5.0}):
-        settings = dict(t_final=0.6, substeps=40, limits=limits)
-        compiled, python = package.simulate(**settings), fallback.simulate(**settings)
-        assert_close(python.x, compiled.x, 1e-12, "states")
-        assert_close(python.u, compiled.u, 1e-12, "controls")
-    controller = package.SampledController(limits=limits)
-    assert compiled.stretch.max() > 1
-    for t, x, u in list(zip(compiled.t, compiled.x, compiled.u))[:-1]:
+    settings = dict(t_final=0.6, substeps=40)
+    run = package.simulate(limits={}, **settings)
+    # the loop's controls are the law derived by sympy (control_law), a frozen at each t_j
+    for j, t_j in enumerate(run.t_samples[:-1]):
+        rows = slice(j * 40, (j + 1) * 40)
+        a = package.coefficients(run.x[j * 40], t_j)
+        law = package.control_law(np.tile(a, (40, 1)), run.t[rows], np.full(40, t_j))
+        assert_close(run.u[rows], law, 1e-11, f"controls of interval {j}")
+    limited = package.simulate(limits={"drive": 5.0, "steer": 5.0}, **settings)
+    controller = package.SampledController(limits={"drive": 5.0, "steer": 5.0})
+    assert limited.stretch.max() > 1
+    for t, x, u in list(zip(limited.t, limited.x, limited.u))[:-1]:
         assert_close(controller(x, t), u, 1e-9, f"controller at t = {t}")
 
 

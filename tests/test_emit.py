@@ -1,12 +1,11 @@
-"""The generated package on disk: reproducible, cached, atomic, standalone, and with a
-fallback when there is no C compiler."""
+"""The generated package on disk: reproducible, cached, atomic, standalone, and usable for
+its model functions when there is no C compiler."""
 
 from __future__ import annotations
 
 import re
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -40,7 +39,7 @@ def test_regeneration_is_byte_identical(tmp_path):
     _, second = generate(str(UNICYCLE), tmp_path / "b")
     files = source_files(first.path)
     assert {"__init__.py", "unicycle_stabilize.c", "unicycle_stabilize.h", "model.json",
-            "model.sha256", "functions/coefficients.casadi"} <= set(files)
+            "model.sha256", "functions/F.casadi", "_runtime/constants.py"} <= set(files)
     assert files == source_files(second.path)
 
 
@@ -66,7 +65,8 @@ def test_package_imports_and_runs_without_gradflow_codegen(tmp_path):
     assert_close(eval(result.stdout), [1, -1, np.pi], 1e-4, "final state")  # our own output
 
 
-def test_without_a_compiler_the_package_falls_back_and_says_so_once(tmp_path):
+def test_without_a_compiler_the_model_functions_work_and_simulation_says_what_to_install(
+        tmp_path):
     env = clean_env()
     env["CC"] = "no-such-compiler"
     result = subprocess.run([PYTHON, "-m", "gradflow_codegen.cli", str(UNICYCLE), "-o",
@@ -75,30 +75,22 @@ def test_without_a_compiler_the_package_falls_back_and_says_so_once(tmp_path):
     assert "no C compiler" in result.stdout
     assert not list((tmp_path / "unicycle_stabilize").glob("lib*.so"))
     check = run_standalone(tmp_path, (
-        "import warnings\n"
-        "with warnings.catch_warnings(record=True) as caught:\n"
-        "    warnings.simplefilter('always')\n"
-        "    import unicycle_stabilize as u\n"
-        "    r = u.simulate(t_final=2.0, keep='samples')\n"
-        "    c = u.simulate(t_final=0.5, mode='classical', keep='final')\n"
-        "    b = u.simulate_batch([[0, 0, 0], [0.1, 0, 0]], t_final=0.5, keep='final')\n"
-        "    ctrl = u.SampledController()\n"
-        "    v = ctrl([0, 0, 0], 0.0)\n"
-        "print(sum('serialized' in str(w.message) for w in caught), u.COMPILED)\n"
-        "print(r.x.tolist()); print(c.x.tolist()); print(b.x.tolist()); print(v.tolist())\n"))
+        "import numpy as np\n"
+        "import unicycle_stabilize as u\n"
+        "x = [1.0, 1.0, 0.5]\n"
+        "print(u.COMPILED, u.vector_fields(x).tolist(), u.potential(x))\n"
+        "for call in (lambda: u.simulate(t_final=1), lambda: u.coefficients(x),\n"
+        "             lambda: u.control(x), u.SampledController,\n"
+        "             lambda: u.simulate_batch(np.zeros((2, 3)), t_final=1)):\n"
+        "    try:\n"
+        "        call()\n"
+        "    except u.NotCompiledError as error:\n"
+        "        print('refused:', 'apt-get install gcc' in str(error))\n"))
     assert check.returncode == 0, check.stderr
     lines = check.stdout.splitlines()
-    assert lines[0] == "1 False"
-    generate(str(UNICYCLE), tmp_path / "compiled")
-    compiled = run_standalone(tmp_path / "compiled", (
-        "import unicycle_stabilize as u\n"
-        "print(u.simulate(t_final=2.0, keep='samples').x.tolist())\n"
-        "print(u.simulate(t_final=0.5, mode='classical', keep='final').x.tolist())\n"
-        "print(u.simulate_batch([[0, 0, 0], [0.1, 0, 0]], t_final=0.5, keep='final').x.tolist())\n"
-        "print(u.SampledController()([0, 0, 0], 0.0).tolist())\n"))
-    assert compiled.returncode == 0, compiled.stderr
-    for fallback, fast in zip(lines[1:], compiled.stdout.splitlines()):
-        assert_close(eval(fallback), eval(fast), 1e-12, "fallback against compiled")
+    assert lines[0].startswith("False ")
+    assert "[0.8775825618903728, 0.0]" in lines[0]  # cos(0.5): the fields are evaluated
+    assert lines[1:] == ["refused: True"] * 5
 
 
 def variant_model(tmp_path: Path, target: float) -> Path:
@@ -249,6 +241,14 @@ def test_the_cache_key_covers_the_generator_flags_and_compiler(tmp_path, monkeyp
     with open(source / "templates" / "loop.c.j2", "a") as handle:
         handle.write("\n/* a change to the loop */\n")
     assert generate_in_process(outdir, source=source) == "generated"
+    # ... and its runtime, but not the command line or the figures, which shape no file.
+    with open(source / "gradflow_codegen" / "runtime" / "constants.py", "a") as handle:
+        handle.write("\n# a change to the runtime\n")
+    assert generate_in_process(outdir, source=source) == "generated"
+    for module in ("cli.py", "plot.py", "studies.py"):
+        with open(source / "gradflow_codegen" / module, "a") as handle:
+            handle.write("\n# a change that shapes no generated file\n")
+    assert generate_in_process(outdir, source=source) == "reused"
     # The compiler: another program ($CC), even one that only wraps the same gcc.
     wrapper = tmp_path / "wrapped-cc"
     wrapper.write_text(f"#!/bin/sh\nexec {shutil.which('gcc') or shutil.which('cc')} \"$@\"\n")
@@ -269,11 +269,11 @@ def test_the_cache_key_covers_the_generator_flags_and_compiler(tmp_path, monkeyp
 
 def test_a_package_missing_its_runtime_is_rebuilt(tmp_path):
     _, first = generate(str(UNICYCLE), tmp_path)
-    runtime = (ROOT / "gradflow_codegen" / "runtime.py").read_bytes()
-    assert (first.path / "_runtime.py").read_bytes() == runtime  # copied verbatim
-    (first.path / "_runtime.py").unlink()
+    for source in (ROOT / "gradflow_codegen" / "runtime").glob("*.py"):  # copied verbatim
+        assert (first.path / "_runtime" / source.name).read_bytes() == source.read_bytes()
+    (first.path / "_runtime" / "core.py").unlink()
     _, second = generate(str(UNICYCLE), tmp_path)
-    assert not second.cached and (second.path / "_runtime.py").exists()
+    assert not second.cached and (second.path / "_runtime" / "core.py").exists()
 
 
 def test_a_torn_import_is_an_import_error_not_a_mixed_package(tmp_path):

@@ -107,7 +107,7 @@ def test_kitty_tracking_feasible_beats_infeasible(generated):
 
 @pytest.mark.parametrize("epsilon", [0.25, 0.1])
 def test_artificial_potential_reaches_the_target_through_obstacles(generated, epsilon):
-    """DESIGN.md: with K = 0.1 the target is reached, but the path crosses obstacles (a
+    """docs/method.md, obstacles: with K = 0.1 the target is reached, but the path crosses obstacles (a
     sampling step jumps over the 1/phi barrier), which only a dense collision check sees."""
     path = ROOT / "tests" / "models" / "unicycle_obstacles_artificial.yaml"
     package, obstacles = generated(path), load_model(str(path)).obstacles
@@ -129,7 +129,7 @@ def test_navigation_with_small_K_stalls_in_a_local_minimum(generated, tmp_path, 
 
 @pytest.mark.parametrize("K", [6, 8, 10])
 def test_navigation_with_large_K_is_too_flat_to_get_anywhere(generated, tmp_path, K):
-    """DESIGN.md: K = 6, 8, 10 give a potential so flat that the robot barely moves."""
+    """docs/method.md, obstacles: K = 6, 8, 10 give a potential so flat that the robot barely moves."""
     text = (MODELS / "unicycle_obstacles.yaml").read_text()
     path = tmp_path / "unicycle_obstacles.yaml"
     path.write_text(text.replace("K: 5", f"K: {K}"))

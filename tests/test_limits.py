@@ -1,4 +1,4 @@
-"""Actuator limits by local time scaling (DESIGN 1c): exact bounds, the same sampled path,
+"""Actuator limits by local time scaling (docs/method.md, actuator limits): exact bounds, the same sampled path,
 faster than one global slow-down, and the sampling-instant bookkeeping of the controller."""
 
 from __future__ import annotations
@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gradflow_codegen import runtime
 from gradflow_codegen.errors import ModelError
 from gradflow_codegen.model import load_model
 
@@ -137,7 +136,7 @@ def test_continuous_modes_run_the_dither_clock_slower(mode, generated):
     assert np.linalg.norm(limited.x[-1] - [1, -1, np.pi]) < 0.05
 
 
-def test_the_controller_honours_limits_like_the_loop(generated, monkeypatch):
+def test_the_controller_honours_limits_like_the_loop(generated):
     package = generated(UNICYCLE)
     limits = {"f1": 1.0, "f2": 3.0}
     trajectory = package.simulate(t_final=5, limits=limits)
@@ -149,38 +148,18 @@ def test_the_controller_honours_limits_like_the_loop(generated, monkeypatch):
     assert_close(controller.next_sample, trajectory.t_samples[-1], 1e-12)
     assert_close(controller.a, package.coefficients(trajectory.x[-51], trajectory.t_samples[-2]),
                  1e-12, "a")
-    monkeypatch.setenv("GRADFLOW_FORCE_FALLBACK", "1")
-    with pytest.warns(RuntimeWarning, match="serialized"):
-        fallback = runtime.Runtime(package._RUNTIME.spec, Path(package.__file__).parent)
-
-    class Python(runtime.SampledController):
-        runtime = fallback
-
-    python = Python(limits=limits)
-    for t, x, u in list(zip(trajectory.t, trajectory.x, trajectory.u))[:-1][:600]:
-        assert_close(python(x, t), u, 1e-9, f"Python controller at t = {t}")
 
 
-def test_a_controller_ticking_at_k_dt_samples_on_time(generated, monkeypatch):
+def test_a_controller_ticking_at_k_dt_samples_on_time(generated):
     package = generated(UNICYCLE)
-    compiled = package.SampledController()
-    monkeypatch.setenv("GRADFLOW_FORCE_FALLBACK", "1")
-    with pytest.warns(RuntimeWarning):
-        fallback = runtime.Runtime(package._RUNTIME.spec, Path(package.__file__).parent)
-
-    class Python(runtime.SampledController):
-        runtime = fallback
-
-    python = Python()
+    controller = package.SampledController()
     resampled_at, previous = [], None
     for k in range(3000):  # 2 ms ticks; 12 of the 60 instants k * 0.002 are an ulp short
         t = k * 0.002
-        x = [0.1 + 1e-3 * k, 0.2, 0.3]  # a late sample would freeze another state
-        # the C controller decides for itself: a tick late would shift its dither phase
-        assert_close(compiled(x, t), python(x, t), 1e-12, f"u at tick {k}")
-        if python.t_sample != previous:
+        controller([0.1 + 1e-3 * k, 0.2, 0.3], t)  # a late sample would freeze another state
+        if controller.t_sample != previous:
             resampled_at.append(k)
-            previous = python.t_sample
+            previous = controller.t_sample
     assert resampled_at == list(range(0, 3000, 50))
     assert sum(k * 0.002 < (k // 50) * 0.1 for k in range(0, 3000, 50)) > 0, \
         "the test must include ticks that fall an ulp short"

@@ -1,4 +1,4 @@
-"""Models from Python: text, mappings and sympy objects, compile(), and the notebook helpers."""
+"""Models from Python: text, mappings and sympy objects, compile_model(), and the notebook helpers."""
 
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ def unicycle(**overrides):
                     controller={"gamma": 1.0, "epsilon": 0.1},
                     simulation={"x0": [0, 0, 0], "t0": 0, "t_final": 6, "substeps": 50})
     settings.update(overrides)
-    return g.model("unicycle_py", **settings)
+    return g.model_from_sympy("unicycle_py", **settings)
 
 
 EQUIVALENT_YAML = """\
@@ -52,16 +52,16 @@ def test_a_model_from_sympy_generates_the_yaml_equivalents_files_byte_for_byte()
     assert files[0].keys() == files[1].keys()
     for name in files[0]:
         assert files[0][name] == files[1][name], name
-    assert g.Model.from_dict(yaml.safe_load(EQUIVALENT_YAML)).hash == from_yaml.hash
+    assert g.model_from_dict(yaml.safe_load(EQUIVALENT_YAML)).hash == from_yaml.hash
 
 
 def test_compile_imports_the_package_from_the_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("GRADFLOW_CACHE", str(tmp_path / "cache"))
-    package = g.compile(unicycle())
+    package = g.compile_model(unicycle())
     assert Path(package.__file__).parent.parent.parent == tmp_path / "cache"
     trajectory = package.simulate()
     assert np.linalg.norm(trajectory.x[-1] - [1, -1, math.pi]) < 1e-4
-    again = g.compile(ROOT / "models" / "unicycle_stabilize.yaml", outdir=tmp_path / "out")
+    again = g.compile_model(ROOT / "models" / "unicycle_stabilize.yaml", outdir=tmp_path / "out")
     assert (tmp_path / "out" / "unicycle_stabilize" / "__init__.py").exists()
     assert again.NAME == "unicycle_stabilize"
 
@@ -79,8 +79,8 @@ def test_compile_imports_the_package_from_the_cache(tmp_path, monkeypatch):
      "vector_fields.f1", "3 x 1 Matrix"),
     (lambda: unicycle(potential=sp.Matrix([x1])), "potential", "Matrix"),
     (lambda: unicycle(potential=object()), "potential", "sympy expression"),
-    (lambda: g.Model.from_dict({"name": "a", 3: "b"}), None, "keys must be strings"),
-    (lambda: g.Model.from_dict({**yaml.safe_load(EQUIVALENT_YAML), "potential": object()}),
+    (lambda: g.model_from_dict({"name": "a", 3: "b"}), None, "keys must be strings"),
+    (lambda: g.model_from_dict({**yaml.safe_load(EQUIVALENT_YAML), "potential": object()}),
      "potential", "expected text, a number"),
     (lambda: g.load_model_text("name: [unclosed\n", "mine"), None, "not valid YAML"),
     (lambda: g.load_model_text(EQUIVALENT_YAML.replace("cos(x3)", "__import__('os')"), "mine"),

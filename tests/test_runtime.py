@@ -1,14 +1,20 @@
-"""The package runtime (gradflow_codegen/runtime.py, each package's ``_runtime.py``): the
-one singularity test, and the Python loop that runs without a compiler against the C loop."""
+"""The package runtime (gradflow_codegen/runtime/, each package's ``_runtime/``): the one
+table of shared numbers that the compiled library reports back, the one singularity test,
+a package without a compiled library, and a compiler that rejects the generated code."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from gradflow_codegen import runtime
+from gradflow_codegen.runtime import constants
+from gradflow_codegen.runtime.library import library_constants
 
 from .conftest import ROOT, assert_close
 
@@ -16,88 +22,48 @@ TESTS = ROOT / "tests" / "models"
 MODELS = ROOT / "models"
 
 
-def fallback_of(package, monkeypatch) -> runtime.Runtime:
-    """The same package's runtime over CasADi's serialized functions (no compiled library)."""
-    monkeypatch.setenv("GRADFLOW_FORCE_FALLBACK", "1")
-    with pytest.warns(RuntimeWarning, match="serialized"):
-        fallback = runtime.Runtime(package._RUNTIME.spec, Path(package.__file__).parent)
-    assert not fallback.compiled and package.COMPILED
-    return fallback
-
-
-@pytest.mark.parametrize("model, x0, mode, t_final", [
-    ("singular_at_t1", None, "pi", None),
-    ("singular_at_t1", None, "classical", None),
-    ("overflow", [8.0, 0, 0], "pi", None),
-    ("blow_up", None, "gradient", None),
-    ("blow_up", None, "classical", 3.0),
-])
-def test_the_fallback_fails_with_the_compiled_loops_error_at_the_same_time(
-        model, x0, mode, t_final, generated, monkeypatch):
-    package = generated(TESTS / f"{model}.yaml")
-    fallback = fallback_of(package, monkeypatch)
-    with pytest.raises(package.SimulationError) as compiled:
-        package.simulate(x0, mode=mode, t_final=t_final, keep="final")
-    with pytest.raises(runtime.SimulationError) as python:
-        fallback.simulate(x0, mode=mode, t_final=t_final, keep="final")
-    assert str(python.value) == str(compiled.value)
-    assert python.value.time == compiled.value.time
-    assert_close(python.value.state, compiled.value.state, 1e-12, "state at the fault")
-
-
-LOOPS = [(model, mode, False) for model in ("unicycle_stabilize", "nonholonomic_integrator_3",
-                                            "unicycle_track_kitty_feasible")
-         for mode in ("pi", "classical", "gradient")]
-# under limits: every mode on the unicycle, and the feedforward's bound on the kitty model
-LOOPS += [("unicycle_stabilize", mode, True) for mode in ("pi", "classical", "gradient")]
-LOOPS += [("unicycle_track_kitty_feasible", "pi", True)]
-
-
-@pytest.mark.parametrize("model, mode, limited", LOOPS,
-                         ids=[f"{'limited' if lim else 'unlimited'}-{mode}-{model}"
-                              for model, mode, lim in LOOPS])
-def test_the_fallback_runs_the_compiled_loops_steps(model, mode, limited, generated,
-                                                    monkeypatch):
+@pytest.mark.parametrize("model", ["unicycle_stabilize", "chained_form_4"])
+def test_the_compiled_library_reports_the_runtimes_numbers(model, generated):
     package = generated(MODELS / f"{model}.yaml")
-    fallback = fallback_of(package, monkeypatch)
-    # the Python Dormand-Prince sub-steps of classical runs are slow: fewer intervals there
-    intervals = 2 if mode == "classical" else 12
-    settings = dict(t0=0.3, t_final=0.3 + intervals * 0.1, epsilon=0.1, gamma=0.7, substeps=24)
-    if limited:  # a third of the unlimited peaks: the limits bind
-        peaks = np.max(np.abs(package.simulate(mode="pi", limits={}, **settings).u), axis=0)
-        settings["limits"] = dict(zip(package.CONTROLS, peaks / 3))
-    compiled = package.simulate(mode=mode, **settings)
-    python = fallback.simulate(mode=mode, **settings)
-    # the error-controlled sub-steps of the continuous modes may choose differently where
-    # rounding puts an error estimate at its threshold: they agree to their tolerance there
-    tolerance = 1e-12 if mode == "pi" or not (limited or mode == "classical") else 1e-9
-    assert (compiled.stretch.max() > 1.5) == limited
-    assert_close(python.t, compiled.t, 1e-13, "times")
-    assert_close(python.x, compiled.x, tolerance, "states")
-    assert_close(python.u, compiled.u, tolerance, "controls")
-    assert_close(python.stretch, compiled.stretch, tolerance, "stretch")
-    X0 = np.asarray(package.SIMULATION["x0"]) + np.array([[0.0], [0.2]])
-    batch = fallback.simulate_batch(X0, mode=mode, keep="samples", controls=False, **settings)
-    assert batch.u is None
-    assert_close(batch.x, package.simulate_batch(X0, mode=mode, keep="samples", **settings).x,
-                 tolerance, "batch states")
+    reported = library_constants(package._RUNTIME.c)
+    expected = constants.c_table()
+    assert len(reported) == len(expected)
+    names = [name for name, _ in constants.C_CONSTANTS] + ["tableau"] * (
+        len(expected) - len(constants.C_CONSTANTS))
+    differing = [(name, got, want) for name, got, want in zip(names, reported, expected)
+                 if got != want]
+    assert not differing, differing
+    # the table is what Python runs with too
+    assert reported[0] == runtime.constants.SINGULAR_TOL == 1e-12
 
 
-def test_the_fallback_controller_and_coefficients_agree(generated, monkeypatch, rng):
-    package = generated(MODELS / "nonholonomic_integrator_3.yaml")
-    fallback = fallback_of(package, monkeypatch)
-    for _ in range(10):
-        x, t = rng.standard_normal(6), float(rng.uniform(0, 5))
-        assert_close(fallback.coefficients(x, t), package.coefficients(x, t), 1e-12, "a")
-    compiled_controller, python_controller = package.SampledController(), None
+def test_the_headers_define_the_status_codes_from_the_table(generated):
+    package = generated(MODELS / "unicycle_stabilize.yaml")
+    header = (Path(package.__file__).parent / "unicycle_stabilize_controller.h").read_text()
+    for code, (name, _, _) in enumerate(constants.STATUS_CODES):
+        assert f"#define UNICYCLE_STABILIZE_{name} {code}" in header
+    assert runtime.STATUS[constants.SINGULAR] == "F is singular or ill-conditioned"
 
-    class Controller(runtime.SampledController):
-        runtime = fallback
 
-    python_controller = Controller()
-    for t in np.arange(0, 1, 0.013):
-        x = rng.standard_normal(6)
-        assert_close(python_controller(x, t), compiled_controller(x, t), 1e-9, "u")
+def _generate_with(compiler: str, outdir: Path):
+    """gradflow-gen in a fresh interpreter with CC set: the completed process."""
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
+    env["CC"] = compiler
+    return subprocess.run([sys.executable, "-m", "gradflow_codegen.cli",
+                           str(MODELS / "unicycle_stabilize.yaml"), "-o", str(outdir)],
+                          capture_output=True, text=True, env=env, timeout=300)
+
+
+def test_a_compiler_that_rejects_the_generated_code_is_an_error_not_a_slow_package(tmp_path):
+    compiler = tmp_path / "failing-cc"
+    compiler.write_text("#!/bin/sh\necho 'unicycle_stabilize.c:1:1: error: boom' >&2\nexit 1\n")
+    compiler.chmod(0o755)
+    outdir = tmp_path / "out"
+    result = _generate_with(str(compiler), outdir)
+    assert result.returncode == 1, result.stderr
+    assert "rejected the generated code" in result.stderr and "boom" in result.stderr
+    assert "unicycle_stabilize.yaml" in result.stderr
+    assert not (outdir / "unicycle_stabilize").exists()
 
 
 def test_solve_checked_is_the_c_loops_singularity_test():
@@ -105,7 +71,7 @@ def test_solve_checked_is_the_c_loops_singularity_test():
     assert_close(runtime.solve_checked(F, [1.0, 1.0]), np.linalg.solve(F, [1.0, 1.0]), 1e-14)
     # A pivot at the tolerance of the largest entry is singular; just above it is not.
     scale = 1e3
-    almost = np.array([[scale, 0.0], [0.0, scale * runtime.SINGULAR_TOL]])
+    almost = np.array([[scale, 0.0], [0.0, scale * constants.SINGULAR_TOL]])
     assert runtime.is_singular(almost)
     almost[1, 1] *= 1.01
     assert not runtime.is_singular(almost)

@@ -36,7 +36,7 @@ static unicycle_stabilize_controller controller;  /* all state: no heap, no thre
 
 int control_main(unsigned long steps) {
   const real parameters[3] = {1.0f, -1.0f, 3.14159265f};  /* the target pose xs1, xs2, xs3 */
-  const real limits[2] = {1.0f, 3.0f};  /* |v| <= 1 m/s, |omega| <= 3 rad/s (DESIGN 1c) */
+  const real limits[2] = {1.0f, 3.0f};  /* |v| <= 1 m/s, |omega| <= 3 rad/s (docs/method.md, actuator limits) */
   unsigned long k;
   if (unicycle_stabilize_controller_init(&controller, parameters, 1.0f, 0.1f, 0.0, limits))
     return 1;

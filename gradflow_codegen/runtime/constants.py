@@ -1,0 +1,106 @@
+"""The numbers that the generated C and the Python runtime share: one table.
+
+Every number that both sides need is defined here once. The C headers are rendered from
+:data:`C_CONSTANTS` (the code generator writes one ``#define`` per entry) and the compiled
+library reports the values it was built with (``<name>_constants``), which the suite
+compares with this table. The runtime reads them from here; nothing is typed twice.
+"""
+
+from __future__ import annotations
+
+#: F counts as singular when a pivot of its LU factorisation (partial pivoting) is at most
+#: this fraction of its largest entry (an estimate of 1 / condition number). The basis
+#: choice, ``check``, the C loop and the C controller use this one number.
+SINGULAR_TOL = 1e-12
+#: How far before a sampling instant a call still samples, in units of eps: a controller
+#: ticking at k * dt must not fall a tick late because k * dt is one ulp short. The loop
+#: ends a limited run at the first sampling instant within the same margin of its end.
+SAMPLE_TOLERANCE = 1e-9
+#: The points (equally spaced over one interval, ends included) at which the controller
+#: bounds a feedforward when it chooses the interval's stretch under limits.
+FEEDFORWARD_POINTS = 33
+#: The most threads one batch starts (the C loop's fixed table of workers).
+MAX_THREADS = 256
+#: The longest run in RK4 steps, and the most substeps per interval (the dither table
+#: holds 2 substeps + 1 rows).
+MAX_STEPS = 500_000_000
+MAX_SUBSTEPS = 1_000_000
+#: The most bytes of output (t, x, u of every kept row, every batch member) one call makes.
+MAX_OUTPUT_BYTES = 4 * 2 ** 30
+#: The smallest epsilon the controllers accept: below it the dithers' amplitudes
+#: (eps^-1/2, eps^-2/3) and phases (t / eps) leave the range where a double keeps them
+#: meaningful, and the controls come out NaN.
+MIN_EPSILON = 1e-9
+
+#: The classical solution's error control: Dormand-Prince 5(4) sub-steps within each grid
+#: step, accepted when the error estimate is at most ATOL + RTOL |y| (every component), or
+#: when a sub-step is down to SMALLEST_SUBSTEP of the grid step. The next sub-step is the
+#: last one times STEP_SAFETY error^(-1/5), clamped to [STEP_SHRINK, STEP_GROWTH].
+CLASSICAL_RTOL = 1e-11
+CLASSICAL_ATOL = 1e-13
+SMALLEST_SUBSTEP = 1e-9
+STEP_SAFETY = 0.9
+STEP_SHRINK = 0.2
+STEP_GROWTH = 5.0
+#: The Dormand-Prince 5(4) tableau: nodes, stage weights (row i: stage i + 1), the 5th-order
+#: weights and the error weights (5th minus 4th order).
+DP_C = (0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0)
+DP_A = ((0.2,),
+        (3.0 / 40.0, 9.0 / 40.0),
+        (44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0),
+        (19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0),
+        (9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0))
+DP_B = (35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0)
+DP_E = (71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0,
+        22.0 / 525.0, -1.0 / 40.0)
+
+#: The status codes of the C functions, in code order: (C name, short name, message).
+STATUS_CODES = (
+    ("OK", "ok", "ok"),
+    ("SINGULAR", "singular", "F is singular or ill-conditioned"),
+    ("NONFINITE", "nonfinite", "a value became NaN or Inf"),
+    ("NOMEM", "nomem", "out of memory"),
+    ("BADARG", "badarg", "bad argument"),
+)
+OK, SINGULAR, NONFINITE, NOMEM, BADARG = range(len(STATUS_CODES))
+#: code -> what went wrong, for messages.
+STATUS = {code: message for code, (_, _, message) in enumerate(STATUS_CODES)}
+#: code -> one word, for tables (a study's ``status`` column).
+STATUS_NAMES = {code: short for code, (_, short, _) in enumerate(STATUS_CODES)}
+
+#: The kinds of run, in the C loop's mode order.
+MODES = ("pi", "classical", "gradient")
+#: What ``keep=`` accepts, in the C loop's store order: every RK4 step, the sampling
+#: instants t_j only, or the final state.
+KEEP = ("all", "samples", "final")
+
+
+def _c_constants() -> tuple[tuple[str, float], ...]:
+    scalars = [
+        ("GRADFLOW_SINGULAR_TOL", SINGULAR_TOL),
+        ("GRADFLOW_SAMPLE_TOLERANCE", SAMPLE_TOLERANCE),
+        ("GRADFLOW_FEEDFORWARD_POINTS", FEEDFORWARD_POINTS),
+        ("GRADFLOW_MAX_THREADS", MAX_THREADS),
+        ("GRADFLOW_CLASSICAL_RTOL", CLASSICAL_RTOL),
+        ("GRADFLOW_CLASSICAL_ATOL", CLASSICAL_ATOL),
+        ("GRADFLOW_SMALLEST_SUBSTEP", SMALLEST_SUBSTEP),
+        ("GRADFLOW_STEP_SAFETY", STEP_SAFETY),
+        ("GRADFLOW_STEP_SHRINK", STEP_SHRINK),
+        ("GRADFLOW_STEP_GROWTH", STEP_GROWTH),
+    ]
+    scalars += [(f"GRADFLOW_STATUS_{name}", code)
+                for code, (name, _, _) in enumerate(STATUS_CODES)]
+    scalars += [(f"GRADFLOW_MODE_{mode.upper()}", code) for code, mode in enumerate(MODES)]
+    scalars += [(f"GRADFLOW_STORE_{keep.upper()}", code) for code, keep in enumerate(KEEP)]
+    return tuple(scalars)
+
+
+#: The scalars the C headers define, in the order ``<name>_constants`` reports them
+#: (followed by the tableau: DP_C, DP_A row by row, DP_B, DP_E; see :func:`c_table`).
+C_CONSTANTS = _c_constants()
+
+
+def c_table() -> tuple[float, ...]:
+    """Every shared number in the order the compiled library reports them."""
+    tableau = [*DP_C, *(value for row in DP_A for value in row), *DP_B, *DP_E]
+    return tuple(float(value) for _, value in C_CONSTANTS) + tuple(tableau)

@@ -1,0 +1,100 @@
+"""The sampled pi_eps feedback for a robot's own loop: the generated C controller
+(``<name>_controller_step``), the same code that firmware links, called through ctypes."""
+
+from __future__ import annotations
+
+import ctypes
+import math
+
+import numpy as np
+
+from .arguments import finite
+from .constants import SAMPLE_TOLERANCE, STATUS
+from .core import Runtime
+from .errors import ArgumentError
+from .library import address
+
+
+class SampledController:
+    """``ctrl(x, t) -> u`` for a robot's own loop (the pi_eps feedback).
+
+    a is recomputed at each sampling instant t_j, from the state given at the first call at
+    or after t_j (within 1e-9 eps; evaluated at that call's time); between sampling instants
+    the control is u^eps(a, t) with a frozen and the dithers' phase running from t_j. Without
+    limits t_j = t0 + j eps; under ``limits`` (default :data:`LIMITS`) interval j lasts c_j eps
+    and every control is divided by c_j. Time must not go backwards: call ``reset()`` to start
+    over. ``a``, ``t_sample``, ``next_sample`` and ``stretch`` describe the current interval.
+    Angles (:data:`ANGLES`) may be measured in any branch (atan2's (-pi, pi]): each call
+    unwraps them against the previous call. Every call runs the generated C controller, the
+    one that firmware links (``<name>_controller_step``).
+    """
+
+    #: Set by the generated package's subclass.
+    runtime: Runtime
+
+    def __init__(self, params: dict | None = None, gamma: float | None = None,
+                 epsilon: float | None = None, t0: float = 0.0, limits: dict | None = None):
+        rt = self.runtime
+        library = rt.c
+        self.params = dict(params or {})
+        self.gamma = rt.gamma(gamma)
+        self.epsilon = rt.epsilon(epsilon)
+        self.t0 = finite(t0, "t0")
+        self._p = rt.params(params)
+        self.limits = rt.limits(limits)
+        self._state = ctypes.create_string_buffer(library["controller_size"]())
+        status = library["controller_init"](self._state, address(self._p), self.gamma,
+                                            self.epsilon, self.t0, address(self.limits))
+        if status:
+            raise ArgumentError(f"the controller refused its settings: {STATUS[status]}")
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the frozen coefficients: the next call samples again."""
+        self.runtime.c["controller_reset"](self._state)
+        self._t_last = -math.inf
+
+    def _interval(self) -> tuple | None:
+        """(t_sample, next sample, stretch, a) of the current interval, None before the first
+        sample: the C controller's own."""
+        out = np.empty(3 + self.runtime.n)
+        if not self.runtime.c["controller_interval"](self._state, address(out)):
+            return None
+        return float(out[0]), float(out[1]), float(out[2]), out[3:]
+
+    @property
+    def a(self) -> np.ndarray | None:
+        """The coefficients frozen at the current sampling instant (None before the first call)."""
+        interval = self._interval()
+        return None if interval is None else interval[3]
+
+    @property
+    def t_sample(self) -> float:
+        """The current interval's sampling instant t_j (NaN before the first call)."""
+        interval = self._interval()
+        return math.nan if interval is None else interval[0]
+
+    @property
+    def next_sample(self) -> float:
+        """When the next sampling instant is due (NaN before the first call)."""
+        interval = self._interval()
+        return math.nan if interval is None else interval[1]
+
+    @property
+    def stretch(self) -> float:
+        """The current interval's stretch c_j (1 without limits; NaN before the first call)."""
+        interval = self._interval()
+        return math.nan if interval is None else interval[2]
+
+    def __call__(self, x, t: float) -> np.ndarray:
+        rt = self.runtime
+        x, t = rt.state(x), finite(t, "t")
+        if t < self.t0 - SAMPLE_TOLERANCE * self.epsilon or t < self._t_last:
+            raise ArgumentError(f"t = {t:g} is before t0 = {self.t0:g} or before the previous "
+                                f"call (t = {self._t_last:g}); call reset() to start over")
+        self._t_last = t
+        u = np.empty(rt.m)
+        status = rt.c["controller_step"](self._state, address(x), t, address(u))
+        if status:
+            raise rt.fault(status, t, x)
+        return u

@@ -1,0 +1,34 @@
+"""The errors a generated package raises."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class SimulationError(RuntimeError):
+    """The closed loop failed: F singular or ill-conditioned, or a state not finite.
+
+    ``time`` is when it happened, ``state`` the last good state there, ``members`` the
+    batch members that failed (``None`` for a single run).
+    """
+
+    def __init__(self, message: str, time: float | None = None, state=None, members=None):
+        super().__init__(message)
+        self.time = time
+        self.state = None if state is None else np.asarray(state)
+        self.members = members
+
+
+
+
+class ArgumentError(ValueError):
+    """A bad argument to a package function (a ValueError: raised before anything runs)."""
+
+
+
+class NotCompiledError(RuntimeError):
+    """The package has no compiled library, which simulation and the controller need.
+
+    Its model functions (``vector_fields``, ``F``, ``potential``, ...) work without one,
+    through CasADi's serialized functions.
+    """

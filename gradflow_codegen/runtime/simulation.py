@@ -1,0 +1,238 @@
+"""The closed-loop simulations of a package: settings checked here, every step run by the
+compiled library (``<name>_simulate`` and ``<name>_simulate_batch``).
+
+pi_eps-solutions and the unlimited gradient flow take fixed RK4 steps h = eps / substeps;
+classical solutions (and the gradient flow under limits) cross each grid step with
+error-controlled Dormand-Prince 5(4) sub-steps, since sqrt|a| has a kink of unbounded slope
+where a bracket coefficient changes sign.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .arguments import finite, whole
+from .constants import KEEP, MAX_OUTPUT_BYTES, MAX_STEPS, MAX_SUBSTEPS, MAX_THREADS, MODES, OK
+from .errors import ArgumentError, SimulationError
+from .library import address
+from .trajectory import Trajectory, TrajectoryBatch
+
+if TYPE_CHECKING:
+    from .core import Runtime
+
+#: The finest dither the default step must resolve: substeps >= this times its frequency.
+_STEPS_PER_DITHER = 8
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run's settings, checked (the C loop's run_t)."""
+
+    t0: float
+    intervals: int
+    substeps: int
+    epsilon: float
+    gamma: float
+    p: np.ndarray        # the parameter vector, in model order
+    mode: str
+    keep: str
+    limits: np.ndarray   # one bound per control (inf for none)
+
+    @property
+    def limited(self) -> bool:
+        return bool(np.any(np.isfinite(self.limits)))
+
+    def rows(self, intervals: int | None = None) -> int:
+        """Rows of output for ``intervals`` intervals (default: the unlimited run's)."""
+        j = self.intervals if intervals is None else intervals
+        return {"all": j * self.substeps + 1, "samples": j + 1, "final": 1}[self.keep]
+
+
+def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=None,
+             substeps=None, mode="pi", keep="all", params=None, limits=None) -> Run:
+    """A run's settings, checked (defaults from the model's ``simulation``)."""
+    simulation = runtime.spec.simulation
+    if mode not in MODES:
+        raise ArgumentError(f"mode must be one of {MODES}, got {mode!r}")
+    if keep not in KEEP:
+        raise ArgumentError(f"keep must be one of {KEEP}, got {keep!r}")
+    t0 = finite(simulation["t0"] if t0 is None else t0, "t0")
+    t_final = finite(simulation["t_final"] if t_final is None else t_final, "t_final")
+    epsilon, gamma = runtime.epsilon(epsilon), runtime.gamma(gamma)
+    substeps = simulation["substeps"] if substeps is None else substeps
+    if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+        raise ArgumentError(f"substeps must be a whole number >= 1, got {substeps!r}")
+    if t_final < t0:
+        raise ArgumentError(f"t_final = {t_final:g} is before t0 = {t0:g}")
+    if substeps > MAX_SUBSTEPS:
+        raise ArgumentError(f"substeps = {substeps} is more than {MAX_SUBSTEPS} (the "
+                            "dither table holds 2 substeps + 1 rows)")
+    count = (t_final - t0) / epsilon
+    if not math.isfinite(count) or count * int(substeps) > MAX_STEPS:
+        raise ArgumentError(f"(t_final - t0) / eps = {count:.3g} intervals of {substeps} "
+                            f"steps is more than {MAX_STEPS} steps")
+    fastest = max((k * (2 if cubic else 1) for k, cubic in zip(runtime.spec.kappa,
+                                                               runtime.cubic)), default=0)
+    if mode != "gradient" and runtime.nb and substeps < _STEPS_PER_DITHER * fastest:
+        warnings.warn(f"{runtime.spec.name}: the step eps/{substeps} is coarse for the fastest "
+                      f"dither (kappa = {fastest}); use substeps >= "
+                      f"{_STEPS_PER_DITHER * fastest}", RuntimeWarning, stacklevel=4)
+    return Run(t0, int(round(count)), int(substeps), epsilon, gamma, runtime.params(params),
+               mode, keep, runtime.limits(limits))
+
+
+def _check_output(rows: int, members: int, width: int, keep: str) -> None:
+    """Refuse, before allocating, a run whose outputs would not fit MAX_OUTPUT_BYTES."""
+    size = 8.0 * rows * members * width
+    if size > MAX_OUTPUT_BYTES:
+        hint = ' (keep="samples" or keep="final" keeps fewer rows)' if keep != "final" else ""
+        raise ArgumentError(f"the run's outputs would take {size / 2 ** 30:.1f} GiB, more "
+                            f"than {MAX_OUTPUT_BYTES / 2 ** 30:g} GiB{hint}")
+
+
+def simulate(runtime: Runtime, x0=None, t0: float | None = None,
+             t_final: float | None = None, *, mode: str = "pi", params: dict | None = None,
+             gamma: float | None = None, epsilon: float | None = None,
+             substeps: int | None = None, keep: str = "all",
+             limits: dict | None = None) -> Trajectory:
+    """Integrate the closed loop in compiled code on the grid of steps h = eps / substeps.
+
+    mode ``"pi"``: the pi_eps-solution (a and sign(a) frozen at the sampling instants, RK4
+    steps); ``"classical"``: a evaluated at (x(t), t) (error-controlled Dormand-Prince 5(4)
+    sub-steps within each grid step); ``"gradient"``: xdot = -gamma grad_x P (RK4 steps).
+    intervals = round((t_final - t0) / eps); N = intervals * substeps + 1 rows with
+    ``keep="all"`` (``t[::substeps]`` are the sampling instants), intervals + 1 with
+    ``"samples"``, 1 with ``"final"``. Defaults come from :data:`SIMULATION`.
+
+    ``limits`` (default :data:`LIMITS`; ``{}`` for none) bounds |u_k| by local time
+    scaling: in mode ``"pi"`` interval j lasts c_j eps and the run ends at the first
+    sampling instant at or after the unlimited run's end (so it may have fewer rows);
+    classical and gradient runs keep the time grid and run their dither clock 1/c(x, t)
+    times slower. Raises SimulationError naming the time and state if F turns singular or a
+    state becomes NaN/Inf, and NotCompiledError when the package has no compiled library.
+    """
+    library = runtime.c
+    x0 = runtime.state(runtime.spec.simulation["x0"] if x0 is None else x0, "x0")
+    run = settings(runtime, t0=t0, t_final=t_final, epsilon=epsilon, gamma=gamma,
+                   substeps=substeps, mode=mode, keep=keep, params=params, limits=limits)
+    rows = run.rows()
+    n, m = runtime.n, runtime.m
+    _check_output(rows, 1, 1 + n + m, keep)
+    t, x, u = np.empty(rows), np.empty((rows, n)), np.empty((rows, m))
+    t_samples, stretch = np.empty(run.intervals + 1), np.empty(run.intervals + 1)
+    used, fault = np.zeros(1, dtype=np.int_), np.empty(n + 1)
+    status = library["simulate"](
+        address(x0), run.t0, run.intervals, run.substeps, run.epsilon, run.gamma,
+        address(run.p), address(run.limits), MODES.index(mode), KEEP.index(keep),
+        address(t), address(x), address(u), address(t_samples), address(stretch),
+        address(used), address(fault))
+    if status:
+        raise runtime.fault(status, float(fault[0]), fault[1:])
+    j = int(used[0])
+    rows = run.rows(j)
+    return runtime.named(Trajectory(t[:rows], x[:rows], u[:rows], mode, t_samples[:j + 1],
+                                    stretch[:j]))
+
+
+def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
+                   t_final: float | None = None, *, mode: str = "pi",
+                   params: dict | None = None, gamma: float | None = None,
+                   epsilon: float | None = None, substeps: int | None = None,
+                   threads: int | None = None, keep: str = "all", controls: bool = True,
+                   limits: dict | None = None, plant_params: dict | None = None,
+                   noise=None, failures: str = "raise") -> TrajectoryBatch:
+    """Simulate from every row of X0 (B, n) on ``threads`` threads (default: all cores).
+
+    The threads run inside the compiled code, which releases the GIL. Returns ``t`` (N,),
+    ``x`` (B, N, n) and ``u`` (B, N, m) (``None`` with ``controls=False``, to save memory);
+    under limits in mode ``"pi"`` each member has its own clock (see
+    :class:`TrajectoryBatch`, which also lists the per-member results: ``status``,
+    ``failure_time``, ``max_abs_u``, ``control_energy``). Raises SimulationError listing the
+    members that failed.
+
+    Robustness studies (mode ``"pi"`` only): ``plant_params`` overrides some of the
+    parameters for the plant only (the controller keeps ``params``: a model mismatch);
+    ``noise`` (B, intervals, n) is added to the state the controller samples at each
+    sampling instant (measurement errors; the plant integrates the true state).
+
+    ``failures="keep"`` returns instead of raising when members fail: a failed member's
+    rows after its failure are NaN and its ``status`` says why.
+    """
+    library = runtime.c
+    if failures not in ("raise", "keep"):
+        raise ArgumentError(f"failures must be 'raise' or 'keep', got {failures!r}")
+    n, m = runtime.n, runtime.m
+    X0 = np.ascontiguousarray(X0, dtype=np.float64)
+    if X0.ndim != 2 or X0.shape[1] != n:
+        raise ArgumentError(f"X0 must have shape (B, {n}), got {X0.shape}")
+    if not np.all(np.isfinite(X0)):
+        raise ArgumentError("X0 must hold finite numbers")
+    run = settings(runtime, t0=t0, t_final=t_final, epsilon=epsilon, gamma=gamma,
+                   substeps=substeps, mode=mode, keep=keep, params=params, limits=limits)
+    threads = min(os.cpu_count() or 1, MAX_THREADS) if threads is None \
+        else whole(threads, "threads", 1, MAX_THREADS)
+    own_clock = run.limited and mode == "pi"
+    B, rows, J = X0.shape[0], run.rows(), run.intervals
+    if B == 0:
+        raise ArgumentError("X0 holds no initial state: give at least one row")
+    _check_output(rows, B, 1 + n + m, keep)
+    t = np.full((B, rows) if own_clock else rows, np.nan)
+    x = np.full((B, rows, n), np.nan)
+    u = np.full((B, rows, m), np.nan) if controls else None
+    t_samples, stretch = np.full((B, J + 1), np.nan), np.full((B, J + 1), np.nan)
+    used = np.zeros(B, dtype=np.int_)
+    status, fault = np.zeros(B, dtype=np.intc), np.empty((B, n + 1))
+    plant, noise = _robustness(runtime, run, B, params, plant_params, noise)
+    effort = np.zeros((B, m + 1))
+    library["simulate_batch"](
+        B, address(X0), run.t0, run.intervals, run.substeps, run.epsilon, run.gamma,
+        address(run.p), address(run.limits), address(plant), address(noise),
+        address(effort), MODES.index(mode), KEEP.index(keep), threads, int(own_clock),
+        address(t), address(x), address(u), address(t_samples), address(stretch),
+        address(used), address(status), address(fault))
+    members = [int(b) for b in np.flatnonzero(status)]
+    if members and failures == "raise":
+        first = members[0]
+        error = runtime.fault(int(status[first]), float(fault[first, 0]), fault[first, 1:])
+        raise SimulationError(
+            f"{len(members)} of {B} batch members failed (members {members[:10]}"
+            f"{'...' if len(members) > 10 else ''}); member {first}: {error}",
+            time=error.time, state=error.state, members=members)
+    longest = int(used.max(initial=0)) if not members else run.intervals
+    rows = run.rows(longest)
+    return runtime.named(TrajectoryBatch(
+        t[..., :rows], x[:, :rows], None if u is None else u[:, :rows], mode,
+        t_samples[:, :longest + 1], stretch[:, :longest], used.copy(),
+        status=status.astype(int), failure_time=np.where(status != OK, fault[:, 0], np.nan),
+        max_abs_u=np.full((B, m), np.nan) if mode == "gradient" else effort[:, :-1],
+        control_energy=effort[:, -1].copy()))
+
+
+def _robustness(runtime: Runtime, run: Run, members: int, params, plant_params, noise):
+    """The plant's parameter vector and the noise array (each None when not asked)."""
+    if (plant_params is not None or noise is not None) and run.mode != "pi":
+        raise ArgumentError("plant_params and noise are for pi_eps runs (mode='pi'): the "
+                            "controller samples the state at the sampling instants")
+    plant = None
+    if plant_params is not None:
+        if not isinstance(plant_params, dict):
+            raise ArgumentError(f"plant_params must be a dict, got {plant_params!r}")
+        plant = runtime.params({**(params or {}), **plant_params})
+    if noise is not None:
+        try:
+            noise = np.ascontiguousarray(noise, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ArgumentError("noise must be an array of numbers") from None
+        shape = (members, run.intervals, runtime.n)
+        if noise.shape != shape:
+            raise ArgumentError(f"noise must have shape {shape} (members, intervals, "
+                                f"states), got {noise.shape}")
+        if not np.all(np.isfinite(noise)):
+            raise ArgumentError("noise must hold finite numbers")
+    return plant, noise

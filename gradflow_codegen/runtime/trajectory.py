@@ -1,0 +1,105 @@
+"""What a simulation returns: :class:`Trajectory` and :class:`TrajectoryBatch`, and the
+package's BASIS table."""
+
+from __future__ import annotations
+
+import html
+
+import numpy as np
+
+
+class Basis(dict):
+    """The package's BASIS: a dict (fields, brackets, kappa) that notebooks show as a table."""
+
+    def _repr_html_(self) -> str:
+        rows = "".join(f"<tr><th>{html.escape(key)}</th><td>{html.escape(str(value))}</td></tr>"
+                       for key, value in self.items())
+        return f"<table>{rows}</table>"
+
+
+class Trajectory:
+    """A simulated solution: ``t`` (N,), ``x`` (N, n), ``u`` (N, m), in mode ``mode``.
+
+    ``u[i]`` is the control applied at ``t[i]`` (the last row continues the last interval);
+    in mode ``"gradient"`` there is no control system and ``u`` is NaN. ``t_samples`` (J + 1,)
+    are the sampling instants used (the last one is where the run ends) and ``stretch`` (J,)
+    each interval's factor c_j (all 1 without limits; under limits interval j lasts
+    c_j eps and every control is divided by c_j: the local time scaling that keeps each
+    |u_k| within its limit).
+    """
+
+    #: The names of the columns (set by the package that made the trajectory).
+    states: tuple = ()
+    controls: tuple = ()
+
+    def __init__(self, t, x, u, mode: str, t_samples=None, stretch=None):
+        self.t, self.x, self.u, self.mode = t, x, u, mode
+        self.t_samples, self.stretch = t_samples, stretch
+
+    def __repr__(self) -> str:
+        return (f"Trajectory(mode={self.mode!r}, N={len(self.t)}, "
+                f"t=[{self.t[0]:g}, {self.t[-1]:g}], x_final={np.array2string(self.x[-1], precision=6)})")
+
+    def _repr_html_(self) -> str:
+        return f"<code>{html.escape(repr(self))}</code>"
+
+    def columns(self) -> list[str]:
+        """The column names of :meth:`to_numpy`: t, the states, u_<control>."""
+        states = list(self.states) or [f"x{k}" for k in range(self.x.shape[-1])]
+        controls = list(self.controls) or [f"u{k}" for k in range(self.u.shape[-1])]
+        return ["t", *states, *(f"u_{name}" for name in controls)]
+
+    def to_numpy(self) -> np.ndarray:
+        """One row per time: t, x, u (an array (N, 1 + n + m))."""
+        return np.column_stack([self.t, self.x, self.u])
+
+    def to_pandas(self):
+        """A pandas DataFrame of :meth:`to_numpy` with :meth:`columns` (needs pandas)."""
+        import pandas
+
+        frame = pandas.DataFrame(self.to_numpy(), columns=self.columns())
+        frame.attrs["mode"] = self.mode
+        return frame
+
+    def plot(self, ax=None):
+        """The states against time on ``ax`` (a new figure's axes when None); returns ax."""
+        if ax is None:
+            import matplotlib.pyplot as plt
+
+            _, ax = plt.subplots(figsize=(7, 4))
+        for k, name in enumerate(self.columns()[1:1 + self.x.shape[-1]]):
+            ax.plot(self.t, self.x[:, k], linewidth=1.0, label=name)
+        ax.set_xlabel("t")
+        ax.set_title(f"{self.mode} run")
+        ax.legend(fontsize=8, loc="best")
+        ax.grid(alpha=0.3)
+        return ax
+
+
+class TrajectoryBatch(Trajectory):
+    """Solutions from B initial states: ``t`` (N,), ``x`` (B, N, n), ``u`` (B, N, m) or None.
+
+    Under limits in mode ``"pi"`` every member keeps its own clock: ``t`` is (B, N), members
+    that needed fewer intervals are padded with NaN, and ``intervals`` (B,) says how many
+    each ran. ``t_samples`` is (B, J + 1) and ``stretch`` (B, J), padded alike.
+
+    Per member, whatever ``keep`` was: ``status`` (B,) its code (0 ok, see
+    :data:`~.constants.STATUS`), ``failure_time`` (B,) when it failed (NaN for ok),
+    ``max_abs_u`` (B, m) the largest |u_k| over every RK4 step (NaN in mode ``"gradient"``)
+    and ``control_energy`` (B,) the integral of |u|^2 (rectangle rule on the RK4 grid).
+    """
+
+    def __init__(self, t, x, u, mode: str, t_samples=None, stretch=None, intervals=None, *,
+                 status=None, failure_time=None, max_abs_u=None, control_energy=None):
+        super().__init__(t, x, u, mode, t_samples, stretch)
+        self.intervals = intervals
+        self.status = status
+        self.failure_time = failure_time
+        self.max_abs_u = max_abs_u
+        self.control_energy = control_energy
+
+    def __repr__(self) -> str:
+        return (f"TrajectoryBatch(mode={self.mode!r}, B={self.x.shape[0]}, N={self.x.shape[1]}, "
+                f"t=[{np.nanmin(self.t):g}, {np.nanmax(self.t):g}])")
+
+
