@@ -290,6 +290,30 @@ def _simulate(args) -> int:
     start = time.perf_counter()
     model = _load(args.model)
     settings = _run_settings(args, model)  # checked before anything is written
+    _check_simulate_outputs(args, model)
+    package = import_package(_generated(model, args.outdir).path)
+    trajectories, unlimited = _run_modes(package, args, settings)
+    potentials = {mode: package.potential(tr.x, tr.t) for mode, tr in trajectories.items()}
+    for mode, trajectory in trajectories.items():
+        final = ", ".join(f"{s} = {v:.6g}" for s, v in zip(model.states, trajectory.x[-1]))
+        print(f"{mode}: {len(trajectory.t)} points on [{trajectory.t[0]:g}, "
+              f"{trajectory.t[-1]:g}]; final {final}; P = {potentials[mode][-1]:.6g}")
+        for line in _feasibility(package, model, trajectory, settings["limits"],
+                                 unlimited.get(mode), settings):
+            print(line)
+    _write_simulate_outputs(args, model, trajectories, potentials)
+    if args.animate:
+        from .animate import animate
+
+        animate(model, next(iter(trajectories.values())), args.animate,
+                position=_position(model))
+        print(f"wrote {args.animate}")
+    print(f"done in {time.perf_counter() - start:.2f} s")
+    return 0
+
+
+def _check_simulate_outputs(args, model) -> None:
+    """The output paths and what --animate needs, checked before anything runs."""
     for option, suffixes in (("--csv", None), ("--plot", (".png",)), ("--animate", (".gif",))):
         value = getattr(args, option[2:])
         if value is not None:
@@ -298,10 +322,13 @@ def _simulate(args) -> int:
         raise UsageError("--animate needs the position states: declare obstacles.coordinates "
                          "or plot: {position: [x, y]} in the model", file=args.model,
                          field="--animate")
-    result = _generated(model, args.outdir)
-    package = import_package(result.path)
+
+
+def _run_modes(package, args, settings: dict) -> tuple[dict, dict]:
+    """The runs of every asked mode, and the same without limits where limits apply."""
     modes = ("pi", "classical", "gradient") if args.mode == "all" else (args.mode,)
     trajectories, unlimited = {}, {}
+    mode = modes[0]
     try:
         for mode in modes:
             trajectories[mode] = package.simulate(mode=mode, **settings)
@@ -312,16 +339,14 @@ def _simulate(args) -> int:
     except package.SimulationError as error:
         raise ModelError(f"simulation failed ({mode}): {error}", file=args.model,
                          field="simulation") from None
-    potentials = {mode: package.potential(tr.x, tr.t) for mode, tr in trajectories.items()}
-    for mode, trajectory in trajectories.items():
-        final = ", ".join(f"{s} = {v:.6g}" for s, v in zip(model.states, trajectory.x[-1]))
-        print(f"{mode}: {len(trajectory.t)} points on [{trajectory.t[0]:g}, "
-              f"{trajectory.t[-1]:g}]; final {final}; P = {potentials[mode][-1]:.6g}")
-        for line in _feasibility(package, model, trajectory, settings["limits"],
-                                 unlimited.get(mode), settings):
-            print(line)
+    return trajectories, unlimited
+
+
+def _write_simulate_outputs(args, model, trajectories: dict, potentials: dict) -> None:
+    """The figure (drawn first, to a temporary file: a figure that fails writes nothing),
+    then the CSV, then the figure moved into place."""
     figure = None
-    if args.plot:  # drawn first, to a temporary file: a figure that fails writes nothing
+    if args.plot:
         from .plot import Curves, plot
 
         figure = _scratch_path(args.plot)
@@ -348,13 +373,6 @@ def _simulate(args) -> int:
     finally:
         if figure is not None:
             Path(figure).unlink(missing_ok=True)
-    if args.animate:
-        from .animate import animate
-
-        animate(model, trajectories[modes[0]], args.animate, position=_position(model))
-        print(f"wrote {args.animate}")
-    print(f"done in {time.perf_counter() - start:.2f} s")
-    return 0
 
 
 def _run_settings(args, model) -> dict:

@@ -300,7 +300,7 @@ def _loop_values(derivation: Derivation, functions: Functions) -> dict:
         **_work_sizes([functions[short] for short in CONTROLLER_FUNCTIONS], "controller_"),
         "constants": [(name, c_literal(value)) for name, value in constants.C_CONSTANTS],
         "status_codes": constants.STATUS_CODES,
-        "modes": constants.MODES, "stores": constants.KEEP,
+        "modes": constants.MODES, "keeps": constants.KEEP,
         "tableau": {"c": constants.DP_C, "a": constants.DP_A, "b": constants.DP_B,
                     "e": constants.DP_E},
     }

@@ -121,46 +121,46 @@ def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
     generated C controller (with its singularity test), not by CasADi.
     """
     model = derivation.model
-    i = _Inputs.of(derivation)
-    x, t, p, gamma, eps, tau, a, u = i.x, i.t, i.p, i.gamma, i.eps, i.tau, i.a, i.u
-    e = _expressions(derivation, i)
-    names = {"x": x, "t": t, "p": p, "gamma": gamma, "eps": eps, "tau": tau, "a": a,
-             "u": u}
+    inputs = _Inputs.of(derivation)
+    x, t, p, u = inputs.x, inputs.t, inputs.p, inputs.u
+    expressions = _expressions(derivation, inputs)
+    names = {"x": x, "t": t, "p": p, "gamma": inputs.gamma, "eps": inputs.eps,
+             "tau": inputs.tau, "a": inputs.a, "u": u}
 
-    def function(name, inputs: str, outputs, kind=ca.SX):
+    def function(name, arguments: str, outputs, kind=ca.SX):
         # A CasADi failure here (e.g. a free variable) is a bug of the translation, not of
         # the model: it propagates as an internal error.
-        symbols = [names[v] if kind is ca.SX else mx[v] for v in inputs.split()]
+        symbols = [names[v] if kind is ca.SX else mx[v] for v in arguments.split()]
         options = {"cse": cse} if kind is ca.SX else {}
-        return ca.Function(f"{model.name}_{name}", symbols, outputs, inputs.split(),
+        return ca.Function(f"{model.name}_{name}", symbols, outputs, arguments.split(),
                            [f"o{k}" for k in range(len(outputs))], options)
 
     by_name = {
-        "vector_fields": function("vector_fields", "x t p", [e["fields"]]),
-        "brackets": function("brackets", "x t p", [e["brackets"]]),
-        "F": function("F", "x t p", [e["F"]]),
-        "potential": function("potential", "x t p", [e["potential"]]),
-        "gradient": function("gradient", "x t p", [e["gradient"]]),
-        "control_law": function("control_law", "a t tau p eps", [e["law"]]),
-        "feedforward": function("feedforward", "t p", [e["feedforward"]]),
-        "target": function("target", "t p", [e["target"]]),
-        "field_action": function("field_action", "x t p u", [e["action"]]),
+        "vector_fields": function("vector_fields", "x t p", [expressions["fields"]]),
+        "brackets": function("brackets", "x t p", [expressions["brackets"]]),
+        "F": function("F", "x t p", [expressions["F"]]),
+        "potential": function("potential", "x t p", [expressions["potential"]]),
+        "gradient": function("gradient", "x t p", [expressions["gradient"]]),
+        "control_law": function("control_law", "a t tau p eps", [expressions["law"]]),
+        "feedforward": function("feedforward", "t p", [expressions["feedforward"]]),
+        "target": function("target", "t p", [expressions["target"]]),
+        "field_action": function("field_action", "x t p u", [expressions["action"]]),
     }
 
     # pi_eps: the controls at t, t + h/2 and t + h are inputs (a is frozen); no P at all.
     h = ca.SX.sym("h")
     controls = [ca.SX.sym(name, model.m) for name in ("u1", "u2", "u4")]
     names.update(h=h, **dict(zip(("u1", "u2", "u4"), controls)))
-    act = by_name["field_action"]
+    action = by_name["field_action"]
     by_name["step_pi"] = function("step_pi", "x t h p u1 u2 u4", [_rk4(
-        x, t, h, lambda state, time, k: act(state, time, p, controls[k]))])
+        x, t, h, lambda state, time, stage: action(state, time, p, controls[stage]))])
 
     mx = {name: ca.MX.sym(name, *symbol.shape) for name, symbol in names.items()}
-    X, T, P, G = mx["x"], mx["t"], mx["p"], mx["gamma"]
     gradient = by_name["gradient"]
-    by_name["sampling"] = function("sampling", "x t p",
-                                   [by_name["F"](X, T, P), gradient(X, T, P)], ca.MX)
+    by_name["sampling"] = function("sampling", "x t p", [
+        by_name["F"](mx["x"], mx["t"], mx["p"]), gradient(mx["x"], mx["t"], mx["p"])], ca.MX)
     by_name["step_gradient"] = function("step_gradient", "x t h p gamma", [_rk4(
-        X, T, mx["h"], lambda state, time, _: -G * gradient(state, time, P))], ca.MX)
+        mx["x"], mx["t"], mx["h"],
+        lambda state, time, _: -mx["gamma"] * gradient(state, time, mx["p"]))], ca.MX)
     return Functions(prefix=model.name, by_name={name: by_name[name]
                                                  for name in FUNCTION_NAMES})

@@ -70,7 +70,7 @@ STATUS_NAMES = {code: short for code, (_, short, _) in enumerate(STATUS_CODES)}
 
 #: The kinds of run, in the C loop's mode order.
 MODES = ("pi", "classical", "gradient")
-#: What ``keep=`` accepts, in the C loop's store order: every RK4 step, the sampling
+#: What ``keep=`` accepts, in the C loop's KEEP order: every RK4 step, the sampling
 #: instants t_j only, or the final state.
 KEEP = ("all", "samples", "final")
 
@@ -91,7 +91,7 @@ def _c_constants() -> tuple[tuple[str, float], ...]:
     scalars += [(f"GRADFLOW_STATUS_{name}", code)
                 for code, (name, _, _) in enumerate(STATUS_CODES)]
     scalars += [(f"GRADFLOW_MODE_{mode.upper()}", code) for code, mode in enumerate(MODES)]
-    scalars += [(f"GRADFLOW_STORE_{keep.upper()}", code) for code, keep in enumerate(KEEP)]
+    scalars += [(f"GRADFLOW_KEEP_{keep.upper()}", code) for code, keep in enumerate(KEEP)]
     return tuple(scalars)
 
 

@@ -10,11 +10,11 @@ _P, _D, _I, _L = ctypes.c_void_p, ctypes.c_double, ctypes.c_int, ctypes.c_long
 #: The C API of a generated library, ``<name>_<key>``: (result type, argument types). Every
 #: pointer is passed as a raw address of a float64 (or intc) array the caller made itself.
 C_SIGNATURES = {
-    # x0, t0, intervals, substeps, eps, gamma, p, limits, mode, store, t_out, x_out, u_out,
+    # x0, t0, intervals, substeps, eps, gamma, p, limits, mode, keep, t_out, x_out, u_out,
     # t_samples, stretch, used, fault
     "simulate": (_I, [_P, _D, _L, _I, _D, _D, _P, _P, _I, _I, _P, _P, _P, _P, _P, _P, _P]),
     # B, X0, t0, intervals, substeps, eps, gamma, p, limits, plant_p, noise, effort, mode,
-    # store, threads, t_per_member, t_out, x_out, u_out, t_samples, stretch, used, status,
+    # keep, threads, t_per_member, t_out, x_out, u_out, t_samples, stretch, used, status,
     # fault
     "simulate_batch": (_L, [_L, _P, _D, _L, _I, _D, _D, _P, _P, _P, _P, _P, _I, _I, _I, _I,
                             _P, _P, _P, _P, _P, _P, _P, _P]),

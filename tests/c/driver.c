@@ -25,7 +25,7 @@ int main(void) {
   }
   if (scanf("%lf %lf %lf %lf %ld %d %lf %lf", &x0[0], &x0[1], &x0[2], &t0, &intervals,
             &substeps, &eps, &gamma) != 8) return 2;
-  rows = unicycle_stabilize_rows(intervals, substeps, UNICYCLE_STABILIZE_STORE_SAMPLES);
+  rows = unicycle_stabilize_rows(intervals, substeps, UNICYCLE_STABILIZE_KEEP_SAMPLES);
   {
     double* t = malloc(sizeof(double) * rows);
     double* x = malloc(sizeof(double) * rows * 3);
@@ -34,7 +34,7 @@ int main(void) {
     if (!t || !x || !u) return 4;
     status = unicycle_stabilize_simulate(x0, t0, intervals, substeps, eps, gamma, p,
                                          NULL, UNICYCLE_STABILIZE_MODE_PI,
-                                         UNICYCLE_STABILIZE_STORE_SAMPLES, t, x, u, NULL, NULL,
+                                         UNICYCLE_STABILIZE_KEEP_SAMPLES, t, x, u, NULL, NULL,
                                          NULL, fault);
     if (status != UNICYCLE_STABILIZE_OK) return 5;
     for (k = 0; k < rows; ++k) printf("x %.17g %.17g %.17g %.17g\n", t[k], x[3 * k], x[3 * k + 1], x[3 * k + 2]);
