@@ -565,7 +565,9 @@ def summary(study: Study, table) -> str:
     lines += ["", f"Per grid point: share of runs within {REACH_TOLERANCE} of the target, and medians.",
               "", "| " + " | ".join(names + ["reached"] + metrics_shown) + " |",
               "|" + "---|" * (len(names) + 1 + len(metrics_shown))]
-    grouped = table.assign(reached=success(table)).groupby(names, sort=True)
+    data = table.assign(reached=success(table))
+    # no swept input (initial states only): the whole study is one grid point
+    grouped = data.groupby(names, sort=True) if names else [((), data)]
     for key, group in grouped:
         key = key if isinstance(key, tuple) else (key,)
         cells = [f"{value:.4g}" for value in key] + [f"{group['reached'].mean():.0%}"]

@@ -252,3 +252,17 @@ def test_the_largest_jump_is_measured_against_the_runs_own_gamma(generated):
     assert_close([drive.jump, turn.jump], largest, 1e-2, "largest jumps")
     model_gamma = control_statistics(package, run, substeps, eps, {})
     assert abs(model_gamma[0].jump - drive.jump) > 0.1 * drive.jump  # the bug it replaces
+
+
+@pytest.mark.parametrize("mode, keep", [("pi", "all"), ("pi", "samples"), ("classical", "all"),
+                                        ("gradient", "final")])
+def test_a_kept_batch_whose_first_member_failed_still_has_its_time_grid(generated, mode, keep):
+    """The shared t is written by member 0; when it fails, the rest of the grid is the one
+    the C loop uses (bit for bit), so the other members' rows keep their times."""
+    package = generated(TESTS / "overflow.yaml")
+    batch = package.simulate_batch([[8.0, 0, 0], [0.5, 0.1, 0]], t_final=0.5, mode=mode,
+                                   keep=keep, failures="keep")
+    assert list(batch.status != 0) == [True, False]
+    alone = package.simulate([0.5, 0.1, 0], t_final=0.5, mode=mode, keep=keep)
+    assert np.array_equal(batch.t, alone.t)
+    assert_close(batch.x[1], alone.x, 1e-13, "the good member")

@@ -311,3 +311,31 @@ def test_value_lists_and_ranges():
     assert parse_values("0.5,1,2") == (0.5, 1.0, 2.0)
     assert parse_values("3") == (3.0,)
     assert parse_values("1:1:1") == (1.0,)
+
+
+def test_a_study_of_initial_states_alone_writes_its_summary(build, tmp_path, capsys):
+    """No --set: the whole study is one grid point (it used to crash in the summary)."""
+    from gradflow_codegen.cli import main
+
+    outdir = tmp_path / "study"
+    status = main(["sweep", str(UNICYCLE), "--x0-box=-1,1", "--samples", "6", "--seed", "2",
+                   "--build", str(build()), "-o", str(outdir), "--quiet"])
+    assert status == 0, capsys.readouterr().err
+    summary = (outdir / "summary.md").read_text()
+    rows = [line for line in summary.splitlines() if line.startswith("| ") and "%" in line]
+    assert len(rows) == 1, summary
+    table = pd.read_parquet(outdir / "sweep.parquet")
+    assert len(table) == 6 and rows[0].startswith(f"| {table['final_distance'].le(0.05).mean():.0%}")
+
+
+def test_a_chunk_in_which_every_run_fails_is_recorded_as_such(build, tmp_path, capsys):
+    from gradflow_codegen.cli import main
+
+    model = ROOT / "tests" / "models" / "overflow.yaml"
+    outdir = tmp_path / "study"
+    status = main(["sweep", str(model), "--x0-box=x1=8,9", "--samples", "4", "--seed", "1",
+                   "--build", str(build(model)), "-o", str(outdir), "--quiet"])
+    assert status == 0, capsys.readouterr().err
+    table = pd.read_parquet(outdir / "sweep.parquet")
+    assert list(table["status"]) == ["nonfinite"] * 4
+    assert "| nonfinite | 4 |" in (outdir / "summary.md").read_text()

@@ -197,6 +197,8 @@ def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
         address(t), address(x), address(u), address(t_samples), address(stretch),
         address(used), address(status), address(fault))
     members = [int(b) for b in np.flatnonzero(status)]
+    if members and not own_clock:  # the shared grid is written by member 0, which may have failed
+        t = np.where(np.isnan(t), _grid(run), t)
     if members and failures == "raise":
         first = members[0]
         error = runtime.fault(int(status[first]), float(fault[first, 0]), fault[first, 1:])
@@ -212,6 +214,19 @@ def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
         status=status.astype(int), failure_time=np.where(status != OK, fault[:, 0], np.nan),
         max_abs_u=np.full((B, m), np.nan) if mode == "gradient" else effort[:, :-1],
         control_energy=effort[:, -1].copy()))
+
+
+def _grid(run: Run) -> np.ndarray:
+    """The times of the rows of an unstretched run, computed as the C loop computes them
+    (t_j = t0 + j eps, then t_j + s h with h = eps / substeps)."""
+    j = np.arange(run.intervals + 1, dtype=np.float64)
+    starts = run.t0 + j * run.epsilon
+    if run.keep == "final":
+        return starts[-1:]
+    if run.keep == "samples":
+        return starts
+    steps = starts[:-1, None] + np.arange(run.substeps) * (run.epsilon / run.substeps)
+    return np.append(steps.reshape(-1), starts[-1])
 
 
 def _robustness(runtime: Runtime, run: Run, members: int, params, plant_params, noise):
