@@ -104,7 +104,7 @@ def main() -> None:
     lines += [f"Limits (1, 3) on the unicycle: 0.05 of x* reached at t = {reach(local):.1f} "
               f"with the local stretch (largest factor {slow:.1f}), {reach(globally):.1f} with "
               f"one global slow-down by that factor (ratio {reach(local) / reach(globally):.2f};"
-              " docs/method.md, actuator limits's prototype: 14.7 and 35.7).", ""]
+              " the prototype before it: 14.7 and 35.7).", ""]
 
     car = import_package(generate(str(ROOT / "models" / "car_stabilize.yaml"), out / "c")[1].path)
     settings = dict(t_final=10.0, substeps=100, epsilon=0.1, keep="final")
