@@ -19,8 +19,9 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
-from gradflow_codegen.pipeline import generate  # noqa: E402
 from sections import replace_section  # noqa: E402  (benchmarks/ is the script's folder)
+
+from gradflow_codegen.codegen.pipeline import generate  # noqa: E402
 
 M4 = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard",
       "-DGRADFLOW_REAL=float"]

@@ -27,9 +27,11 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
-from gradflow_codegen.maps import free_starts, random_disks, unicycle_map_model  # noqa: E402
-from gradflow_codegen.pipeline import import_package  # noqa: E402
 from sections import replace_section  # noqa: E402
+
+from gradflow_codegen.codegen.pipeline import import_package  # noqa: E402
+from gradflow_codegen.studies.maps import (free_starts, random_disks,  # noqa: E402
+                                           unicycle_map_model)
 
 SIZES = (10, 50, 200, 1000)
 KINDS = ("navigation", "barrier")

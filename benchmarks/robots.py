@@ -25,8 +25,9 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
-from gradflow_codegen.pipeline import generate, import_package  # noqa: E402
 from sections import replace_section  # noqa: E402
+
+from gradflow_codegen.codegen.pipeline import generate, import_package  # noqa: E402
 
 ROUNDS = 7
 
@@ -47,9 +48,10 @@ def classical_accuracy(package, path: Path) -> float:
     from scipy.integrate import solve_ivp
 
     sys.path.insert(0, str(ROOT / "tests"))
-    from gradflow_codegen.derive import derive
-    from gradflow_codegen.model import load_model
     from reference import Reference
+
+    from gradflow_codegen.derivation.derive import derive
+    from gradflow_codegen.frontend.model import load_model
 
     model = load_model(str(path))
     reference = Reference(derive(model))

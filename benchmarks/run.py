@@ -39,8 +39,9 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(HERE))
 
 import baselines  # noqa: E402
-from gradflow_codegen.pipeline import generate, import_package  # noqa: E402
-from gradflow_codegen.emit import c_sources  # noqa: E402
+
+from gradflow_codegen.codegen.files import c_sources  # noqa: E402
+from gradflow_codegen.codegen.pipeline import generate, import_package  # noqa: E402
 from gradflow_codegen.runtime.library import address, bind_library  # noqa: E402
 
 OUT = HERE / "out"
@@ -265,14 +266,14 @@ def optimisations(package_path: Path, lines: list[str]) -> None:
     variants += [("-O2", ["-O2"], source), ("-O0", ["-O0"], source),
                  ("-O3, dithers from the formula at every stage", ["-O3", "-DGRADFLOW_DIRECT_DITHERS"], source)]
     # CSE off: the same model generated with CasADi's common-subexpression pass disabled.
-    from gradflow_codegen.derive import derive
-    from gradflow_codegen.emit import render_sources
-    from gradflow_codegen.functions import build_functions
-    from gradflow_codegen.model import load_model
+    from gradflow_codegen.codegen.functions import build_functions
+    from gradflow_codegen.codegen.render import render_sources
+    from gradflow_codegen.derivation.derive import derive
+    from gradflow_codegen.frontend.model import load_model
     derivation = derive(load_model(str(UNICYCLE)))
     plain = OUT / "no_cse"
     plain.mkdir(exist_ok=True)
-    (plain / f"{name}.c").write_bytes(render_sources(derivation, build_functions(derivation, cse=False))[f"{name}.c"])
+    (plain / f"{name}.c").write_bytes(render_sources(derivation, build_functions(derivation, cse=False), "key")[f"{name}.c"])
     variants.append(("-O3, CasADi CSE off", ["-O3"], plain / f"{name}.c"))
     calls = [(label, loaded(build(flags, OUT / f"variant{index}.so", c_source)))
              for index, (label, flags, c_source) in enumerate(variants)]

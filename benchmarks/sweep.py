@@ -26,10 +26,13 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
-from gradflow_codegen import studies  # noqa: E402
-from gradflow_codegen.model import load_model  # noqa: E402
-from gradflow_codegen.pipeline import generate_model, import_package  # noqa: E402
 from sections import replace_section  # noqa: E402
+
+from gradflow_codegen.codegen.pipeline import generate_model, import_package  # noqa: E402
+from gradflow_codegen.frontend.model import load_model  # noqa: E402
+from gradflow_codegen.studies import engines, outputs  # noqa: E402
+from gradflow_codegen.studies import sweep as studies  # noqa: E402
+from gradflow_codegen.studies.grid import plan  # noqa: E402
 
 MODEL = ROOT / "models" / "unicycle_stabilize.yaml"
 #: Targets of the studies issue.
@@ -39,7 +42,7 @@ THROUGHPUT, CLUSTER = 0.9, 1.3
 def run_study(study, package_path, engine) -> float:
     with tempfile.TemporaryDirectory() as scratch:
         outdir = Path(scratch)
-        studies.prepare_outdir(study, outdir)
+        outputs.prepare_outdir(study, outdir)
         start = time.perf_counter()
         studies.execute(study, package_path, outdir, progress=False, engine_object=engine)
         return time.perf_counter() - start
@@ -60,20 +63,20 @@ def main() -> None:
         package = import_package(package_path)
         x0 = np.random.default_rng(0).uniform(-1, 1, (2000, 3))
         grid = {"epsilon": [0.05, 0.1, 0.2], "gamma": [0.5, 1.0, 2.0]}
-        study = studies.plan(model, grid, x0, chunk=2000)
-        local = studies.LocalEngine()
+        study = plan(model, grid, x0, chunk=2000)
+        local = engines.LocalEngine()
         rounds = [(raw(package, study), run_study(study, package_path, local))
                   for _ in range(7)]
         raw_time = statistics.median(r for r, _ in rounds)
         sweep_time = statistics.median(s for _, s in rounds)
         throughput = raw_time / sweep_time
 
-        big = studies.plan(model, {"epsilon": list(np.linspace(0.05, 0.25, 10)),
+        big = plan(model, {"epsilon": list(np.linspace(0.05, 0.25, 10)),
                                    "gamma": list(np.linspace(0.5, 2.0, 10))},
                            np.random.default_rng(1).uniform(-1, 1, (2000, 3)), chunk=2000)
-        cluster = studies.DaskEngine("local:2")
+        cluster = engines.DaskEngine("local:2")
         try:
-            run_study(studies.plan(model, {"gamma": [1.0]}, x0[:10]), package_path, cluster)
+            run_study(plan(model, {"gamma": [1.0]}, x0[:10]), package_path, cluster)
             pairs = [(run_study(big, package_path, local), run_study(big, package_path, cluster))
                      for _ in range(3)]  # interleaved: a busy spell hits both alike
         finally:

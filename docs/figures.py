@@ -19,8 +19,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from gradflow_codegen.pipeline import generate, import_package  # noqa: E402
-from gradflow_codegen.plot import Curves, plot  # noqa: E402
+from gradflow_codegen.codegen.pipeline import generate, import_package  # noqa: E402
+from gradflow_codegen.viz.plot import Curves, plot  # noqa: E402
 
 _spec = importlib.util.spec_from_file_location("kitty_curve", ROOT / "models" / "kitty_curve.py")
 kitty_curve = importlib.util.module_from_spec(_spec)
@@ -135,7 +135,7 @@ def clutter_figure(outdir: Path, seed: int = 0, starts: int = 20) -> None:
     import matplotlib.patches as patches
     import matplotlib.pyplot as plt
 
-    from gradflow_codegen.maps import free_starts, random_disks, unicycle_map_model
+    from gradflow_codegen.studies.maps import free_starts, random_disks, unicycle_map_model
 
     disks = random_disks(seed, 50, 10.0)
     path = ROOT / "build" / "figures" / "clutter50.yaml"

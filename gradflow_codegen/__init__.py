@@ -1,9 +1,10 @@
 """gradflow-codegen: oscillating controls that make driftless systems follow a gradient flow.
 
-Pipeline (one module per stage): ``load_model`` (model file -> Model), ``derive.derive``
-(Model -> Derivation, exact sympy), ``build_functions`` (Derivation -> CasADi functions),
-``emit_package`` (-> generated package on disk); ``generate`` chains them and
-``compile_model`` also imports the package.
+The folders are the pipeline: ``frontend`` (model file -> Model: ``load_model``),
+``derivation`` (Model -> Derivation, exact sympy: ``derivation.derive.derive``), ``codegen``
+(Derivation -> CasADi functions: ``build_functions``; -> the generated package on disk:
+``emit_package``; ``generate`` chains them and ``compile_model`` also imports the package),
+``runtime`` (what every package runs), ``analysis``, ``studies``, ``viz`` and ``cli``.
 
 The symbolic stages are imported here; the CasADi ones (build, emit, pipeline, studies) on
 first use, so that importing the tool to load or define a model does not load CasADi.
@@ -11,22 +12,22 @@ first use, so that importing the tool to load or define a model does not load Ca
 
 from importlib import import_module
 
-from .basis import Basis, lie_bracket
+from .derivation.basis import Basis, lie_bracket
 # The derive stage's function stays ``gradflow_codegen.derive.derive``: re-exported here it
 # would shadow its own module (``import gradflow_codegen.derive as d`` would give the function).
-from .derive import Derivation
+from .derivation.derive import Derivation
 from .errors import BasisError, ExpressionError, ModelError, UsageError
-from .expressions import parse_expression
-from .model import Model, load_model
-from .python_api import load_model_text, model_from_dict, model_from_sympy
+from .frontend.expressions import parse_expression
+from .frontend.model import Model, load_model
+from .frontend.python_api import load_model_text, model_from_dict, model_from_sympy
 from .version import __version__
 
 _PUBLIC = {
-    "Functions": "functions", "build_functions": "functions",
-    "EmitResult": "emit", "emit_package": "emit",
-    "generate": "pipeline", "generate_model": "pipeline", "import_package": "pipeline",
-    "compile_model": "pipeline", "cache_folder": "pipeline",
-    "sweep": "studies",
+    "Functions": "codegen.functions", "build_functions": "codegen.functions",
+    "EmitResult": "codegen.emit", "emit_package": "codegen.emit",
+    "generate": "codegen.pipeline", "generate_model": "codegen.pipeline",
+    "import_package": "codegen.pipeline", "compile_model": "codegen.pipeline",
+    "cache_folder": "codegen.pipeline", "sweep": "studies.sweep",
 }
 __all__ = ["__version__", "Basis", "lie_bracket", "Derivation", "BasisError",
            "ExpressionError", "ModelError", "UsageError", "parse_expression", "Model",

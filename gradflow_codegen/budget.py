@@ -58,26 +58,39 @@ def seconds_from_environment(variable: str, default: float) -> float:
 
 
 @contextlib.contextmanager
+def alarm(seconds: float, error):
+    """Run the body under a wall-clock limit: BudgetExceeded(error()) when it runs out
+    (main thread only: a timer signal). ``error`` makes the ModelError when it fires."""
+    def expired(signum, frame):
+        raise BudgetExceeded(error())
+
+    previous = signal.signal(signal.SIGALRM, expired)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+@contextlib.contextmanager
 def derivation_budget(file: str, stream=None):
-    """Run the body under the derivation budget (main thread only: a timer signal)."""
+    """Run the body under the derivation budget, naming the stage that ran out."""
     global _active
     seconds = seconds_from_environment("GRADFLOW_DERIVE_SECONDS", DERIVE_SECONDS)
     budget = _Budget(file, seconds, stream or sys.stderr)
 
-    def expired(signum, frame):
-        raise BudgetExceeded(ModelError(
+    def error():
+        return ModelError(
             f"{budget.stage} ran out of the derivation budget of {seconds:g} s (the model is "
             "too large or its expressions too costly; set GRADFLOW_DERIVE_SECONDS to allow "
-            "more)", file=file, field="derivation"))
+            "more)", file=file, field="derivation")
 
-    previous_handler = signal.signal(signal.SIGALRM, expired)
     previous, _active = _active, budget
-    signal.setitimer(signal.ITIMER_REAL, seconds)
     try:
-        yield budget
+        with alarm(seconds, error):
+            yield budget
     finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous_handler)
         _active = previous
 
 

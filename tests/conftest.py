@@ -36,10 +36,10 @@ def assert_close(actual, expected, tolerance: float, what: str = "") -> None:
 @pytest.fixture(scope="session")
 def generated(tmp_path_factory):
     """generated(model_path) -> the imported generated package (one build per session)."""
-    from gradflow_codegen.pipeline import generate, import_package
-
     import fcntl
     import hashlib
+
+    from gradflow_codegen.codegen.pipeline import generate, import_package
 
     # Under xdist the workers share one folder (their common temporary root), so each model
     # is compiled once per run, not once per worker; the second worker finds it complete
@@ -71,8 +71,8 @@ def generated(tmp_path_factory):
 @pytest.fixture(scope="session")
 def derived():
     """derived(model_path) -> Derivation (cached per session)."""
-    from gradflow_codegen.derive import derive
-    from gradflow_codegen.model import load_model
+    from gradflow_codegen.derivation.derive import derive
+    from gradflow_codegen.frontend.model import load_model
 
     cache: dict = {}
 

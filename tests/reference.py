@@ -6,7 +6,7 @@ import numpy as np
 import sympy
 from scipy.integrate import solve_ivp
 
-from gradflow_codegen.derive import EPSILON, PHASE
+from gradflow_codegen.derivation.derive import EPSILON, PHASE
 
 
 class Reference:

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 import sympy
 
-from gradflow_codegen.runtime.library import address
-from gradflow_codegen.check import check_text
-from gradflow_codegen.derive import derive
+from gradflow_codegen.analysis.check import check_text
+from gradflow_codegen.derivation.derive import derive
 from gradflow_codegen.errors import ModelError
-from gradflow_codegen.expressions import parse_expression
-from gradflow_codegen.model import load_model
+from gradflow_codegen.frontend.expressions import parse_expression
+from gradflow_codegen.frontend.model import load_model
+from gradflow_codegen.runtime.library import address
 
 from .conftest import ROOT, assert_close
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gradflow_codegen.basis import SAMPLES, sample_points
-from gradflow_codegen.derive import derive
+from gradflow_codegen.derivation.basis import SAMPLES, sample_points
+from gradflow_codegen.derivation.derive import derive
 from gradflow_codegen.errors import BasisError
-from gradflow_codegen.model import build_model
-from gradflow_codegen.yamlsafe import parse_document
+from gradflow_codegen.frontend.model import build_model
+from gradflow_codegen.frontend.yamlsafe import parse_document
 
 
 def model(fields: dict, states=("x1", "x2", "x3", "x4"), basis: str = "",

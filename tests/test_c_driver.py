@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gradflow_codegen.emit import c_sources
+from gradflow_codegen.codegen.files import c_sources
 from gradflow_codegen.runtime.library import address, bind_library
 
 from .conftest import MODELS, ROOT, assert_close

@@ -134,11 +134,11 @@ def test_the_package_exports_the_pipeline():
     for name, module in gradflow_codegen._PUBLIC.items():  # the lazily imported stages
         staged = importlib.import_module(f"gradflow_codegen.{module}")
         assert getattr(gradflow_codegen, name) is getattr(staged, name)
-    assert gradflow_codegen.load_model is importlib.import_module("gradflow_codegen.model").load_model
+    assert gradflow_codegen.load_model is importlib.import_module("gradflow_codegen.frontend.model").load_model
     assert set(gradflow_codegen._PUBLIC) <= set(gradflow_codegen.__all__)
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
         gradflow_codegen.nothing  # noqa: B018
-    from gradflow_codegen.derive import derive
+    from gradflow_codegen.derivation.derive import derive
 
     model = gradflow_codegen.load_model(str(ROOT / "models" / "unicycle_stabilize.yaml"))
     assert isinstance(derive(model), gradflow_codegen.Derivation)

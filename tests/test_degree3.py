@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 import yaml
 from scipy.integrate import solve_ivp
 
-from gradflow_codegen.basis import default_frequencies, resonance
+from gradflow_codegen.derivation.basis import default_frequencies, resonance
 from gradflow_codegen.errors import ModelError
-from gradflow_codegen.model import load_model
+from gradflow_codegen.frontend.model import load_model
 
 from .conftest import ROOT, assert_close
 

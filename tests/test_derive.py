@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import sympy
 
-from gradflow_codegen.derive import GAMMA
+from gradflow_codegen.derivation.derive import GAMMA
 from gradflow_codegen.translate import matrix_to_casadi
 
 from .conftest import MODEL_IDS, MODELS, ROOT, assert_close, relative_error
@@ -25,7 +25,7 @@ def numeric(derivation, matrix):
 
 def generated_gradient(derivation):
     """The generated functions' grad P (algorithmic differentiation), as x, t, p -> (n,)."""
-    from gradflow_codegen.functions import build_functions
+    from gradflow_codegen.codegen.functions import build_functions
 
     function = build_functions(derivation)["gradient"]
     return lambda x, t, p: np.asarray(function(x, t, p), dtype=float).reshape(-1)

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from gradflow_codegen.cli import main
+from gradflow_codegen.codegen.pipeline import generate
 from gradflow_codegen.errors import UsageError
-from gradflow_codegen.pipeline import generate
 
 from .conftest import PYTHON, ROOT, assert_close, clean_env
 
@@ -144,7 +144,7 @@ def test_concurrent_generation_ends_with_one_complete_package(tmp_path):
     assert result.returncode == 0, result.stderr
     assert float(result.stdout) in (3.0, 4.0)
     expected = {3.0: models[0], 4.0: models[1]}[float(result.stdout)]
-    from gradflow_codegen.model import load_model
+    from gradflow_codegen.frontend.model import load_model
     assert package_hash(package) == load_model(str(expected)).hash
     assert [p.name for p in outdir.iterdir() if not p.name.startswith(".")] == [package.name]
     assert not list(outdir.glob(".unicycle_stabilize.tmp-*"))
@@ -192,7 +192,7 @@ def test_plain_pip_install_ships_the_templates(tmp_path):
     env = clean_env()
     env["PYTHONPATH"] = str(target)
     probe = subprocess.run([PYTHON, "-c", (
-        "import gradflow_codegen.emit as e, sys\n"
+        "import gradflow_codegen.codegen.render as e, sys\n"
         "folder = e.template_folder()\n"
         "assert 'site' in str(folder), folder\n"
         "print(sorted(p.name for p in folder.iterdir() if p.name.endswith('.j2')))")],
@@ -208,9 +208,9 @@ def generate_in_process(outdir: Path, env: dict | None = None, source: Path | No
     if source is not None:
         env["PYTHONPATH"] = str(source)
     result = subprocess.run([PYTHON, "-c", (
-        "import sys, gradflow_codegen.emit as e\n"
+        "import sys, gradflow_codegen.codegen.emit as e\n"
         f"assert e.__file__.startswith({str(source or ROOT)!r}), e.__file__\n"
-        "from gradflow_codegen.pipeline import generate\n"
+        "from gradflow_codegen.codegen.pipeline import generate\n"
         f"_, r = generate({str(UNICYCLE)!r}, {str(outdir)!r})\n"
         "print('reused' if r.cached else 'generated')\n")],
         capture_output=True, text=True, env=env, cwd=outdir.parent)
@@ -222,7 +222,7 @@ def test_the_cache_key_covers_the_generator_flags_and_compiler(tmp_path, monkeyp
     """Every input that shapes a package, changed in a copy, makes it be rebuilt."""
     import shutil
 
-    from gradflow_codegen import emit
+    from gradflow_codegen.codegen import compiler, emit
 
     outdir = tmp_path / "out"
     outdir.mkdir()
@@ -234,7 +234,7 @@ def test_the_cache_key_covers_the_generator_flags_and_compiler(tmp_path, monkeyp
                     ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copytree(ROOT / "templates", source / "templates")
     assert generate_in_process(outdir, source=source) == "reused"  # an identical copy
-    with open(source / "gradflow_codegen" / "functions.py", "a") as handle:
+    with open(source / "gradflow_codegen" / "codegen" / "functions.py", "a") as handle:
         handle.write("\n# a change to the build stage\n")
     assert generate_in_process(outdir, source=source) == "generated"
     # ... and its templates.
@@ -245,7 +245,7 @@ def test_the_cache_key_covers_the_generator_flags_and_compiler(tmp_path, monkeyp
     with open(source / "gradflow_codegen" / "runtime" / "constants.py", "a") as handle:
         handle.write("\n# a change to the runtime\n")
     assert generate_in_process(outdir, source=source) == "generated"
-    for module in ("cli.py", "plot.py", "studies.py"):
+    for module in ("cli/__init__.py", "viz/plot.py", "studies/sweep.py", "analysis/check.py"):
         with open(source / "gradflow_codegen" / module, "a") as handle:
             handle.write("\n# a change that shapes no generated file\n")
     assert generate_in_process(outdir, source=source) == "reused"
@@ -259,11 +259,11 @@ def test_the_cache_key_covers_the_generator_flags_and_compiler(tmp_path, monkeyp
     assert generate_in_process(outdir, env=env) == "reused"
     assert generate_in_process(outdir) == "generated"
     # The compile flags.
-    from gradflow_codegen.model import load_model
+    from gradflow_codegen.frontend.model import load_model
 
     model = load_model(str(UNICYCLE))
     assert emit.reused_package(model, outdir) is not None
-    monkeypatch.setattr(emit, "COMPILE_FLAGS", (*emit.COMPILE_FLAGS[1:], "-O0"))
+    monkeypatch.setattr(compiler, "COMPILE_FLAGS", (*compiler.COMPILE_FLAGS[1:], "-O0"))
     assert emit.reused_package(model, outdir) is None
 
 
@@ -279,7 +279,7 @@ def test_a_package_missing_its_runtime_is_rebuilt(tmp_path):
 def test_a_torn_import_is_an_import_error_not_a_mixed_package(tmp_path):
     """Two same-named, same-shaped models regenerated into one folder: a process that read
     the first build's __init__ while the second was swapped in must fail clearly."""
-    from gradflow_codegen.pipeline import import_package
+    from gradflow_codegen.codegen.pipeline import import_package
 
     text = UNICYCLE.read_text()
     first_model, second_model = tmp_path / "a.yaml", tmp_path / "b.yaml"

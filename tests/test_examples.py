@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gradflow_codegen.model import load_model
+from gradflow_codegen.frontend.model import load_model
 
 from .conftest import ROOT
 from .kitty import xc, yc

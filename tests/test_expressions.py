@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from gradflow_codegen.errors import ExpressionError
-from gradflow_codegen.expressions import MAX_CHARS, parse_expression
+from gradflow_codegen.frontend.expressions import MAX_CHARS, parse_expression
 
 x, y = sympy.symbols("x y", real=True)
 NAMES = {"x": x, "y": y}

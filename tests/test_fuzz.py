@@ -11,8 +11,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from gradflow_codegen.errors import ModelError
-from gradflow_codegen.model import build_model
-from gradflow_codegen.yamlsafe import parse_document
+from gradflow_codegen.frontend.model import build_model
+from gradflow_codegen.frontend.yamlsafe import parse_document
 
 EXAMPLES = int(os.environ.get("GRADFLOW_FUZZ_EXAMPLES", "250"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck),

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from gradflow_codegen.pipeline import generate
+from gradflow_codegen.codegen.pipeline import generate
 
 from .conftest import PYTHON, ROOT, clean_env
 

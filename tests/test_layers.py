@@ -1,6 +1,7 @@
-"""The imports run one way: each module imports only its own layer and the layers below
-(every import statement counts, at module level or inside a function), and the runtime that
-is copied into each package imports nothing of the generator."""
+"""The folders show the pipeline and the imports run one way: each module imports only its
+own layer and the layers below (every import statement counts, at module level or inside a
+function), the runtime that is copied into each package imports nothing of the generator,
+and every module and function stays small enough to read in one sitting."""
 
 from __future__ import annotations
 
@@ -13,16 +14,18 @@ from .conftest import ROOT
 
 PACKAGE = ROOT / "gradflow_codegen"
 
-#: The pipeline's layers, lowest first: model file -> Model -> Derivation -> CasADi
-#: functions -> package on disk, then what uses packages, then the front ends.
+#: The pipeline's layers, lowest first: what every package runs, the helpers all stages
+#: share, then model file -> Model -> Derivation -> CasADi functions -> package on disk, then
+#: what uses packages, then the command line and the package's front door. Each is a folder
+#: of gradflow_codegen (or a few top-level helper modules).
 LAYERS = (
     ("runtime", {"runtime"}),
-    ("front end", {"errors", "version", "budget", "yamlsafe", "expressions", "reader",
-                   "schema", "translate", "obstacles", "sugar", "model", "python_api"}),
-    ("derivation", {"numeric", "basis", "derive"}),
-    ("code generation", {"functions", "emit", "pipeline"}),
-    ("analysis", {"check", "report", "feasibility", "maps"}),
-    ("studies and figures", {"studies", "plot", "animate"}),
+    ("shared helpers", {"errors", "version", "budget", "translate"}),
+    ("front end", {"frontend"}),
+    ("derivation", {"derivation"}),
+    ("code generation", {"codegen"}),
+    ("analysis", {"analysis"}),
+    ("studies and figures", {"studies", "viz"}),
     ("command line and package", {"cli", "__init__"}),
 )
 LEVEL = {module: level for level, (_, modules) in enumerate(LAYERS) for module in modules}
@@ -81,5 +84,22 @@ def test_the_checker_sees_function_level_and_relative_imports():
     module = PACKAGE / "runtime" / "library.py"
     assert imported_modules(module) == set()
     assert "runtime" in imported_modules(PACKAGE / "runtime" / "core.py")
-    assert {"pipeline", "feasibility"} <= imported_modules(PACKAGE / "studies.py")
-    assert "cli" not in imported_modules(PACKAGE / "emit.py")
+    assert {"codegen", "studies"} <= imported_modules(PACKAGE / "studies" / "sweep.py")
+    assert "analysis" in imported_modules(PACKAGE / "studies" / "metrics.py")
+    assert "cli" not in imported_modules(PACKAGE / "codegen" / "emit.py")
+
+
+#: The largest module and function (or method) the codebase allows, in lines.
+MAX_MODULE_LINES = 500
+MAX_FUNCTION_LINES = 60
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=[str(p.relative_to(PACKAGE)) for p in SOURCES])
+def test_modules_and_functions_are_small(path):
+    text = path.read_text(encoding="utf-8")
+    assert text.count("\n") <= MAX_MODULE_LINES, f"{path.name} has {text.count(chr(10))} lines"
+    long = [(node.name, node.end_lineno - node.lineno + 1)
+            for node in ast.walk(ast.parse(text))
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES]
+    assert not long, f"functions over {MAX_FUNCTION_LINES} lines: {long}"

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from gradflow_codegen.errors import ModelError
-from gradflow_codegen.model import load_model
+from gradflow_codegen.frontend.model import load_model
 
 from .conftest import MODELS, ROOT, assert_close
 from .reference import Reference
@@ -234,7 +234,7 @@ def test_declared_limits_are_the_default(tmp_path, generated):
 
 
 def test_feasibility_statistics_of_a_run(generated):
-    from gradflow_codegen.feasibility import control_statistics
+    from gradflow_codegen.analysis.feasibility import control_statistics
 
     package = generated(UNICYCLE)
     substeps, epsilon = package.SIMULATION["substeps"], package.EPSILON

@@ -13,7 +13,7 @@ import yaml
 
 from gradflow_codegen.cli import main
 from gradflow_codegen.errors import ModelError
-from gradflow_codegen.model import load_model
+from gradflow_codegen.frontend.model import load_model
 
 from .conftest import PYTHON, ROOT, clean_env
 

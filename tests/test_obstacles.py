@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from gradflow_codegen.errors import ModelError
-from gradflow_codegen.maps import (free_starts, map_parameters, random_disks,
-                                   unicycle_map_model)
-from gradflow_codegen.model import load_model
-from gradflow_codegen.schema import MAX_DISKS
+from gradflow_codegen.frontend.model import load_model
+from gradflow_codegen.frontend.schema import MAX_DISKS
+from gradflow_codegen.studies.maps import (free_starts, map_parameters, random_disks,
+                                           unicycle_map_model)
 
 from .conftest import ROOT
 
@@ -96,11 +96,11 @@ def test_a_moving_target_is_the_package_target_at_each_time(generated, tmp_path)
 def test_generated_code_grows_linearly_with_the_number_of_disks():
     """C size of the functions for 10 and 40 disks: fitted exponent <= 1.15 (it was about 2
     when sympy differentiated the product of the obstacle functions)."""
-    from gradflow_codegen.derive import derive
-    from gradflow_codegen.emit import render_sources
-    from gradflow_codegen.functions import build_functions
-    from gradflow_codegen.model import build_model
-    from gradflow_codegen.yamlsafe import parse_document
+    from gradflow_codegen.codegen.functions import build_functions
+    from gradflow_codegen.codegen.render import render_sources
+    from gradflow_codegen.derivation.derive import derive
+    from gradflow_codegen.frontend.model import build_model
+    from gradflow_codegen.frontend.yamlsafe import parse_document
 
     sizes = {}
     for count in (10, 40):
@@ -108,7 +108,7 @@ def test_generated_code_grows_linearly_with_the_number_of_disks():
             text = unicycle_map_model(f"m{count}", random_disks(count, count, 30.0), 30.0,
                                       potential=kind)
             derivation = derive(build_model(parse_document(text, f"m{count}.yaml")))
-            sources = render_sources(derivation, build_functions(derivation))
+            sources = render_sources(derivation, build_functions(derivation), "key")
             sizes[count, kind] = sum(len(content) for name, content in sources.items()
                                      if name.endswith(".c"))
     for kind in ("barrier", "navigation"):

@@ -11,9 +11,9 @@ import sympy as sp
 import yaml
 
 import gradflow_codegen as g
-from gradflow_codegen.emit import render_sources
-from gradflow_codegen.derive import derive
-from gradflow_codegen.functions import build_functions
+from gradflow_codegen.codegen.functions import build_functions
+from gradflow_codegen.codegen.render import render_sources
+from gradflow_codegen.derivation.derive import derive
 
 from .conftest import ROOT
 
@@ -48,7 +48,8 @@ simulation: {x0: [0, 0, 0], t0: 0, t_final: 6, substeps: 50}
 def test_a_model_from_sympy_generates_the_yaml_equivalents_files_byte_for_byte():
     from_sympy, from_yaml = unicycle(), g.load_model_text(EQUIVALENT_YAML, "unicycle_py.yaml")
     assert from_sympy.normalized == from_yaml.normalized and from_sympy.hash == from_yaml.hash
-    files = [render_sources(d, build_functions(d)) for d in map(derive, (from_sympy, from_yaml))]
+    files = [render_sources(d, build_functions(d), "key")
+             for d in map(derive, (from_sympy, from_yaml))]
     assert files[0].keys() == files[1].keys()
     for name in files[0]:
         assert files[0][name] == files[1][name], name

@@ -11,7 +11,7 @@ import yaml
 
 from gradflow_codegen.cli import main
 from gradflow_codegen.errors import ModelError
-from gradflow_codegen.python_api import model_from_dict
+from gradflow_codegen.frontend.python_api import model_from_dict
 
 from .conftest import MODELS, ROOT
 from .test_model import DELETE, variant

@@ -235,7 +235,7 @@ def test_every_model_function_takes_a_stack_of_states(path, generated, rng):
 def test_the_largest_jump_is_measured_against_the_runs_own_gamma(generated):
     """With gamma other than the model's, the jump at each sampling instant is the run's
     (a controller with that gamma, just before and at t_j), not the model gamma's law."""
-    from gradflow_codegen.feasibility import control_statistics
+    from gradflow_codegen.analysis.feasibility import control_statistics
 
     package = generated(UNICYCLE)
     gamma, eps, substeps = 0.25, package.EPSILON, 50

@@ -17,8 +17,10 @@ import pandas as pd
 import pytest
 
 from gradflow_codegen.errors import UsageError
-from gradflow_codegen.model import load_model
-from gradflow_codegen.studies import box_states, columns, parse_values, plan, sweep
+from gradflow_codegen.frontend.model import load_model
+from gradflow_codegen.studies.grid import box_states, parse_values, plan
+from gradflow_codegen.studies.metrics import columns
+from gradflow_codegen.studies.sweep import sweep
 
 from .conftest import ROOT
 
@@ -109,16 +111,17 @@ def test_obstacle_models_report_clearance_and_collisions(build):
 
 
 def test_an_interrupted_study_resumes_without_recomputing(build, tmp_path, monkeypatch):
-    from gradflow_codegen import studies
+    from gradflow_codegen.studies import engines, outputs
+    from gradflow_codegen.studies import sweep as studies
 
     outdir, x0 = tmp_path / "study", _states(40)
     model = load_model(str(UNICYCLE))
     study = plan(model, GRID, x0, chunk=10)
-    package = str(__import__("gradflow_codegen.pipeline", fromlist=["x"]).generate_model(
+    package = str(__import__("gradflow_codegen.codegen.pipeline", fromlist=["x"]).generate_model(
         model, build()).path)
-    studies.prepare_outdir(study, outdir)
+    outputs.prepare_outdir(study, outdir)
     calls = []
-    real = studies.run_chunk
+    real = engines.run_chunk
 
     def interrupted(*args, **kwargs):
         if len(calls) == 5:
@@ -126,11 +129,11 @@ def test_an_interrupted_study_resumes_without_recomputing(build, tmp_path, monke
         calls.append(args[2].key)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(studies, "run_chunk", interrupted)
+    monkeypatch.setattr(engines, "run_chunk", interrupted)
     with pytest.raises(KeyboardInterrupt):
         studies.execute(study, package, outdir, progress=False)
     assert len(list((outdir / "chunks").glob("*.parquet"))) == 5
-    monkeypatch.setattr(studies, "run_chunk", real)
+    monkeypatch.setattr(engines, "run_chunk", real)
     table, computed = studies.execute(study, package, outdir, progress=False)
     assert computed == len(study.chunks) - 5 and len(table) == 160
     fresh = sweep(UNICYCLE, GRID, x0, build=build(), chunk=10)
@@ -199,18 +202,18 @@ def test_a_dask_cluster_gives_the_local_result_bit_for_bit_even_when_a_worker_di
     x0 = _states(60)
     grid = {"epsilon": [0.05, 0.1, 0.2], "gamma": [0.5, 1.0]}
     local = sweep(UNICYCLE, grid, x0, build=build(), noise=0.02, seed=5, chunk=10)
-    from gradflow_codegen import studies
+    from gradflow_codegen.studies import engines, outputs
 
     model = load_model(str(UNICYCLE))
     study = plan(model, grid, x0, noise=0.02, seed=5, chunk=10)
-    package = str(__import__("gradflow_codegen.pipeline", fromlist=["x"]).generate_model(
+    package = str(__import__("gradflow_codegen.codegen.pipeline", fromlist=["x"]).generate_model(
         model, build()).path)
     outdir = tmp_path / "distributed"
-    studies.prepare_outdir(study, outdir)
-    runner = studies.DaskEngine(address)
+    outputs.prepare_outdir(study, outdir)
+    runner = engines.DaskEngine(address)
     killed = False
     try:
-        stream = runner.run(package, studies.worker_spec(study), study.chunks)
+        stream = runner.run(package, engines.worker_spec(study), study.chunks)
         rows = []
         for chunk, table in stream:
             rows.append(table)

@@ -128,9 +128,9 @@ def figure(run: Run, kinematic, target, path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     sys.path.insert(0, str(ROOT))
-    from gradflow_codegen.animate import animate
-    from gradflow_codegen.model import load_model
-    from gradflow_codegen.pipeline import generate, import_package
+    from gradflow_codegen.codegen.pipeline import generate, import_package
+    from gradflow_codegen.frontend.model import load_model
+    from gradflow_codegen.viz.animate import animate
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("-o", "--outdir", default=str(ROOT / "build" / "diffdrive_example"))

@@ -17,8 +17,8 @@ from .controller import SampledController
 from .core import Runtime, Spec
 from .errors import ArgumentError, NotCompiledError, SimulationError
 from .linalg import is_singular, solve_checked
-from .trajectory import Basis, Trajectory, TrajectoryBatch
+from .trajectory import BasisTable, Trajectory, TrajectoryBatch
 
 __all__ = ["KEEP", "MODES", "STATUS", "SampledController", "Runtime", "Spec",
            "ArgumentError", "NotCompiledError", "SimulationError", "is_singular",
-           "solve_checked", "Basis", "Trajectory", "TrajectoryBatch"]
+           "solve_checked", "BasisTable", "Trajectory", "TrajectoryBatch"]

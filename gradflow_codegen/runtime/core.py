@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from . import simulation
-from .arguments import epsilon as checked_epsilon, finite, positive
+from .arguments import epsilon as checked_epsilon
+from .arguments import finite, positive
 from .constants import STATUS
 from .errors import ArgumentError, NotCompiledError, SimulationError
 from .library import address, bind_library

@@ -54,6 +54,12 @@ class Run:
         return {"all": j * self.substeps + 1, "samples": j + 1, "final": 1}[self.keep]
 
 
+def interval_count(t0: float, t_final: float, epsilon: float) -> int:
+    """How many sampling intervals a run from t0 to t_final has: round((t_final - t0) / eps)
+    (it ends at t0 + intervals eps)."""
+    return int(round((t_final - t0) / epsilon))
+
+
 def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=None,
              substeps=None, mode="pi", keep="all", params=None, limits=None) -> Run:
     """A run's settings, checked (defaults from the model's ``simulation``)."""
@@ -83,8 +89,8 @@ def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=Non
         warnings.warn(f"{runtime.spec.name}: the step eps/{substeps} is coarse for the fastest "
                       f"dither (kappa = {fastest}); use substeps >= "
                       f"{_STEPS_PER_DITHER * fastest}", RuntimeWarning, stacklevel=4)
-    return Run(t0, int(round(count)), int(substeps), epsilon, gamma, runtime.params(params),
-               mode, keep, runtime.limits(limits))
+    return Run(t0, interval_count(t0, t_final, epsilon), int(substeps), epsilon, gamma,
+               runtime.params(params), mode, keep, runtime.limits(limits))
 
 
 def _check_output(rows: int, members: int, width: int, keep: str) -> None:
@@ -167,53 +173,86 @@ def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
     library = runtime.c
     if failures not in ("raise", "keep"):
         raise ArgumentError(f"failures must be 'raise' or 'keep', got {failures!r}")
-    n, m = runtime.n, runtime.m
-    X0 = np.ascontiguousarray(X0, dtype=np.float64)
-    if X0.ndim != 2 or X0.shape[1] != n:
-        raise ArgumentError(f"X0 must have shape (B, {n}), got {X0.shape}")
-    if not np.all(np.isfinite(X0)):
-        raise ArgumentError("X0 must hold finite numbers")
+    X0 = _initial_states(X0, runtime.n)
     run = settings(runtime, t0=t0, t_final=t_final, epsilon=epsilon, gamma=gamma,
                    substeps=substeps, mode=mode, keep=keep, params=params, limits=limits)
     threads = min(os.cpu_count() or 1, MAX_THREADS) if threads is None \
         else whole(threads, "threads", 1, MAX_THREADS)
     own_clock = run.limited and mode == "pi"
-    B, rows, J = X0.shape[0], run.rows(), run.intervals
-    if B == 0:
-        raise ArgumentError("X0 holds no initial state: give at least one row")
-    _check_output(rows, B, 1 + n + m, keep)
-    t = np.full((B, rows) if own_clock else rows, np.nan)
-    x = np.full((B, rows, n), np.nan)
-    u = np.full((B, rows, m), np.nan) if controls else None
-    t_samples, stretch = np.full((B, J + 1), np.nan), np.full((B, J + 1), np.nan)
-    used = np.zeros(B, dtype=np.int_)
-    status, fault = np.zeros(B, dtype=np.intc), np.empty((B, n + 1))
+    B = X0.shape[0]
+    _check_output(run.rows(), B, 1 + runtime.n + runtime.m, keep)
+    out = _BatchOutputs.empty(run, B, runtime.n, runtime.m, own_clock, controls)
     plant, noise = _robustness(runtime, run, B, params, plant_params, noise)
-    effort = np.zeros((B, m + 1))
     library["simulate_batch"](
         B, address(X0), run.t0, run.intervals, run.substeps, run.epsilon, run.gamma,
         address(run.p), address(run.limits), address(plant), address(noise),
-        address(effort), MODES.index(mode), KEEP.index(keep), threads, int(own_clock),
-        address(t), address(x), address(u), address(t_samples), address(stretch),
-        address(used), address(status), address(fault))
-    members = [int(b) for b in np.flatnonzero(status)]
-    if members and not own_clock:  # the shared grid is written by member 0, which may have failed
-        t = np.where(np.isnan(t), _grid(run), t)
+        address(out.effort), MODES.index(mode), KEEP.index(keep), threads, int(own_clock),
+        address(out.t), address(out.x), address(out.u), address(out.t_samples),
+        address(out.stretch), address(out.used), address(out.status), address(out.fault))
+    members = [int(b) for b in np.flatnonzero(out.status)]
+    if members and not own_clock:  # member 0 writes the shared grid, and it may have failed
+        out.t = np.where(np.isnan(out.t), _grid(run), out.t)
     if members and failures == "raise":
-        first = members[0]
-        error = runtime.fault(int(status[first]), float(fault[first, 0]), fault[first, 1:])
-        raise SimulationError(
-            f"{len(members)} of {B} batch members failed (members {members[:10]}"
-            f"{'...' if len(members) > 10 else ''}); member {first}: {error}",
-            time=error.time, state=error.state, members=members)
-    longest = int(used.max(initial=0)) if not members else run.intervals
-    rows = run.rows(longest)
-    return runtime.named(TrajectoryBatch(
-        t[..., :rows], x[:, :rows], None if u is None else u[:, :rows], mode,
-        t_samples[:, :longest + 1], stretch[:, :longest], used.copy(),
-        status=status.astype(int), failure_time=np.where(status != OK, fault[:, 0], np.nan),
-        max_abs_u=np.full((B, m), np.nan) if mode == "gradient" else effort[:, :-1],
-        control_energy=effort[:, -1].copy()))
+        raise _batch_failure(runtime, out, members)
+    longest = int(out.used.max(initial=0)) if not members else run.intervals
+    return runtime.named(out.trajectory(run, mode, longest))
+
+
+def _initial_states(X0, n: int) -> np.ndarray:
+    X0 = np.ascontiguousarray(X0, dtype=np.float64)
+    if X0.ndim != 2 or X0.shape[1] != n:
+        raise ArgumentError(f"X0 must have shape (B, {n}), got {X0.shape}")
+    if not np.all(np.isfinite(X0)):
+        raise ArgumentError("X0 must hold finite numbers")
+    if X0.shape[0] == 0:
+        raise ArgumentError("X0 holds no initial state: give at least one row")
+    return X0
+
+
+@dataclass
+class _BatchOutputs:
+    """What the C batch fills in, NaN where a member wrote nothing."""
+
+    t: np.ndarray            # (rows,) or (B, rows) when every member keeps its own clock
+    x: np.ndarray            # (B, rows, n)
+    u: np.ndarray | None     # (B, rows, m), None when the controls are not kept
+    t_samples: np.ndarray    # (B, intervals + 1)
+    stretch: np.ndarray      # (B, intervals + 1)
+    used: np.ndarray         # (B,) intervals run
+    status: np.ndarray       # (B,) codes
+    fault: np.ndarray        # (B, 1 + n): time and last good state of a failure
+    effort: np.ndarray       # (B, m + 1): max |u_k| and the integral of |u|^2
+
+    @classmethod
+    def empty(cls, run: Run, B: int, n: int, m: int, own_clock: bool, controls: bool):
+        rows, J = run.rows(), run.intervals
+        return cls(t=np.full((B, rows) if own_clock else rows, np.nan),
+                   x=np.full((B, rows, n), np.nan),
+                   u=np.full((B, rows, m), np.nan) if controls else None,
+                   t_samples=np.full((B, J + 1), np.nan), stretch=np.full((B, J + 1), np.nan),
+                   used=np.zeros(B, dtype=np.int_), status=np.zeros(B, dtype=np.intc),
+                   fault=np.empty((B, n + 1)), effort=np.zeros((B, m + 1)))
+
+    def trajectory(self, run: Run, mode: str, longest: int) -> TrajectoryBatch:
+        """The batch cut to the rows of its longest member."""
+        rows, B, m = run.rows(longest), self.x.shape[0], self.effort.shape[1] - 1
+        return TrajectoryBatch(
+            self.t[..., :rows], self.x[:, :rows], None if self.u is None else self.u[:, :rows],
+            mode, self.t_samples[:, :longest + 1], self.stretch[:, :longest], self.used.copy(),
+            status=self.status.astype(int),
+            failure_time=np.where(self.status != OK, self.fault[:, 0], np.nan),
+            max_abs_u=np.full((B, m), np.nan) if mode == "gradient" else self.effort[:, :-1],
+            control_energy=self.effort[:, -1].copy())
+
+
+def _batch_failure(runtime: Runtime, out: _BatchOutputs, members: list) -> SimulationError:
+    first = members[0]
+    error = runtime.fault(int(out.status[first]), float(out.fault[first, 0]),
+                          out.fault[first, 1:])
+    return SimulationError(
+        f"{len(members)} of {len(out.status)} batch members failed (members {members[:10]}"
+        f"{'...' if len(members) > 10 else ''}); member {first}: {error}",
+        time=error.time, state=error.state, members=members)
 
 
 def _grid(run: Run) -> np.ndarray:

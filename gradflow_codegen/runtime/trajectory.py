@@ -8,7 +8,7 @@ import html
 import numpy as np
 
 
-class Basis(dict):
+class BasisTable(dict):
     """The package's BASIS: a dict (fields, brackets, kappa) that notebooks show as a table."""
 
     def _repr_html_(self) -> str:

@@ -16,17 +16,18 @@ import math
 
 import numpy as np
 
-Disk = tuple[tuple[float, float], float]
+#: A drawn disk: its centre and radius as numbers (the model file's obstacles.Disk holds expressions).
+DiskValues = tuple[tuple[float, float], float]
 
 
 def random_disks(seed: int, count: int, workspace_radius: float = 10.0,
                  radii: tuple[float, float] = (0.2, 0.7), gap: float = 0.6,
                  target: tuple[float, float] = (0.0, 0.0), target_clearance: float = 1.0,
-                 max_cover: float = 0.15, attempts: int = 200_000) -> list[Disk]:
+                 max_cover: float = 0.15, attempts: int = 200_000) -> list[DiskValues]:
     """``count`` disks ((x, y), r) drawn uniformly in the workspace disk of the given radius."""
     rng = np.random.default_rng(seed)
     for _ in range(100):
-        disks: list[Disk] = []
+        disks: list[DiskValues] = []
         for _ in range(attempts):
             if len(disks) == count:
                 break
@@ -45,7 +46,7 @@ def random_disks(seed: int, count: int, workspace_radius: float = 10.0,
                      f"with gaps of {gap} covering at most {max_cover:.0%}")
 
 
-def free_starts(seed: int, disks: list[Disk], count: int, workspace_radius: float = 10.0,
+def free_starts(seed: int, disks: list[DiskValues], count: int, workspace_radius: float = 10.0,
                 margin: float = 0.5) -> np.ndarray:
     """``count`` unicycle states (x, y, theta) at least ``margin`` from every disk and from
     the workspace's edge, headings uniform in (-pi, pi]."""
@@ -60,7 +61,7 @@ def free_starts(seed: int, disks: list[Disk], count: int, workspace_radius: floa
     return np.array(starts)
 
 
-def map_parameters(disks: list[Disk]) -> dict[str, float]:
+def map_parameters(disks: list[DiskValues]) -> dict[str, float]:
     """The parameter values of a map in a model made with ``parameterized=True``."""
     values = {}
     for i, ((x, y), r) in enumerate(disks):
@@ -68,7 +69,7 @@ def map_parameters(disks: list[Disk]) -> dict[str, float]:
     return values
 
 
-def unicycle_map_model(name: str, disks: list[Disk], workspace_radius: float = 10.0,
+def unicycle_map_model(name: str, disks: list[DiskValues], workspace_radius: float = 10.0,
                        potential: str = "barrier", target=(0, 0, 0), x0=None,
                        gamma: float = 0.1, epsilon: float = 0.05, t_final: float = 200,
                        substeps: int = 10, K: int = 5, parameterized: bool = False) -> str:

@@ -10,11 +10,12 @@ node budget, which stops "billion laughs" documents and recursive anchors.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field as dataclass_field
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 
 import yaml
 
-from .errors import ModelError
+from ..errors import ModelError
 
 #: Largest model file accepted, in bytes.
 MAX_FILE_BYTES = 2_000_000

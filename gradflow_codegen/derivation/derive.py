@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import sympy
 
+from ..budget import stage
+from ..frontend.model import Model
 from .basis import Basis, entry_degree, entry_inputs, resolve_basis
-from .budget import stage
-from .model import Model
 
 #: Largest n for which a symbolic inverse (and determinant) is attempted.
 MAX_SYMBOLIC_INVERSE_N = 4

@@ -14,13 +14,13 @@ from dataclasses import dataclass
 
 import sympy
 
-from .expressions import RESERVED_NAMES, describe
+from ..runtime.constants import MAX_SUBSTEPS
+from ..version import __version__
 from . import schema
+from .basis_entries import BasisReader, BasisSpec
+from .expressions import RESERVED_NAMES, describe
 from .obstacles import Obstacles
-from .reader import Reader
-from .runtime.constants import MAX_SUBSTEPS
 from .sugar import check_start, expand_potential_sugar, read_target, values_at_start
-from .version import __version__
 from .yamlsafe import Document, FieldPath, read_document
 
 #: Most states and most inputs a model may declare.
@@ -40,20 +40,9 @@ RESERVED_PACKAGE_NAMES = frozenset(sys.stdlib_module_names) | {
 # The keys every mapping may hold: the one field table, also the editors' JSON Schema.
 _TOP_KEYS = schema.keys("model")
 _REQUIRED_KEYS = schema.required("model")
-_BASIS_KEYS = schema.keys("basis")
 _CONTROLLER_KEYS = schema.keys("controller")
 _PLOT_KEYS = schema.keys("plot")
 _SIMULATION_KEYS = schema.keys("simulation")
-
-
-@dataclass(frozen=True)
-class BasisSpec:
-    """The basis as the model file gives it: S1 field names, the bracket entries (S2 pairs
-    ``(a, b)`` and S3 triples ``(i, (a, b))`` with i one of a, b), one frequency each."""
-
-    fields: tuple[str, ...]
-    brackets: tuple[tuple, ...]
-    kappa: tuple[int, ...] | None
 
 
 @dataclass(frozen=True)
@@ -145,21 +134,6 @@ def _importable(name: str) -> bool:
     return not any((FilePath(folder) / "model.sha256").exists() for folder in folders)
 
 
-def _label(bracket) -> str:
-    first, second = bracket
-    if isinstance(second, tuple):
-        return f"[{first}, [{second[0]}, {second[1]}]]"
-    return f"[{first}, {second}]"
-
-
-def _negated(bracket):
-    """The same bracket with its sign flipped, as an entry: [b, a] for [a, b]."""
-    first, second = bracket
-    if isinstance(second, tuple):
-        return (first, (second[1], second[0]))
-    return (second, first)
-
-
 def model_hash(normalized: str) -> str:
     """SHA-256 of the normalized model and the tool's version (what a generated package keys on)."""
     return hashlib.sha256(f"gradflow-codegen {__version__}\n{normalized}".encode()).hexdigest()
@@ -180,7 +154,7 @@ def build_model(document: Document) -> Model:
     return _Builder(document).build()
 
 
-class _Builder(Reader):
+class _Builder(BasisReader):
     """Reads the model's own keys (the obstacle sugar is read by :mod:`.sugar`)."""
 
     def __init__(self, document: Document) -> None:
@@ -204,14 +178,7 @@ class _Builder(Reader):
             if key not in data:
                 raise self.fail((), f"missing required key {key!r}")
 
-        name = self.identifier(data["name"], ("name",), "model name")
-        if len(name) > MAX_NAME_LENGTH:
-            raise self.fail(("name",), f"the model name has {len(name)} characters; the limit "
-                                       f"is {MAX_NAME_LENGTH} (it names a folder and C symbols)")
-        if name in RESERVED_PACKAGE_NAMES or _importable(name):
-            raise self.fail(("name",), f"{name!r} is the name of a module that Python, the "
-                                       "tool or this environment provides (a package named "
-                                       "so would shadow it); choose another name")
+        name = self.model_name(data["name"])
         description = data.get("description", "")
         if not isinstance(description, str):
             raise self.fail(("description",), f"expected text, got {describe(description)}")
@@ -259,6 +226,19 @@ class _Builder(Reader):
             normalized=normalize_document(self.doc), obstacles=obstacles, limits=limits,
             angles=angles, target=target, target_values=target_values, plot=plot,
             warnings=warnings)
+
+    def model_name(self, value: object) -> str:
+        """The model's name: an identifier that names a folder and C symbols, and shadows
+        no importable module."""
+        name = self.identifier(value, ("name",), "model name")
+        if len(name) > MAX_NAME_LENGTH:
+            raise self.fail(("name",), f"the model name has {len(name)} characters; the limit "
+                                       f"is {MAX_NAME_LENGTH} (it names a folder and C symbols)")
+        if name in RESERVED_PACKAGE_NAMES or _importable(name):
+            raise self.fail(("name",), f"{name!r} is the name of a module that Python, the "
+                                       "tool or this environment provides (a package named "
+                                       "so would shadow it); choose another name")
+        return name
 
     def states(self, value: object, time: str) -> tuple[str, ...]:
         items = self.sequence(value, ("states",), what="state names")
@@ -320,88 +300,6 @@ class _Builder(Reader):
                                 for index, item in enumerate(items)))
             controls.append(control)
         return tuple(controls), tuple(fields)
-
-    def basis(self, value: object, controls: tuple[str, ...]) -> BasisSpec:
-        data = self.mapping(value, ("basis",), _BASIS_KEYS)
-        for key in ("fields", "brackets"):
-            if key not in data:
-                raise self.fail(("basis",), f"missing key {key!r} (use [] for none)")
-
-        def control_name(item: object, path: FieldPath) -> str:
-            if not isinstance(item, str) or item not in controls:
-                raise self.fail(path, f"expected one of the controls {list(controls)}, got "
-                                      f"{describe(item)}")
-            return item
-
-        fields = tuple(control_name(item, ("basis", "fields", index)) for index, item in
-                       enumerate(self.sequence(data["fields"], ("basis", "fields"),
-                                               what="control names")))
-        if len(set(fields)) != len(fields):
-            raise self.fail(("basis", "fields"), f"a field is listed twice: {list(fields)}")
-        brackets = []
-        for index, entry in enumerate(self.sequence(data["brackets"], ("basis", "brackets"),
-                                                    what="brackets [f_j1, f_j2] or "
-                                                         "[f_i, [f_i, f_j]]")):
-            path = ("basis", "brackets", index)
-            bracket = self.bracket(entry, path, controls)
-            if bracket in brackets or _negated(bracket) in brackets:
-                raise self.fail(path, f"the bracket {_label(bracket)} is listed twice (up to "
-                                      "sign)")
-            brackets.append(bracket)
-        kappa = None
-        if "kappa" in data:
-            items = self.sequence(data["kappa"], ("basis", "kappa"), len(brackets),
-                                  "naturals (one frequency number per bracket entry)")
-            for index, item in enumerate(items):
-                if isinstance(item, bool) or not isinstance(item, int) or item < 1:
-                    raise self.fail(("basis", "kappa", index),
-                                    f"expected a natural number >= 1, got {describe(item)}")
-                if item > 10_000:
-                    raise self.fail(("basis", "kappa", index),
-                                    f"kappa = {item} is unreasonably large (limit 10000)")
-            if len(set(items)) != len(items):
-                raise self.fail(("basis", "kappa"), f"kappa must be pairwise distinct, got "
-                                                    f"{items}")
-            kappa = tuple(items)
-        return BasisSpec(fields, tuple(brackets), kappa)
-
-    def bracket(self, entry: object, path: FieldPath, controls: tuple[str, ...]):
-        """An S2 pair ``[a, b]`` -> (a, b), or an S3 triple ``[i, [a, b]]`` -> (i, (a, b))."""
-        def control_name(item: object, where: FieldPath) -> str:
-            if not isinstance(item, str) or item not in controls:
-                raise self.fail(where, f"expected one of the controls {list(controls)}, got "
-                                       f"{describe(item)}")
-            return item
-
-        shape = ("a pair [f_j1, f_j2] of control names or a triple [f_i, [f_i, f_j]] "
-                 "(degree 3)")
-        if not isinstance(entry, list) or len(entry) != 2:
-            raise self.fail(path, f"expected {shape}, got {describe(entry)}")
-        outer, inner = entry
-        if isinstance(outer, list):
-            raise self.fail(path + (0,), f"expected a control name first ({shape}); "
-                                         "[[f1, f2], f3] is not a bracket the method uses")
-        outer = control_name(outer, path + (0,))
-        if not isinstance(inner, list):
-            inner = control_name(inner, path + (1,))
-            if outer == inner:
-                raise self.fail(path, f"[{outer}, {inner}] is identically zero: a bracket "
-                                      "needs two different fields")
-            return (outer, inner)
-        if len(inner) != 2 or any(isinstance(item, list) for item in inner):
-            raise self.fail(path + (1,), "expected the inner pair [f_i, f_j] of a degree-3 "
-                                         "bracket [f_i, [f_i, f_j]] (degree 4 and more are "
-                                         f"not supported), got {describe(inner)}")
-        a, b = (control_name(item, path + (1, k)) for k, item in enumerate(inner))
-        if a == b:
-            raise self.fail(path + (1,), f"[{a}, {b}] is identically zero: a bracket needs "
-                                         "two different fields")
-        if outer not in (a, b):
-            raise self.fail(path, f"[{outer}, [{a}, {b}]] brackets three different fields: "
-                                  "only [f_i, [f_i, f_j]] (the outer field one of the inner "
-                                  "pair) has a known averaging law (docs/method.md, degree 3); [f_i, [f_j, "
-                                  "f_l]] would need dithers of three inputs at once")
-        return (outer, (a, b))
 
     def controller(self, value: object, controls: tuple[str, ...]):
         data = self.mapping(value, ("controller",), _CONTROLLER_KEYS)

@@ -9,10 +9,10 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
+from ..errors import ModelError
+from ..frontend.expressions import describe
+from ..frontend.model import Model, load_model
 from .emit import EmitResult, emit_package, reused_package
-from .errors import ModelError
-from .expressions import describe
-from .model import Model, load_model
 
 
 def generate(model_path: str, outdir: str | os.PathLike = "build") -> tuple[Model, EmitResult]:
@@ -26,8 +26,8 @@ def generate_model(model: Model, outdir: str | os.PathLike = "build") -> EmitRes
     reused = reused_package(model, outdir)
     if reused is not None:
         return reused
-    from .budget import stage
-    from .derive import derive
+    from ..budget import stage
+    from ..derivation.derive import derive
     from .functions import build_functions
 
     derivation = derive(model)

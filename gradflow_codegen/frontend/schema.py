@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 
-from .runtime.constants import MAX_SUBSTEPS
+from ..runtime.constants import MAX_SUBSTEPS
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
 SCHEMA_ID = "https://gradflow-codegen.invalid/model.schema.json"

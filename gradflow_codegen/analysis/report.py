@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import sympy
 
-from .basis import entry_label
-from .derive import EPSILON, GAMMA, PHASE, Derivation
+from ..derivation.basis import entry_label
+from ..derivation.derive import EPSILON, GAMMA, PHASE, Derivation
 
 
 def _latex(expr: sympy.Basic) -> str:

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import sympy
 
-from .basis import entry_label, sample_points
-from .derive import Derivation
-from .numeric import potential_and_gradient
-from .runtime.constants import SINGULAR_TOL
-from .runtime.linalg import is_singular
+from ..derivation.basis import entry_label, sample_points
+from ..derivation.derive import Derivation
+from ..derivation.numeric import potential_and_gradient
+from ..runtime.constants import SINGULAR_TOL
+from ..runtime.linalg import is_singular
 
 
 def check_text(derivation: Derivation) -> str:

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import casadi as ca
 import sympy
 
-from .derive import EPSILON, GAMMA, PHASE, Derivation
-from .translate import TranslationError, matrix_to_casadi
+from ..derivation.derive import EPSILON, GAMMA, PHASE, Derivation
+from ..translate import TranslationError, matrix_to_casadi
 
 #: The functions every generated package has, in the order they are emitted.
 FUNCTION_NAMES = (

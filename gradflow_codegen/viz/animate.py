@@ -46,7 +46,7 @@ def animate(model, trajectory, path: str, position) -> None:
     from matplotlib.patches import Circle, Polygon
     from tqdm import tqdm
 
-    from .errors import UsageError
+    from ..errors import UsageError
 
     first, second, heading_index = position
     xy = trajectory.x[:, [first, second]]

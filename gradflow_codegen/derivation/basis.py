@@ -21,10 +21,11 @@ from dataclasses import dataclass
 import numpy as np
 import sympy
 
-from .errors import BasisError
-from .model import Model
-from .runtime.constants import SINGULAR_TOL
-from .runtime.linalg import is_singular
+from ..errors import BasisError
+from ..frontend.basis_entries import bracket_label
+from ..frontend.model import Model
+from ..runtime.constants import SINGULAR_TOL
+from ..runtime.linalg import is_singular
 
 #: Most candidate bases scored when choosing.
 MAX_CANDIDATES = 5_000
@@ -88,10 +89,11 @@ def entry_inputs(entry) -> tuple[int, int, int]:
 
 
 def entry_label(entry, controls) -> str:
+    """``[a, b]`` or ``[i, [a, b]]`` of an entry of control indices, as the model file writes it."""
     first, second = entry
     if isinstance(second, tuple):
-        return f"[{controls[first]}, [{controls[second[0]]}, {controls[second[1]]}]]"
-    return f"[{controls[first]}, {controls[second]}]"
+        return bracket_label((controls[first], (controls[second[0]], controls[second[1]])))
+    return bracket_label((controls[first], controls[second]))
 
 
 def entry_names(entry, controls) -> list:
@@ -233,73 +235,87 @@ def singular_samples(matrices: list[np.ndarray]) -> list[int]:
 
 def resolve_basis(model: Model, fields: sympy.Matrix, x: sympy.Matrix) -> tuple[Basis, sympy.Matrix]:
     """Check the model's basis or choose one; returns it and the matrix of its brackets."""
-    m, n = model.m, model.n
     samples = sample_points(model)
     inner: dict = {}
 
     def evaluated(entries):
+        """The entries' bracket fields, and (fields, brackets) at every sample point."""
         columns = {entry: entry_field(entry, fields, x, inner) for entry in entries}
         columns_of = _column_evaluator(model, fields, columns, x)
         return columns, [columns_of(*sample) for sample in samples]
 
-    def matrices_over(values):
-        def matrices(s1, s2):
-            return [np.column_stack([f[:, i] for i in s1] + [b[entry] for entry in s2])
-                    for f, b in values]
-        return matrices
-
     if model.basis is not None:
-        index = {name: k for k, name in enumerate(model.controls)}
-        s1 = tuple(index[name] for name in model.basis.fields)
-        s2 = tuple(_indexed(entry, index) for entry in model.basis.brackets)
-        kappa = model.basis.kappa or default_frequencies(s2)
-        if len(s1) + len(s2) != n:
-            cubic = sum(entry_degree(entry) == 3 for entry in s2)
-            raise BasisError(f"|S1| + |S2| + |S3| = {len(s1)} + {len(s2) - cubic} + {cubic} = "
-                             f"{len(s1) + len(s2)}, expected n = {n}", file=model.file,
-                             field="basis")
-        clash = resonance(s2, kappa)
-        if clash is not None:
-            i, j, why = clash
-            raise BasisError(f"the frequencies of {entry_label(s2[i], model.controls)} and "
-                             f"{entry_label(s2[j], model.controls)} resonate: {why}; choose "
-                             "other kappa (or leave kappa out for the tool's choice)",
-                             file=model.file, field=f"basis.brackets[{j}]")
-        brackets, values = evaluated(s2)
-        matrices = matrices_over(values)
-        singular = singular_samples(matrices(s1, s2))
-        if singular and (singular[0] == 0 or len(singular) == len(samples)):
-            raise BasisError(_singular_reason(model, s1, s2, brackets, values, samples,
-                                              singular), file=model.file, field="basis")
-        basis = Basis(s1, s2, tuple(kappa), chosen=False, score=conditioning(matrices(s1, s2)))
+        basis, brackets = _given_basis(model, evaluated, samples)
     else:
-        pairs = [(i, j) for i in range(m) for j in range(i + 1, m)]
-        triples = [(i, (i, j)) for i in range(m) for j in range(m) if i != j]
-        brackets, values = evaluated(pairs)
-        basis, scored, capped = _choose(model, pairs, [], matrices_over(values))
-        if basis is None:
-            brackets, values = evaluated(pairs + triples)
-            basis, more, capped_too = _choose(model, pairs, triples, matrices_over(values))
-            scored, capped = scored + more, capped or capped_too
-        if basis is None:
-            diagnosis = _why_no_basis(model, pairs, triples, values, samples)
-            if diagnosis is not None:
-                raise BasisError(diagnosis, file=model.file, field="simulation.x0"
-                                 if diagnosis.startswith("F is singular at x0") else
-                                 "vector_fields")
-            searched = (f"the search was capped at {MAX_CANDIDATES} candidates per size, "
-                        f"{scored} scored" if capped else f"none of the {scored} choices")
-            raise BasisError(
-                f"the system is not bracket-generating of degree 2 or 3 at the sample points: "
-                f"{searched} of fields, of the {len(pairs)} brackets [f_i, f_j] and of the "
-                f"{len(triples)} brackets [f_i, [f_i, f_j]] gives an F that is nonsingular at "
-                f"all {SAMPLES} sample points (the method needs them to span R^n along the "
-                "path; brackets [f_i, [f_j, f_l]] of three fields and degree 4 have no law "
-                "here; give 'basis' to choose one yourself)", file=model.file,
-                field="vector_fields")
+        basis, brackets = _chosen_basis(model, evaluated, samples)
     matrix = sympy.Matrix.hstack(*[brackets[entry] for entry in basis.brackets]) \
-        if basis.brackets else sympy.zeros(n, 0)
+        if basis.brackets else sympy.zeros(model.n, 0)
     return basis, matrix
+
+
+def _matrices_over(values):
+    """matrices(s1, s2): F at every sample point for the candidate (S1, S2)."""
+    def matrices(s1, s2):
+        return [np.column_stack([f[:, i] for i in s1] + [b[entry] for entry in s2])
+                for f, b in values]
+    return matrices
+
+
+def _given_basis(model: Model, evaluated, samples) -> tuple[Basis, dict]:
+    """The model's own basis, checked: sizes, resonances, F nonsingular along the path."""
+    index = {name: k for k, name in enumerate(model.controls)}
+    s1 = tuple(index[name] for name in model.basis.fields)
+    s2 = tuple(_indexed(entry, index) for entry in model.basis.brackets)
+    kappa = model.basis.kappa or default_frequencies(s2)
+    if len(s1) + len(s2) != model.n:
+        cubic = sum(entry_degree(entry) == 3 for entry in s2)
+        raise BasisError(f"|S1| + |S2| + |S3| = {len(s1)} + {len(s2) - cubic} + {cubic} = "
+                         f"{len(s1) + len(s2)}, expected n = {model.n}", file=model.file,
+                         field="basis")
+    clash = resonance(s2, kappa)
+    if clash is not None:
+        i, j, why = clash
+        raise BasisError(f"the frequencies of {entry_label(s2[i], model.controls)} and "
+                         f"{entry_label(s2[j], model.controls)} resonate: {why}; choose "
+                         "other kappa (or leave kappa out for the tool's choice)",
+                         file=model.file, field=f"basis.brackets[{j}]")
+    brackets, values = evaluated(s2)
+    matrices = _matrices_over(values)
+    singular = singular_samples(matrices(s1, s2))
+    if singular and (singular[0] == 0 or len(singular) == len(samples)):
+        raise BasisError(_singular_reason(model, s1, s2, brackets, values, samples,
+                                          singular), file=model.file, field="basis")
+    return Basis(s1, s2, tuple(kappa), chosen=False, score=conditioning(matrices(s1, s2))), \
+        brackets
+
+
+def _chosen_basis(model: Model, evaluated, samples) -> tuple[Basis, dict]:
+    """The best-conditioned basis of degree 2, else with as few degree-3 brackets as needed."""
+    m = model.m
+    pairs = [(i, j) for i in range(m) for j in range(i + 1, m)]
+    triples = [(i, (i, j)) for i in range(m) for j in range(m) if i != j]
+    brackets, values = evaluated(pairs)
+    basis, scored, capped = _choose(model, pairs, [], _matrices_over(values))
+    if basis is None:
+        brackets, values = evaluated(pairs + triples)
+        basis, more, capped_too = _choose(model, pairs, triples, _matrices_over(values))
+        scored, capped = scored + more, capped or capped_too
+    if basis is not None:
+        return basis, brackets
+    diagnosis = _why_no_basis(model, pairs, triples, values, samples)
+    if diagnosis is not None:
+        raise BasisError(diagnosis, file=model.file, field="simulation.x0"
+                         if diagnosis.startswith("F is singular at x0") else "vector_fields")
+    searched = (f"the search was capped at {MAX_CANDIDATES} candidates per size, "
+                f"{scored} scored" if capped else f"none of the {scored} choices")
+    raise BasisError(
+        f"the system is not bracket-generating of degree 2 or 3 at the sample points: "
+        f"{searched} of fields, of the {len(pairs)} brackets [f_i, f_j] and of the "
+        f"{len(triples)} brackets [f_i, [f_i, f_j]] gives an F that is nonsingular at "
+        f"all {SAMPLES} sample points (the method needs them to span R^n along the "
+        "path; brackets [f_i, [f_j, f_l]] of three fields and degree 4 have no law "
+        "here; give 'basis' to choose one yourself)", file=model.file,
+        field="vector_fields")
 
 
 def _indexed(entry, index: dict):

@@ -17,7 +17,7 @@ from collections.abc import Mapping
 import sympy
 from sympy.printing.str import StrPrinter
 
-from .errors import ModelError
+from ..errors import ModelError
 from .expressions import describe
 from .model import Model, build_model
 from .yamlsafe import MAX_FILE_BYTES, MAX_NESTING, MAX_VALUES, Document, parse_document

@@ -13,7 +13,7 @@ import casadi as ca
 import numpy as np
 import sympy
 
-from .translate import matrix_to_casadi
+from ..translate import matrix_to_casadi
 
 
 @functools.lru_cache(maxsize=8)

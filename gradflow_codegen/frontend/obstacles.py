@@ -69,7 +69,7 @@ class Obstacles:
         """A CasADi function (t, p) -> every disk's (centre..., radius), workspace first."""
         import casadi as ca
 
-        from .translate import matrix_to_casadi
+        from ..translate import matrix_to_casadi
 
         t, p = ca.SX.sym("t"), ca.SX.sym("p", len(self.parameters))
         symbols = {self.time: t, **{symbol: p[k] for k, (symbol, _) in

@@ -19,7 +19,7 @@ from fractions import Fraction
 
 import sympy
 
-from .errors import ExpressionError
+from ..errors import ExpressionError
 
 #: Longest accepted expression text, in characters.
 MAX_CHARS = 20_000

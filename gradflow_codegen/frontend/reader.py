@@ -12,7 +12,7 @@ import math
 
 import sympy
 
-from .errors import ExpressionError, ModelError
+from ..errors import ExpressionError, ModelError
 from .expressions import describe, parse_expression
 from .yamlsafe import Document, FieldPath
 

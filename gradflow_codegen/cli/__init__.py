@@ -1,0 +1,87 @@
+"""The command line: one module per command (generate, check, report, simulate, sweep;
+``schema`` prints the JSON Schema), what they share in ``common``. The only package that
+prints.
+
+    gradflow-gen MODEL.yaml [-o OUTDIR]
+    gradflow-gen simulate MODEL.yaml [--mode pi|classical|gradient|all] [--csv F] [--plot F.png]
+    gradflow-gen check MODEL.yaml
+    gradflow-gen report MODEL.yaml [-o FILE]
+    gradflow-gen sweep MODEL.yaml --set NAME=VALUES ... [--scheduler ADDRESS] [-o OUTDIR]
+    gradflow-gen schema                       # the model file's JSON Schema (draft 2020-12)
+
+Exit status: 0 success; 2 bad model or usage (one line on stderr naming the file and the
+field); 1 internal error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from ..errors import BudgetExceeded, CompileError, ModelError, UsageError, printable
+from . import check, generate, report, simulate, sweep
+
+COMMANDS = ("simulate", "check", "report", "sweep", "schema")
+_COMMANDS = {"simulate": simulate, "check": check, "report": report, "sweep": sweep}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2 (argparse would print the usage too)
+        raise UsageError(f"{message} (see gradflow-gen --help)", file=self.prog)
+
+
+def _parser(command: str | None) -> argparse.ArgumentParser:
+    if command is None:
+        parser = _Parser(prog="gradflow-gen", description=(
+            "Generate a controller package from a model file. Other commands: "
+            "gradflow-gen simulate|check|report|sweep MODEL.yaml, gradflow-gen schema "
+            "(each has --help)."))
+        generate.add_arguments(parser)
+        return parser
+    parser = _Parser(prog=f"gradflow-gen {command}")
+    if command != "schema":  # schema prints the model file's JSON Schema; no arguments
+        _COMMANDS[command].add_arguments(parser)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = argv[0] if argv and argv[0] in COMMANDS else None
+    try:
+        args = _parser(command).parse_args(argv[1:] if command else argv)
+        if getattr(args, "outdir", None) == "":
+            raise UsageError("-o needs a folder (give . for the current one)", field="-o")
+        status = _run(command, args)
+        sys.stdout.flush()  # inside the handlers: a closed pipe is reported here, not at exit
+        return status
+    except ModelError as error:
+        print(f"gradflow-gen: {error.render()}", file=sys.stderr)
+        return 2
+    except BudgetExceeded as budget:
+        print(f"gradflow-gen: {budget.error.render()}", file=sys.stderr)
+        return 2
+    except CompileError as error:  # generated code rejected: a bug, not the user's input
+        print(f"gradflow-gen: {printable(str(error))}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("gradflow-gen: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # the reader went away (| head): stop quietly, as cat does
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+    except Exception as error:  # an internal error: say so plainly
+        if os.environ.get("GRADFLOW_DEBUG"):
+            raise
+        print(f"gradflow-gen: internal error: {type(error).__name__}: {error} "
+              "(set GRADFLOW_DEBUG=1 for the traceback)", file=sys.stderr)
+        return 1
+
+
+def _run(command: str | None, args) -> int:
+    if command == "schema":
+        from ..frontend.schema import schema_text
+
+        sys.stdout.write(schema_text())
+        return 0
+    return (_COMMANDS[command] if command else generate).run(args)

@@ -1,0 +1,149 @@
+"""What the commands share: loading a model under a time budget, deriving and generating
+under the derivation budget, the feasibility lines, and checks of output paths."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+from ..budget import alarm
+from ..errors import ModelError, UsageError
+
+#: Longest the command line lets the loading of one model file take, in seconds
+#: ($GRADFLOW_LOAD_SECONDS overrides). Shipped models load in about a second; the limits of
+#: the expression language keep hostile files far below this: it is a last safety net.
+LOAD_SECONDS = 30.0
+
+
+def load(path: str):
+    """load_model under a wall-clock budget (the CLI runs in the main thread: a timer signal)."""
+    from ..frontend.model import load_model
+
+    seconds = float(os.environ.get("GRADFLOW_LOAD_SECONDS", LOAD_SECONDS))
+    with alarm(seconds, lambda: ModelError(f"loading took longer than {seconds:g} s: the "
+                                           "expressions are too costly to build", file=path)):
+        return load_model(path)
+
+
+def derive_model(path: str):
+    from ..budget import derivation_budget
+    from ..derivation.derive import derive
+
+    model = load(path)
+    with derivation_budget(model.file):
+        return derive(model)
+
+
+def generated(model, outdir):
+    """generate_model under the derivation budget, with the model's warnings on stderr."""
+    from ..budget import derivation_budget
+    from ..codegen.pipeline import generate_model
+
+    for warning in model.warnings:
+        print(f"gradflow-gen: warning: {warning}", file=sys.stderr)
+    with derivation_budget(model.file):
+        return generate_model(model, outdir)
+
+
+def feasibility_lines(package, model, trajectory, limits, unlimited=None, settings=None):
+    """The lines that say what a run asks of the actuators and what limits cost in time."""
+    from ..analysis.feasibility import (REACH_TOLERANCE, control_statistics, format_statistics,
+                                        reach_time, schedule_lag)
+
+    settings = settings or {}
+    epsilon = settings.get("epsilon") or model.epsilon
+    substeps = settings.get("substeps") or model.substeps
+    lines = format_statistics(control_statistics(
+        package, trajectory, substeps, epsilon, limits, gamma=settings.get("gamma"),
+        params=settings.get("params")))
+    if trajectory.mode == "gradient":
+        return lines
+    if not limits:
+        lines.append("  no actuator limits: declare controller.limits or give "
+                     "--limit CONTROL=U")
+    reached = reach_time(package, trajectory)
+    if package.TARGET is not None:
+        text = "never" if reached != reached else f"at t = {reached:.4g}"
+        if unlimited is not None:
+            free = reach_time(package, unlimited)
+            text += " with the limits, " + ("never" if free != free else f"at t = {free:.4g}") \
+                + " without them"
+        lines.append(f"  within {REACH_TOLERANCE} of the target: {text}")
+    if limits and trajectory.mode == "pi":
+        stretched = int(sum(trajectory.stretch > 1))
+        lines.append(f"  limits stretched {stretched} of {len(trajectory.stretch)} intervals "
+                     f"(largest factor {trajectory.stretch.max(initial=1):.3g})")
+        if time_varying(model):
+            lag = schedule_lag(trajectory, trajectory.t_samples[0], epsilon)
+            lines.append(f"  time-varying model: the controller's schedule lags the model's "
+                         f"clock by {lag:.4g} at t = {trajectory.t[-1]:.4g} (the limits cannot "
+                         "keep up with the reference there)")
+    return lines
+
+
+def time_varying(model) -> bool:
+    t = model.time_symbol
+    expressions = [model.potential, *model.feedforward,
+                   *(e for column in model.vector_fields for e in column)]
+    return any(t in expr.free_symbols for expr in expressions)
+
+
+def position_states(model):
+    """(x index, y index, heading index or None) for drawing the robot, or None."""
+    if model.plot is not None:
+        (first, second), heading = model.plot
+        return first, second, heading
+    if model.obstacles is not None and len(model.obstacles.coordinates) == 2:
+        first, second = model.obstacles.coordinates
+        return first, second, None
+    return None
+
+
+def check_output_path(model_file: str, option: str, path: str, suffixes) -> None:
+    """An output file's path, checked before anything runs: the right suffix, not a folder,
+    in an existing folder that can be written."""
+
+    def fail(message: str):
+        return UsageError(message, file=model_file, field=option)
+
+    target = Path(path)
+    if suffixes and target.suffix.lower() not in suffixes:
+        raise fail(f"expected a file name ending in {' or '.join(suffixes)}, got {path!r}")
+    if target.is_dir():
+        raise fail(f"{path} is a folder; give a file name")
+    parent = target.parent
+    if not parent.is_dir():
+        raise fail(f"the folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK) or (target.exists()
+                                                     and not os.access(target, os.W_OK)):
+        raise fail(f"{path} cannot be written (permissions)")
+
+
+def scratch_path(path: str) -> str:
+    """A temporary file next to ``path`` (renamed into place when complete)."""
+    target = Path(path)
+    return str(target.with_name(f".{target.stem}.tmp-{os.getpid()}{target.suffix}"))
+
+
+def limits_from_options(args, model) -> dict:
+    """The model's limits (unless --no-limits) with each --limit CONTROL=U over them."""
+    import math
+
+    def fail(option: str, message: str):
+        return UsageError(message, file=args.model, field=option)
+
+    limits = {} if args.no_limits else dict(model.limits)
+    for item in args.limit:
+        name, equals, text = item.partition("=")
+        if not equals or name not in model.controls:
+            raise fail("--limit", f"expected CONTROL=U with CONTROL one of "
+                                  f"{list(model.controls)}, got {item!r}")
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and value > 0):
+            raise fail("--limit", f"expected a positive number for {name}, got {text!r}")
+        limits[name] = value
+    return limits

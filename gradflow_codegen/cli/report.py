@@ -1,0 +1,33 @@
+"""``gradflow-gen report MODEL.yaml [-o FILE]``: the derived formulas as Markdown."""
+
+from __future__ import annotations
+
+import sys
+
+from ..errors import UsageError
+from .common import derive_model
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("model", help="the model file (YAML)")
+    parser.add_argument("-o", "--output", help="write the Markdown here (default: stdout)")
+
+
+def run(args) -> int:
+    from ..analysis.report import report_markdown
+    from ..budget import derivation_budget
+
+    derivation = derive_model(args.model)
+    with derivation_budget(derivation.model.file):
+        text = report_markdown(derivation)
+    if args.output:
+        try:
+            with open(args.output, "w", encoding="utf-8") as handle:
+                handle.write(text)
+        except OSError as error:
+            raise UsageError(f"cannot write {args.output}: {error.strerror}",
+                             file=args.model, field="-o") from None
+        print(f"wrote {args.output}")
+    else:
+        sys.stdout.write(text)
+    return 0

@@ -1,0 +1,180 @@
+"""``gradflow-gen simulate MODEL.yaml``: pi_eps, classical and gradient-flow runs, their
+feasibility lines, a CSV, a figure and an animation."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+from ..errors import ModelError, UsageError
+from .common import (check_output_path, feasibility_lines, generated, limits_from_options, load,
+                     position_states, scratch_path)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("model", help="the model file (YAML)")
+    parser.add_argument("--mode", choices=("pi", "classical", "gradient", "all"),
+                        default="pi")
+    parser.add_argument("--csv", help="write the trajectories to this CSV file")
+    parser.add_argument("--plot", help="write a figure to this PNG file")
+    parser.add_argument("--t-final", type=float, dest="t_final")
+    parser.add_argument("--epsilon", type=float)
+    parser.add_argument("--gamma", type=float)
+    parser.add_argument("--substeps", type=int)
+    parser.add_argument("--limit", action="append", default=[], metavar="CONTROL=U",
+                        help="bound |u_CONTROL| <= U by local time scaling (repeatable; "
+                             "adds to or overrides the model's controller.limits)")
+    parser.add_argument("--no-limits", action="store_true",
+                        help="ignore the model's controller.limits")
+    parser.add_argument("--slow-down", type=float, dest="slow_down", metavar="C",
+                        help="run the whole controller C times slower (gamma/C, C eps, "
+                             "C t_final): the same path, every control C times smaller")
+    parser.add_argument("--animate", metavar="F.gif",
+                        help="write an animation of the robot along its path")
+    parser.add_argument("-o", "--outdir", default="build",
+                        help="where the generated package is kept (default: build)")
+
+
+def run(args) -> int:
+    from ..codegen.pipeline import import_package
+
+    start = time.perf_counter()
+    model = load(args.model)
+    settings = _run_settings(args, model)  # checked before anything is written
+    _check_simulate_outputs(args, model)
+    package = import_package(generated(model, args.outdir).path)
+    trajectories, unlimited = _run_modes(package, args, settings)
+    potentials = {mode: package.potential(tr.x, tr.t) for mode, tr in trajectories.items()}
+    for mode, trajectory in trajectories.items():
+        final = ", ".join(f"{s} = {v:.6g}" for s, v in zip(model.states, trajectory.x[-1]))
+        print(f"{mode}: {len(trajectory.t)} points on [{trajectory.t[0]:g}, "
+              f"{trajectory.t[-1]:g}]; final {final}; P = {potentials[mode][-1]:.6g}")
+        for line in feasibility_lines(package, model, trajectory, settings["limits"],
+                                 unlimited.get(mode), settings):
+            print(line)
+    _write_simulate_outputs(args, model, trajectories, potentials)
+    if args.animate:
+        from ..viz.animate import animate
+
+        animate(model, next(iter(trajectories.values())), args.animate,
+                position=position_states(model))
+        print(f"wrote {args.animate}")
+    print(f"done in {time.perf_counter() - start:.2f} s")
+    return 0
+
+
+def _check_simulate_outputs(args, model) -> None:
+    """The output paths and what --animate needs, checked before anything runs."""
+    for option, suffixes in (("--csv", None), ("--plot", (".png",)), ("--animate", (".gif",))):
+        value = getattr(args, option[2:])
+        if value is not None:
+            check_output_path(args.model, option, value, suffixes)
+    if args.animate and position_states(model) is None:
+        raise UsageError("--animate needs the position states: declare obstacles.coordinates "
+                         "or plot: {position: [x, y]} in the model", file=args.model,
+                         field="--animate")
+
+
+def _run_modes(package, args, settings: dict) -> tuple[dict, dict]:
+    """The runs of every asked mode, and the same without limits where limits apply."""
+    modes = ("pi", "classical", "gradient") if args.mode == "all" else (args.mode,)
+    trajectories, unlimited = {}, {}
+    mode = modes[0]
+    try:
+        for mode in modes:
+            trajectories[mode] = package.simulate(mode=mode, **settings)
+            if settings["limits"]:
+                unlimited[mode] = package.simulate(mode=mode, **{**settings, "limits": {}})
+    except package.ArgumentError as error:  # a bad option value; other errors are bugs
+        raise UsageError(str(error), file=args.model, field="simulate") from None
+    except package.SimulationError as error:
+        raise ModelError(f"simulation failed ({mode}): {error}", file=args.model,
+                         field="simulation") from None
+    return trajectories, unlimited
+
+
+def _write_simulate_outputs(args, model, trajectories: dict, potentials: dict) -> None:
+    """The figure (drawn first, to a temporary file: a figure that fails writes nothing),
+    then the CSV, then the figure moved into place."""
+    figure = None
+    if args.plot:
+        from ..viz.plot import Curves, plot
+
+        figure = scratch_path(args.plot)
+        position = position_states(model)
+        try:
+            plot(Curves(title=f"{model.name}", states=model.states, trajectories=trajectories,
+                        potentials=potentials, obstacles=model.obstacles,
+                        plane=position[:2] if position else (0, 1)), figure)
+        except BaseException:
+            Path(figure).unlink(missing_ok=True)
+            raise
+    try:
+        if args.csv:
+            _write_csv(args.csv, model, trajectories, potentials)
+            print(f"wrote {args.csv}")
+        if figure is not None:
+            try:
+                os.replace(figure, args.plot)
+            except OSError as error:
+                raise UsageError(f"cannot write {args.plot}: {error.strerror}",
+                                 file=args.model, field="--plot") from None
+            figure = None
+            print(f"wrote {args.plot}")
+    finally:
+        if figure is not None:
+            Path(figure).unlink(missing_ok=True)
+
+
+def _run_settings(args, model) -> dict:
+    """simulate's keyword arguments from the options, checked (exit 2 naming the option)."""
+    import math
+
+    def fail(option: str, message: str):
+        return UsageError(message, file=args.model, field=option)
+
+    limits = limits_from_options(args, model)
+    settings = {"t_final": args.t_final, "epsilon": args.epsilon, "gamma": args.gamma,
+                "substeps": args.substeps, "limits": limits}
+    if args.slow_down is not None:
+        slow = args.slow_down
+        if not (math.isfinite(slow) and slow > 0):
+            raise fail("--slow-down", f"expected a positive number, got {slow:g}")
+        settings["t_final"] = (model.t_final if args.t_final is None else args.t_final) * slow
+        settings["epsilon"] = (model.epsilon if args.epsilon is None else args.epsilon) * slow
+        settings["gamma"] = (model.gamma if args.gamma is None else args.gamma) / slow
+    return settings
+
+
+def csv_header(model) -> list[str]:
+    """The CSV's columns: mode, time, the states, u_<control> and P; a fixed column whose
+    name a state already has gets a leading underscore (a state named P keeps "P", the
+    potential becomes "_P"), so that every column has its own name."""
+    states = list(model.states) + [model.time]
+    fixed = ["mode", *(f"u_{c}" for c in model.controls), "P"]
+    taken = set(states)
+    renamed = []
+    for name in fixed:
+        while name in taken:
+            name = "_" + name
+        taken.add(name)
+        renamed.append(name)
+    return [renamed[0], model.time, *model.states, *renamed[1:]]
+
+
+def _write_csv(path: str, model, trajectories, potentials) -> None:
+    import numpy as np
+
+    header = csv_header(model)
+    try:
+        with open(path, "w", encoding="utf-8") as handle:
+            handle.write(",".join(header) + "\n")
+            for mode, trajectory in trajectories.items():
+                table = np.column_stack([trajectory.t, trajectory.x, trajectory.u,
+                                         potentials[mode]])
+                for row in table:
+                    handle.write(mode + "," + ",".join(f"{value:.17g}" for value in row) + "\n")
+    except OSError as error:
+        raise UsageError(f"cannot write {path}: {error.strerror}", file=model.file,
+                         field="--csv") from None

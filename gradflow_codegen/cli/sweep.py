@@ -1,0 +1,110 @@
+"""``gradflow-gen sweep MODEL.yaml --set NAME=VALUES ...``: a study over a grid of
+settings times initial states, on local threads or Dask."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from ..errors import UsageError
+from .common import generated, limits_from_options, load
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("model", help="the model file (YAML)")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUES",
+                        help="sweep epsilon, gamma, substeps, t_final or a parameter over "
+                             "a:b:n (n values from a to b) or v1,v2,... (repeatable; "
+                             "the grid is the full product)")
+    parser.add_argument("--x0-box", action="append", default=[], dest="x0_box",
+                        metavar="[STATE=]LO,HI",
+                        help="draw initial states uniformly from this box (every state, "
+                             "or one state per option)")
+    parser.add_argument("--samples", type=int, default=100,
+                        help="how many initial states --x0-box draws (default 100)")
+    parser.add_argument("--x0-file", dest="x0_file", metavar="F.csv",
+                        help="initial states from a CSV file whose header names the states")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seeds the initial states and the noise (default 0)")
+    parser.add_argument("--mode", choices=("pi", "classical", "gradient"), default="pi")
+    parser.add_argument("--noise", type=float, default=0.0, metavar="SIGMA",
+                        help="Gaussian measurement noise on the sampled state (pi mode)")
+    parser.add_argument("--plant-set", action="append", default=[], dest="plant_set",
+                        metavar="PARAM=VALUE",
+                        help="run the plant with this parameter value (the controller "
+                             "keeps the model's): a model mismatch (pi mode)")
+    parser.add_argument("--limit", action="append", default=[], metavar="CONTROL=U")
+    parser.add_argument("--no-limits", action="store_true")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="tcp://host:port of a Dask scheduler, or local:N for a "
+                             "LocalCluster of N worker processes (default: local threads)")
+    parser.add_argument("--chunk", type=int, default=1000,
+                        help="initial states per chunk (one task; default 1000)")
+    parser.add_argument("--yes", action="store_true",
+                        help="run a grid of more than 10^8 runs")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("-o", "--outdir", default=None,
+                        help="the study's folder (default: sweeps/<name>)")
+    parser.add_argument("--build", default="build",
+                        help="where the generated package is kept (default: build)")
+
+
+def run(args) -> int:
+    """gradflow-gen sweep: a study over a grid of run-time inputs and initial states."""
+    from ..studies.engines import engine
+    from ..studies.grid import box_states, file_states, parse_assignments, plan
+    from ..studies.outputs import prepare_outdir, success, write_outputs
+    from ..studies.sweep import execute
+
+    model = load(args.model)
+    located = {"file": args.model}
+    try:
+        grid = parse_assignments(args.set, "--set")
+        plant = {}
+        for name, values in parse_assignments(args.plant_set, "--plant-set").items():
+            if len(values) != 1:
+                raise UsageError(f"give one value for {name}", field="--plant-set")
+            plant[name] = values[0]
+        if args.x0_file and args.x0_box:
+            raise UsageError("give --x0-box or --x0-file, not both", field="--x0-file")
+        if args.x0_file:
+            x0 = file_states(model, args.x0_file)
+        elif args.x0_box:
+            x0 = box_states(model, args.x0_box, args.samples, args.seed)
+        else:
+            import numpy as np
+
+            x0 = np.array([model.x0])
+        study = plan(model, grid, x0, seed=args.seed, mode=args.mode,
+                                noise=args.noise, plant=plant, limits=limits_from_options(args, model),
+                                chunk=args.chunk, allow_huge=args.yes)
+        outdir = Path(args.outdir or f"sweeps/{model.name}")
+        runner = engine(args.scheduler)  # before anything is written
+    except UsageError as error:
+        raise error.located(**located) from None
+    try:
+        package_path = str(generated(model, args.build).path)
+        prepare_outdir(study, outdir)
+        start = time.perf_counter()
+        try:
+            table, computed = execute(study, package_path, outdir,
+                                                 progress=not args.quiet, engine_object=runner)
+        except KeyboardInterrupt:
+            done = len(list((outdir / "chunks").glob("*.parquet")))
+            print(f"gradflow-gen: interrupted; {done} of {len(study.chunks)} chunks are kept "
+                  f"in {outdir}: run the same command again to resume", file=sys.stderr)
+            return 130
+    except UsageError as error:
+        raise error.located(**located) from None
+    finally:
+        runner.close()
+    written = write_outputs(study, table, outdir)
+    seconds = time.perf_counter() - start
+    counts = table["status"].value_counts().to_dict()
+    print(f"{model.name}: {len(table):,} runs ({computed} chunks run now, "
+          f"{len(study.chunks) - computed} reused) in {seconds:.2f} s on {runner.name}; "
+          f"status {counts}")
+    print(f"  reached the target: {success(table).mean():.1%} of the runs")
+    print(f"  wrote {', '.join(str(path) for path in written)}")
+    return 0

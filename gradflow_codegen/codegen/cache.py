@@ -1,0 +1,89 @@
+"""What a package is reused on: its build key (everything that shapes its files) and a
+manifest of every file's digest, so that a changed tool, flag or compiler, or a damaged file,
+makes it be rebuilt."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import casadi
+
+from ..version import __version__
+from . import compiler
+from .files import BUILD_KEY_FILE, MANIFEST_FILE, RUNTIME_FOLDER, library_name
+from .render import PACKAGE, template_folder
+
+#: What shapes a package's files, below PACKAGE (the build key hashes these sources with the
+#: templates): the front end, the derivation, code generation, the runtime and the
+#: translator; not the command line, analysis, studies or figures.
+OUTPUT_SOURCES = ("frontend", "derivation", "codegen", "runtime", "translate.py")
+
+
+def build_key(model_hash: str) -> str:
+    """What a package is reused on: everything that shapes it. The model hash, the tool's
+    version, a hash of the sources that shape the output (:data:`OUTPUT_SOURCES` and the
+    templates), the CasADi version, the compile flags and the compiler's
+    identity and version."""
+    identity = compiler.compiler_identity(compiler.find_compiler())
+    digest = hashlib.sha256(
+        f"{model_hash}\ngradflow-codegen {__version__}\ncasadi {casadi.__version__}\n"
+        f"flags {' '.join(compiler.COMPILE_FLAGS)}\n"
+        f"large {compiler.LARGE_SOURCE_BYTES} {compiler.LARGE_SOURCE_FLAG}\n"
+        f"compiler {identity}\n".encode())
+    digest.update(generator_digest())
+    return digest.hexdigest()
+
+
+def generator_digest() -> bytes:
+    """SHA-256 over the sources that shape a package and the templates (by name and
+    content)."""
+    digest = hashlib.sha256()
+    sources = []
+    for name in OUTPUT_SOURCES:
+        entry = PACKAGE / name
+        sources += sorted(entry.glob("*.py")) if entry.is_dir() else [entry]
+    templates = sorted((entry for entry in template_folder().iterdir()
+                        if entry.name.endswith(".j2")), key=lambda entry: entry.name)
+    for entry in sources:
+        name = entry.relative_to(PACKAGE).as_posix()
+        digest.update(name.encode() + b"\0" + entry.read_bytes() + b"\0")
+    for entry in templates:
+        digest.update(entry.name.encode() + b"\0" + entry.read_bytes() + b"\0")
+    return digest.digest()
+
+
+def package_is_current(outdir: str | os.PathLike, name: str, model_hash: str,
+                       key: str | None = None) -> bool:
+    """True when OUTDIR/<name> holds a finished package of this exact model, tool and
+    templates (and its library, unless there is no compiler to make one). ``key``: the
+    model's build key, when the caller has it already."""
+    target = Path(outdir) / name
+    try:
+        stored = (target / BUILD_KEY_FILE).read_text().strip()
+    except OSError:
+        return False
+    key = build_key(model_hash) if key is None else key
+    return stored == key and manifest_holds(target) \
+        and ((target / library_name(name, key)).exists() or compiler.find_compiler() is None)
+
+
+def write_manifest(folder: Path) -> None:
+    lines = [f"{_file_digest(path)}  {path.relative_to(folder).as_posix()}"
+             for path in sorted(folder.rglob("*")) if path.is_file() and path.name != MANIFEST_FILE]
+    (folder / MANIFEST_FILE).write_text("\n".join(lines) + "\n")
+
+
+def manifest_holds(folder: Path) -> bool:
+    try:
+        lines = (folder / MANIFEST_FILE).read_text().splitlines()
+        return bool(lines) and (folder / RUNTIME_FOLDER / "__init__.py").exists() and all(
+            _file_digest(folder / relative) == digest
+            for digest, relative in (line.split("  ", 1) for line in lines))
+    except (OSError, ValueError):
+        return False
+
+
+def _file_digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()

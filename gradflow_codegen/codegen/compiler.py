@@ -1,0 +1,107 @@
+"""Compiling a package's C: the compiler ($CC, cc or gcc), its identity for the build key,
+the flags, and what a failure means (a disk error names -o; code the compiler rejects is a
+CompileError: a bug, not bad input)."""
+
+from __future__ import annotations
+
+import functools
+import os
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+from ..budget import compile_seconds, stage
+from ..errors import BudgetExceeded, CompileError, ModelError, UsageError
+from .files import c_sources, library_name
+
+COMPILE_FLAGS = ("-O3", "-fPIC", "-shared", "-std=c99", "-pthread")
+#: C files larger than this (big obstacle maps) are compiled at ``-O1``: their straight-line
+#: arithmetic gains little from -O2/-O3, whose time and memory grow faster than the file
+#: (1,000 disks: 24 s and 1.1 GB per file at -O2, 11 s and 0.5 GB at -O1).
+LARGE_SOURCE_BYTES = 256 * 1024
+LARGE_SOURCE_FLAG = "-O1"
+
+
+def find_compiler() -> str | None:
+    """The C compiler: $CC if set (and found), else cc or gcc on the PATH."""
+    chosen = os.environ.get("CC")
+    if chosen:
+        return shutil.which(chosen)
+    return shutil.which("cc") or shutil.which("gcc")
+
+
+@functools.lru_cache(maxsize=8)
+def compiler_identity(compiler: str | None) -> str:
+    """The compiler's resolved path and its ``--version`` text ("none" without one)."""
+    if compiler is None:
+        return "none"
+    try:
+        result = subprocess.run([compiler, "--version"], capture_output=True, text=True,
+                                timeout=30)
+        version = (result.stdout or result.stderr).strip()
+    except (OSError, subprocess.SubprocessError) as error:
+        version = f"unknown ({type(error).__name__})"
+    return f"{os.path.realpath(compiler)}\n{version}"
+
+
+def compile_library(folder: Path, name: str, key: str, model_file: str) -> tuple[bool, str]:
+    compiler = find_compiler()
+    if compiler is None:
+        return False, ("no C compiler found ($CC, cc, gcc): the package has its model "
+                       "functions but cannot simulate or control until one is installed "
+                       "and the package is generated again")
+    seconds = compile_seconds()
+    try:
+        with stage("compiling the C code"):
+            result = _run_compiler(compiler, folder, name, key, seconds)
+    except subprocess.TimeoutExpired:
+        raise BudgetExceeded(ModelError(
+            f"the C compiler ran longer than {seconds:g} s (set GRADFLOW_COMPILE_SECONDS or "
+            "GRADFLOW_DERIVE_SECONDS to allow more); the old package is kept",
+            file=model_file, field="compilation")) from None
+    if result.returncode != 0:
+        output = (result.stderr or result.stdout).strip()
+        detail = output.splitlines()[:3]
+        if any(sign in output for sign in _IO_FAILURES):
+            raise UsageError("the C compiler could not write its output "
+                             f"({' / '.join(detail)}); the old package is kept", field="-o")
+        raise CompileError(f"{model_file}: the C compiler rejected the generated code "
+                           f"({' / '.join(detail)}): a bug of gradflow-codegen or of the "
+                           "compiler, please report it with the model file; the old "
+                           "package is kept")
+    return True, ""
+
+
+def _run_compiler(compiler: str, folder: Path, name: str, key: str, seconds: float):
+    """One compiler run when every source is small; else one object per source (each at its
+    own level) and a link. The completed process of the first failing step, or the last."""
+    sources = c_sources(name)
+    library = library_name(name, key)
+    if all((folder / source).stat().st_size <= LARGE_SOURCE_BYTES for source in sources):
+        return subprocess.run([compiler, *COMPILE_FLAGS, "-o", library, *sources, "-lm"],
+                              cwd=folder, capture_output=True, text=True, timeout=seconds)
+    deadline = time.monotonic() + seconds
+    flags = [flag for flag in COMPILE_FLAGS if flag != "-shared"]
+    objects = []
+    for source in sources:
+        level = LARGE_SOURCE_FLAG if (folder / source).stat().st_size > LARGE_SOURCE_BYTES \
+            else flags[0]
+        objects.append(source[:-2] + ".o")
+        result = subprocess.run([compiler, level, *flags[1:], "-c", "-o", objects[-1], source],
+                                cwd=folder, capture_output=True, text=True,
+                                timeout=max(deadline - time.monotonic(), 0.1))
+        if result.returncode != 0:
+            return result
+    result = subprocess.run([compiler, *COMPILE_FLAGS, "-o", library, *objects, "-lm"],
+                            cwd=folder, capture_output=True, text=True,
+                            timeout=max(deadline - time.monotonic(), 0.1))
+    for item in objects:
+        (folder / item).unlink(missing_ok=True)
+    return result
+
+
+#: What a compiler says when the disk, not the code, is at fault: the generation fails as
+#: a write error naming -o (keeping the old package), not as a CompileError.
+_IO_FAILURES = ("No space left on device", "Disk quota exceeded", "Input/output error",
+                "Read-only file system", "File too large")

@@ -1,0 +1,26 @@
+"""The files of a generated package, by name: what the code generator writes, the cache
+checks and the runtime loads."""
+
+from __future__ import annotations
+
+HASH_FILE = "model.sha256"
+MODEL_FILE = "model.json"
+#: The cache key: the model hash plus everything else that shapes the package.
+BUILD_KEY_FILE = "build.key"
+#: The package's runtime: gradflow_codegen/runtime/, copied whole into this subfolder.
+RUNTIME_FOLDER = "_runtime"
+#: SHA-256 of every file of a finished package (the library included), one line per file:
+#: a package with a deleted or truncated file is not reused.
+MANIFEST_FILE = "manifest.sha256"
+
+
+def library_name(name: str, key: str) -> str:
+    """The compiled library's file name: it carries the build key, so that a process that
+    read one build's ``__init__`` cannot load another build's library (a regeneration in
+    between) without noticing: the name it looks for is not there."""
+    return f"lib{name}-{key[:16]}.so"
+
+
+def c_sources(name: str) -> list[str]:
+    """The C files of a package's library, in compile order."""
+    return [f"{name}.c", f"{name}_controller.c"]

@@ -1,0 +1,181 @@
+"""Rendering a package's files (pure: nothing is written): CasADi's C, the loop and the
+controller from the templates, the package's ``__init__``, the runtime copied whole, the
+serialized functions and the normalized model."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from importlib import resources
+from pathlib import Path
+
+import casadi
+import jinja2
+
+from ..derivation.basis import entry_degree, entry_inputs
+from ..derivation.derive import Derivation
+from ..runtime import constants
+from ..version import __version__
+from .files import BUILD_KEY_FILE, HASH_FILE, MODEL_FILE, RUNTIME_FOLDER, library_name
+from .functions import CONTROLLER_FUNCTIONS, FUNCTION_NAMES, PYTHON_FUNCTIONS, Functions
+
+#: gradflow_codegen's folder.
+PACKAGE = Path(__file__).resolve().parent.parent
+
+
+def template_folder():
+    """The templates: installed as ``gradflow_codegen.templates`` (pyproject maps the top-level
+    ``templates/`` there), or ``templates/`` beside the package in a source checkout."""
+    try:
+        return resources.files("gradflow_codegen.templates")
+    except ModuleNotFoundError:
+        return PACKAGE.parent / "templates"
+
+
+def template_environment() -> jinja2.Environment:
+    """Jinja2 over the packaged templates, strict about undefined values."""
+    folder = template_folder()
+    environment = jinja2.Environment(
+        loader=jinja2.FunctionLoader(lambda name: (folder / name).read_text(encoding="utf-8")),
+        undefined=jinja2.StrictUndefined, keep_trailing_newline=True, autoescape=False)
+    environment.filters["pyrepr"] = repr
+    environment.filters["c_double"] = c_double
+    return environment
+
+
+def c_double(value: float) -> str:
+    """A C literal of the double ``value``, exact (Python's repr round-trips)."""
+    text = repr(float(value))
+    return text if any(sign in text for sign in ".en") else text + ".0"
+
+
+def c_literal(value) -> str:
+    """A C literal: ints as ints (array sizes, codes), floats exactly."""
+    return str(value) if isinstance(value, int) else c_double(value)
+
+
+def render_sources(derivation: Derivation, functions: Functions, key: str) -> dict[str, bytes]:
+    """Every source file of the package, by name (pure: nothing is written)."""
+    model, basis = derivation.model, derivation.basis
+    name = model.name
+    simulation = [short for short in FUNCTION_NAMES if short not in CONTROLLER_FUNCTIONS]
+    casadi_c, casadi_h = _casadi_code(name, [functions[short] for short in simulation])
+    controller_c, _ = _casadi_code(f"{name}_controller",
+                                   [functions[short] for short in CONTROLLER_FUNCTIONS])
+    environment = template_environment()
+    values = _loop_values(derivation, functions)
+    loop_header = environment.get_template("loop.h.j2").render(values)
+    loop_c = environment.get_template("loop.c.j2").render(values)
+    init = environment.get_template("package_init.py.j2").render(
+        name=name, version=__version__, description=_docstring_safe(model.description or ""),
+        states=list(model.states), controls=list(model.controls), time=model.time,
+        parameters=dict(model.parameters), basis=basis.names(model.controls),
+        gamma=model.gamma, epsilon=model.epsilon,
+        simulation={"x0": list(model.x0), "t0": model.t0, "t_final": model.t_final,
+                    "substeps": model.substeps},
+        s1=tuple(basis.fields), kappa=tuple(basis.kappa),
+        brackets=tuple(entry_inputs(entry)[:2] for entry in basis.brackets),
+        degrees=tuple(values["degrees"]), signs=tuple(values["signs"]),
+        model_hash=model.hash, library=library_name(name, key), function_names=PYTHON_FUNCTIONS,
+        build_key=key,
+        limits=dict(model.limits), angles=list(model.angles),
+        target=None if model.target is None else list(model.target_values),
+        has_feedforward=values["has_feedforward"], angle_indices=tuple(values["angles"]))
+    normalized = {"tool": f"gradflow-codegen {__version__}", "hash": model.hash,
+                  "basis": basis.names(model.controls), "model": json.loads(model.normalized)}
+    files = {
+        "__init__.py": init.encode(),
+        **runtime_sources(),
+        f"{name}.c": (_quiet_unused_parameters(casadi_c) + loop_header + loop_c).encode(),
+        f"{name}.h": (casadi_h + loop_header).encode(),
+        f"{name}_controller.c": environment.get_template("controller.c.j2").render(
+            values, casadi=_quiet_unused_parameters(controller_c)).encode(),
+        f"{name}_controller.h": environment.get_template("controller.h.j2").render(
+            values).encode(),
+        MODEL_FILE: (json.dumps(normalized, indent=2, sort_keys=False) + "\n").encode(),
+        HASH_FILE: (model.hash + "\n").encode(),
+        BUILD_KEY_FILE: (key + "\n").encode(),
+    }
+    files.update(_serialized(functions))
+    return files
+
+
+def _casadi_code(file_stem: str, functions: list) -> tuple[str, str]:
+    """CasADi's generated C and header of these functions (their names are their own; the
+    file stem prefixes CasADi's internal symbols)."""
+    with tempfile.TemporaryDirectory(prefix="gradflow-casadi-") as scratch:
+        generator = casadi.CodeGenerator(f"{file_stem}.c", {"with_header": True})
+        for function in functions:
+            generator.add(function)
+        generator.generate(scratch + os.sep)
+        return (Path(scratch, f"{file_stem}.c").read_text(),
+                Path(scratch, f"{file_stem}.h").read_text())
+
+
+def _serialized(functions: Functions) -> dict[str, bytes]:
+    """The functions Python calls, serialized (for a package without a compiled library)."""
+    with tempfile.TemporaryDirectory(prefix="gradflow-casadi-") as scratch:
+        serialized = {}
+        for short in PYTHON_FUNCTIONS:
+            path = Path(scratch, f"{short}.casadi")
+            functions[short].save(str(path))
+            serialized[f"functions/{short}.casadi"] = path.read_bytes()
+        return serialized
+
+
+def _work_sizes(functions: list, prefix: str = "") -> dict:
+    """The work array sizes CasADi's functions need (one padding entry: no empty arrays)."""
+    return {f"{prefix}sz_arg": max(f.sz_arg() for f in functions),
+            f"{prefix}sz_res": max(f.sz_res() for f in functions),
+            f"{prefix}sz_iw": max(f.sz_iw() for f in functions) + 1,
+            f"{prefix}sz_w": max(f.sz_w() for f in functions) + 1}
+
+
+def _loop_values(derivation: Derivation, functions: Functions) -> dict:
+    """The values the C templates fill in (sizes, the basis as indices, work arrays, the
+    runtime's shared numbers)."""
+    model, basis = derivation.model, derivation.basis
+    simulation = [functions[short] for short in FUNCTION_NAMES
+                  if short not in CONTROLLER_FUNCTIONS]
+    return {
+        "prefix": model.name, "PREFIX": model.name.upper(),
+        "n": model.n, "m": model.m, "nb": len(basis.brackets),
+        "n_params": len(model.parameters),
+        "parameter_names": [key for key, _ in model.parameters],
+        "s1": list(basis.fields), "kappa": list(basis.kappa),
+        "first": [entry_inputs(entry)[0] for entry in basis.brackets],
+        "second": [entry_inputs(entry)[1] for entry in basis.brackets],
+        "signs": [entry_inputs(entry)[2] for entry in basis.brackets],
+        "degrees": [entry_degree(entry) for entry in basis.brackets],
+        "has_feedforward": any(expr != 0 for expr in model.feedforward),
+        "angles": [model.states.index(name) for name in model.angles],
+        "angle_names": list(model.angles),
+        **_work_sizes(simulation),
+        **_work_sizes([functions[short] for short in CONTROLLER_FUNCTIONS], "controller_"),
+        "constants": [(name, c_literal(value)) for name, value in constants.C_CONSTANTS],
+        "status_codes": constants.STATUS_CODES,
+        "modes": constants.MODES, "keeps": constants.KEEP,
+        "tableau": {"c": constants.DP_C, "a": constants.DP_A, "b": constants.DP_B,
+                    "e": constants.DP_E},
+    }
+
+
+def runtime_sources() -> dict[str, bytes]:
+    """gradflow_codegen/runtime/*.py, the package's ``_runtime/``."""
+    folder = PACKAGE / "runtime"
+    return {f"{RUNTIME_FOLDER}/{path.name}": path.read_bytes()
+            for path in sorted(folder.glob("*.py"))}
+
+
+def _quiet_unused_parameters(casadi_c: str) -> str:
+    """CasADi's function signatures have parameters that a given function may not use
+    (``iw``, ``w``, ``mem``): keep -Wextra -Werror builds of the whole file clean by silencing
+    only that warning, only around CasADi's part. The loop code after it is warning-free."""
+    return ("#if defined(__GNUC__)\n#pragma GCC diagnostic push\n"
+            "#pragma GCC diagnostic ignored \"-Wunused-parameter\"\n#endif\n"
+            + casadi_c + "\n#if defined(__GNUC__)\n#pragma GCC diagnostic pop\n#endif\n")
+
+
+def _docstring_safe(text: str) -> str:
+    return text.strip().replace("\\", "\\\\").replace('"""', "'''")

@@ -1,0 +1,91 @@
+"""Where chunks run: local threads (the compiled loop's own) or a Dask cluster (a
+LocalCluster of worker processes, or a scheduler's address)."""
+
+from __future__ import annotations
+
+from ..errors import UsageError
+from .grid import Chunk, Study
+from .metrics import run_chunk
+
+#: How long a scheduler may take to answer ($GRADFLOW_CONNECT_SECONDS overrides).
+CONNECT_SECONDS = 10.0
+
+
+class LocalEngine:
+    """Chunks one after the other in this process, each on all cores (the default)."""
+
+    name = "local"
+
+    def run(self, package_path: str, spec: dict, chunks: list[Chunk]):
+        for chunk in chunks:
+            yield chunk, run_chunk(package_path, spec, chunk)
+
+    def close(self) -> None:
+        pass
+
+
+class DaskEngine:
+    """Chunks as Dask tasks: ``tcp://host:port`` of a running scheduler, or ``local:N`` for a
+    LocalCluster of N single-threaded worker processes on this machine. Workers import the
+    generated package from its path (a shared filesystem, or this machine)."""
+
+    def __init__(self, address: str) -> None:
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:  # pragma: no cover - dask is a dependency
+            raise UsageError("Dask is not installed (pip install 'dask[distributed]')",
+                             field="--scheduler") from None
+        from ..budget import seconds_from_environment
+
+        seconds = seconds_from_environment("GRADFLOW_CONNECT_SECONDS", CONNECT_SECONDS)
+        self.cluster = None
+        self.name = address
+        try:
+            if address.startswith("local:"):
+                workers = address[len("local:"):]
+                if not workers.isdigit() or not 1 <= int(workers) <= 256:
+                    raise UsageError(f"expected local:N with N from 1 to 256, got {address!r}",
+                                     field="--scheduler")
+                self.cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1,
+                                            processes=True, dashboard_address=None)
+                self.client = Client(self.cluster, timeout=seconds)
+            else:
+                self.client = Client(address, timeout=seconds)
+        except UsageError:
+            raise
+        except (OSError, TimeoutError, ValueError) as error:
+            raise UsageError(f"cannot reach the scheduler {address!r} within {seconds:g} s: "
+                             f"{error}", field="--scheduler") from None
+
+    def run(self, package_path: str, spec: dict, chunks: list[Chunk]):
+        from distributed import as_completed
+
+        futures = {self.client.submit(run_chunk, package_path, spec, chunk, 1,
+                                      key=f"gradflow-chunk-{chunk.key}", pure=False): chunk
+                   for chunk in chunks}
+        try:
+            for future in as_completed(futures):
+                yield futures[future], future.result()
+        finally:
+            for future in futures:
+                future.cancel()
+
+    def close(self) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def engine(scheduler: str | None):
+    return LocalEngine() if scheduler is None else DaskEngine(scheduler)
+
+
+def worker_spec(study: Study) -> dict:
+    """What a worker needs besides the package and the chunk (picklable)."""
+    from dataclasses import replace
+
+    obstacles = study.model.obstacles
+    return {"mode": study.mode, "noise": study.noise, "seed": study.seed,
+            "plant": study.plant, "limits": study.limits, "t0": study.model.t0,
+            # a fresh copy: no cached CasADi function travels to the workers
+            "obstacles": None if obstacles is None else replace(obstacles)}

@@ -1,0 +1,250 @@
+"""A study's inputs: the grid of run-time settings (``--set`` values), the initial states
+(a box or a CSV file) and the plan of chunks, each keyed by the hash of what its numbers
+depend on."""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import itertools
+import json
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import UsageError
+from ..runtime.constants import MODES
+from ..runtime.simulation import interval_count
+
+#: Run-time settings a study may sweep besides the model's parameters.
+SETTINGS = ("epsilon", "gamma", "substeps", "t_final")
+
+
+#: Most values one ``--set`` may give, and most runs without ``--yes``.
+MAX_VALUES = 10 ** 6
+
+
+MAX_RUNS = 10 ** 8
+
+
+#: Default initial states per chunk; a chunk is also capped by the memory its trajectories
+#: take while their metrics are computed.
+CHUNK_RUNS = 1000
+
+
+CHUNK_BYTES = 256 * 2 ** 20
+
+
+def parse_values(text: str, option: str = "--set") -> tuple[float, ...]:
+    """``a:b:n`` (n values from a to b), ``v1,v2,...`` or one value, as finite floats."""
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise UsageError(f"expected a:b:n or a comma list, got {text!r}", field=option)
+        low, high = (_number(part, option) for part in parts[:2])
+        count = _number(parts[2], option)
+        if count != int(count) or not 1 <= count <= MAX_VALUES:
+            raise UsageError(f"a:b:n needs a whole n from 1 to {MAX_VALUES:,}, got {parts[2]!r}",
+                             field=option)
+        return tuple(float(v) for v in np.linspace(low, high, int(count)))
+    items = [item for item in text.split(",")]
+    if not text.strip() or any(not item.strip() for item in items):
+        raise UsageError(f"expected values, got {text!r}", field=option)
+    if len(items) > MAX_VALUES:
+        raise UsageError(f"{len(items):,} values; the limit is {MAX_VALUES:,}", field=option)
+    return tuple(_number(item, option) for item in items)
+
+
+def _number(text: str, option: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise UsageError(f"expected a number, got {text!r}", field=option) from None
+    if not math.isfinite(value):
+        raise UsageError(f"expected a finite number, got {text!r}", field=option)
+    return value
+
+
+def parse_assignments(items: Sequence[str], option: str) -> dict[str, tuple[float, ...]]:
+    """``NAME=VALUES`` items into an ordered mapping (a name given twice is an error)."""
+    result: dict[str, tuple[float, ...]] = {}
+    for item in items:
+        name, equals, values = item.partition("=")
+        name = name.strip()
+        if not equals or not name:
+            raise UsageError(f"expected NAME=VALUES, got {item!r}", field=option)
+        if name in result:
+            raise UsageError(f"{name!r} is given twice", field=option)
+        result[name] = parse_values(values, f"{option} {name}")
+    return result
+
+
+def box_states(model, box: Sequence[str], samples: int, seed: int) -> np.ndarray:
+    """``samples`` initial states drawn uniformly (seeded) from a box: ``LO,HI`` for every
+    state, or ``NAME=LO,HI`` per state (the others stay at the model's x0)."""
+    if samples < 1 or samples > MAX_VALUES:
+        raise UsageError(f"expected 1 to {MAX_VALUES:,} samples, got {samples}",
+                         field="--samples")
+    low, high = np.array(model.x0, dtype=float), np.array(model.x0, dtype=float)
+    for item in box:
+        name, equals, bounds = item.rpartition("=")
+        indices = range(model.n) if not equals else [_state(model, name, "--x0-box")]
+        values = parse_values(bounds, "--x0-box")
+        if len(values) != 2 or not values[0] <= values[1]:
+            raise UsageError(f"expected LO,HI with LO <= HI, got {bounds!r}", field="--x0-box")
+        for index in indices:
+            low[index], high[index] = values
+    return np.random.default_rng([seed, 0]).uniform(low, high, (samples, model.n))
+
+
+def _state(model, name: str, option: str) -> int:
+    if name not in model.states:
+        raise UsageError(f"unknown state {name!r}; the states are {list(model.states)}",
+                         field=option)
+    return model.states.index(name)
+
+
+def file_states(model, path: str) -> np.ndarray:
+    """Initial states from a CSV file with a header naming the states (any order)."""
+    import pandas as pd
+
+    try:
+        table = pd.read_csv(path)
+    except (OSError, ValueError) as error:
+        raise UsageError(f"cannot read {path}: {error}", field="--x0-file") from None
+    missing = [name for name in model.states if name not in table.columns]
+    if missing:
+        raise UsageError(f"{path} has no column for {missing} (its header must name the "
+                         f"states {list(model.states)})", field="--x0-file")
+    try:
+        states = table[list(model.states)].to_numpy(dtype=float)
+    except (TypeError, ValueError):
+        raise UsageError(f"{path} holds values that are not numbers", field="--x0-file") \
+            from None
+    if not len(states) or not np.all(np.isfinite(states)):
+        raise UsageError(f"{path} needs at least one row of finite numbers", field="--x0-file")
+    return states
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """One grid point and a slice of the initial states: one simulate_batch call."""
+
+    settings: dict          # epsilon, gamma, substeps, t_final (resolved numbers)
+    params: dict            # the controller's parameters at this grid point
+    inputs: dict            # the swept inputs' values (the table's first columns)
+    first: int              # index of the first initial state
+    states: np.ndarray      # (B, n)
+    runs: np.ndarray        # (B,) global run indices (the noise seeds)
+    key: str = ""
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study of one model (see :func:`plan`)."""
+
+    model: object
+    grid: dict
+    x0: np.ndarray
+    seed: int = 0
+    mode: str = "pi"
+    noise: float = 0.0
+    plant: dict = field(default_factory=dict)
+    limits: dict | None = None
+    chunk: int = CHUNK_RUNS
+
+    @property
+    def runs(self) -> int:
+        return math.prod(len(values) for values in self.grid.values()) * len(self.x0)
+
+    def identity(self) -> dict:
+        """What makes two studies the same (``OUTDIR/study.json``)."""
+        return {"model": self.model.hash, "grid": {k: list(v) for k, v in self.grid.items()},
+                "x0": hashlib.sha256(np.ascontiguousarray(self.x0).tobytes()).hexdigest(),
+                "seed": self.seed, "mode": self.mode, "noise": self.noise,
+                "plant": self.plant, "limits": self.limits}
+
+    @functools.cached_property
+    def chunks(self) -> list[Chunk]:
+        """The study's chunks in run order (computed once: each key hashes its states)."""
+        model, names = self.model, list(self.grid)
+        defaults = {"epsilon": model.epsilon, "gamma": model.gamma,
+                    "substeps": model.substeps, "t_final": model.t_final}
+        parameters = dict(model.parameters)
+        per_state = 8 * (model.n + model.m + 1)
+        chunks = []
+        for point_index, point in enumerate(itertools.product(*self.grid.values())):
+            inputs = dict(zip(names, point))
+            settings = {**defaults, **{k: v for k, v in inputs.items() if k in SETTINGS}}
+            settings["substeps"] = int(settings["substeps"])
+            params = {**parameters, **{k: v for k, v in inputs.items() if k not in SETTINGS}}
+            intervals = interval_count(model.t0, settings["t_final"], settings["epsilon"])
+            # what a chunk keeps while its metrics are computed (see run_chunk)
+            rows = intervals * settings["substeps"] + 1 if model.obstacles is not None \
+                else intervals + 1
+            size = max(1, min(self.chunk, CHUNK_BYTES // max(per_state * rows, 1)))
+            for first in range(0, len(self.x0), size):
+                states = self.x0[first:first + size]
+                runs = point_index * len(self.x0) + first + np.arange(len(states))
+                chunk = Chunk(settings, params, inputs, first, states, runs)
+                chunks.append(Chunk(**{**chunk.__dict__, "key": self._key(chunk)}))
+        return chunks
+
+    def _key(self, chunk: Chunk) -> str:
+        text = json.dumps({**self.identity(), "grid": None, "x0": None,
+                           "settings": chunk.settings, "params": chunk.params,
+                           "inputs": chunk.inputs, "first": chunk.first}, sort_keys=True)
+        digest = hashlib.sha256(text.encode())
+        digest.update(np.ascontiguousarray(chunk.states).tobytes())
+        return digest.hexdigest()[:32]
+
+
+def plan(model, grid: Mapping[str, Sequence[float]], x0, *, seed: int = 0, mode: str = "pi",
+         noise: float = 0.0, plant: Mapping[str, float] | None = None, limits=None,
+         chunk: int = CHUNK_RUNS, allow_huge: bool = False) -> Study:
+    """Check a study's inputs against the model (UsageError naming the option)."""
+
+    if mode not in MODES:
+        raise UsageError(f"expected one of {list(MODES)}, got {mode!r}", field="--mode")
+    parameters = dict(model.parameters)
+    checked = {}
+    for name, values in grid.items():
+        if name not in SETTINGS and name not in parameters:
+            raise UsageError(f"unknown swept name {name!r}: sweep {', '.join(SETTINGS)} or a "
+                             f"parameter ({', '.join(parameters) or 'the model has none'})",
+                             field=f"--set {name}")
+        values = tuple(float(v) for v in values)
+        if not values or not all(math.isfinite(v) for v in values):
+            raise UsageError("expected at least one finite value", field=f"--set {name}")
+        if name in ("epsilon", "gamma") and min(values) <= 0:
+            raise UsageError(f"{name} must be positive", field=f"--set {name}")
+        if name == "substeps" and any(v != int(v) or v < 1 for v in values):
+            raise UsageError("substeps must be whole numbers >= 1", field="--set substeps")
+        if name == "t_final" and min(values) <= model.t0:
+            raise UsageError(f"t_final must exceed t0 = {model.t0:g}", field="--set t_final")
+        checked[name] = values
+    x0 = np.ascontiguousarray(x0, dtype=float)
+    if x0.ndim != 2 or x0.shape[1] != model.n or not len(x0) or not np.all(np.isfinite(x0)):
+        raise UsageError(f"initial states must be a non-empty (N, {model.n}) array of finite "
+                         "numbers", field="--x0-box")
+    if not (math.isfinite(noise) and noise >= 0):
+        raise UsageError(f"expected a noise level >= 0, got {noise}", field="--noise")
+    plant = dict(plant or {})
+    for name, value in plant.items():
+        if name not in parameters:
+            raise UsageError(f"unknown parameter {name!r} (parameters: "
+                             f"{', '.join(parameters) or 'none'})", field="--plant-set")
+        if not math.isfinite(value):
+            raise UsageError(f"expected a finite value for {name}", field="--plant-set")
+    if (noise or plant) and mode != "pi":
+        raise UsageError("measurement noise and plant mismatch act on the sampled controller: "
+                         "use --mode pi", field="--noise" if noise else "--plant-set")
+    if not (isinstance(chunk, int) and chunk >= 1):
+        raise UsageError(f"expected a chunk size >= 1, got {chunk!r}", field="--chunk")
+    study = Study(model, checked, x0, int(seed), mode, float(noise), plant, limits, chunk)
+    if study.runs > MAX_RUNS and not allow_huge:
+        raise UsageError(f"the grid has {study.runs:,} runs, more than {MAX_RUNS:,}; give "
+                         "--yes to run it anyway", field="--set")
+    return study

@@ -1,0 +1,109 @@
+"""Studies: the runs of a grid of run-time inputs times a set of initial states, in chunks.
+
+    gradflow-gen sweep MODEL.yaml --set epsilon=0.05:0.25:9 --set gamma=0.5,1,2
+        [--set PARAM=...] [--x0-box LO,HI --samples N | --x0-file F.csv] [--seed S]
+        [--mode pi] [--noise SIGMA] [--plant-set PARAM=...] [--scheduler ADDRESS] [-o OUTDIR]
+
+    gradflow_codegen.sweep("model.yaml", grid={"epsilon": [0.1, 0.2]}, x0=X0) -> DataFrame
+
+A study is split into chunks: one grid point and up to ``chunk`` initial states each, run by
+one ``simulate_batch`` call of the generated package (compiled C over all cores locally; one
+Dask task on a cluster). A chunk's rows are written to ``OUTDIR/chunks/<key>.parquet``
+under the SHA-256 of everything its numbers depend on, so an interrupted study resumes
+where it stopped and the same study gives the same file bit for bit on any engine: every
+run's noise comes from its own seed (``seed`` and the run's index), not from the order in
+which chunks happen to run. The modules: ``grid`` (the inputs and the plan of chunks),
+``metrics`` (one chunk run and reduced), ``engines`` (threads or Dask), ``outputs`` (the
+folder, the table, the summary, the figures) and this one (running a study).
+
+Metrics are computed from each chunk's trajectories and the trajectories dropped (see
+:func:`.metrics.columns`). Which engine runs the chunks changes nothing in the numbers.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .engines import engine, worker_spec
+from .grid import CHUNK_RUNS, Study, plan
+from .outputs import prepare_outdir, write_outputs
+
+
+def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | None = None,
+            progress: bool = True, engine_object=None):
+    """Run every chunk not on disk yet; returns (table of every run, chunks computed now).
+
+    Finished chunks are written as they arrive, so a KeyboardInterrupt loses only the chunks
+    in flight; the same call resumes."""
+    import pandas as pd
+    from tqdm import tqdm
+
+    chunks = study.chunks
+    folder = outdir / "chunks"
+    todo = [chunk for chunk in chunks if not (folder / f"{chunk.key}.parquet").exists()]
+    runner = engine_object or engine(scheduler)
+    done_runs = sum(len(c.states) for c in chunks) - sum(len(c.states) for c in todo)
+    bar = tqdm(total=study.runs, initial=done_runs, unit="run", disable=not progress,
+               desc=f"sweep {study.model.name} ({runner.name})", smoothing=0.1)
+    computed = {}
+    try:
+        for chunk, table in runner.run(package_path, worker_spec(study), todo):
+            scratch = folder / f".{chunk.key}.tmp-{os.getpid()}"
+            table.to_parquet(scratch, index=False)
+            os.replace(scratch, folder / f"{chunk.key}.parquet")
+            computed[chunk.key] = table
+            bar.update(len(chunk.states))
+    finally:
+        bar.close()
+        if engine_object is None:
+            runner.close()
+    # the chunks of earlier runs from their files, this run's from memory
+    tables = [computed.get(chunk.key) if chunk.key in computed
+              else pd.read_parquet(folder / f"{chunk.key}.parquet") for chunk in chunks]
+    table = pd.concat(tables, ignore_index=True).sort_values("run", kind="stable")
+    return table.reset_index(drop=True), len(todo)
+
+
+def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
+          scheduler: str | None = None, outdir=None, seed: int = 0, mode: str = "pi",
+          noise: float = 0.0, plant: Mapping[str, float] | None = None, limits=None,
+          chunk: int = CHUNK_RUNS, progress: bool = False, build=None):
+    """Run a study and return its table (a pandas DataFrame, one row per run).
+
+    ``model_or_path``: a model file or a :class:`~.model.Model`; ``grid``: swept name ->
+    values (``epsilon``, ``gamma``, ``substeps``, ``t_final`` or a parameter); ``x0``: (N, n)
+    initial states (default: the model's x0); ``scheduler``: None (local threads),
+    ``"local:N"`` or ``"tcp://host:port"``; ``outdir``: keep the chunks (and resume) there
+    and write sweep.parquet, sweep.csv, summary.md and the heatmaps (default: a temporary
+    folder, nothing kept). The generated package goes to ``build`` (default: the cache of
+    :func:`gradflow_codegen.compile`).
+    """
+    import tempfile
+
+    from ..codegen.pipeline import cached_outdir, generate_model
+    from ..frontend.model import Model, load_model
+
+    model = model_or_path if isinstance(model_or_path, Model) else load_model(str(model_or_path))
+    x0 = np.array([model.x0]) if x0 is None else x0
+    study = plan(model, grid, x0, seed=seed, mode=mode, noise=noise, plant=plant,
+                 limits=limits, chunk=chunk)
+    package_path = str(generate_model(model, build or cached_outdir(model)).path)
+    runner = engine(scheduler)  # an unreachable scheduler fails before anything is written
+    try:
+        if outdir is None:
+            with tempfile.TemporaryDirectory() as scratch:
+                prepare_outdir(study, Path(scratch))
+                return execute(study, package_path, Path(scratch), progress=progress,
+                               engine_object=runner)[0]
+        outdir = Path(outdir)
+        prepare_outdir(study, outdir)
+        table, _ = execute(study, package_path, outdir, progress=progress,
+                           engine_object=runner)
+        write_outputs(study, table, outdir)
+        return table
+    finally:
+        runner.close()

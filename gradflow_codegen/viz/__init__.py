@@ -1,0 +1,1 @@
+"""Figures: ``plot`` (the states, the plane, the potential) and ``animate`` (GIFs)."""
