@@ -266,3 +266,17 @@ def test_a_kept_batch_whose_first_member_failed_still_has_its_time_grid(generate
     alone = package.simulate([0.5, 0.1, 0], t_final=0.5, mode=mode, keep=keep)
     assert np.array_equal(batch.t, alone.t)
     assert_close(batch.x[1], alone.x, 1e-13, "the good member")
+
+
+def test_a_failed_members_rows_after_its_failure_are_nan(generated):
+    """The batch's arrays are not initialized in Python: the C loop pads a member's rows
+    after its failure with NaN, keeps the good members' rows and the shared times."""
+    package = generated(TESTS / "blow_up.yaml")  # escapes to infinity from x1 = 1, not from 0
+    X0 = [[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]]
+    batch = package.simulate_batch(X0, failures="keep", keep="samples")
+    assert list(batch.status != 0) == [False, True, False]
+    failed_at = int(np.searchsorted(batch.t, batch.failure_time[1]))
+    assert 0 < failed_at < len(batch.t), "the member must fail inside the run"
+    assert np.all(np.isfinite(batch.x[1, :failed_at])) and np.all(np.isnan(batch.x[1, failed_at + 1:]))
+    assert np.all(np.isnan(batch.u[1, failed_at + 1:]))
+    assert np.all(np.isfinite(batch.x[[0, 2]])) and np.array_equal(batch.x[0], batch.x[2])

@@ -211,7 +211,8 @@ def _initial_states(X0, n: int) -> np.ndarray:
 
 @dataclass
 class _BatchOutputs:
-    """What the C batch fills in, NaN where a member wrote nothing."""
+    """What the C batch fills in; a member's rows after its failure or its last interval are
+    NaN."""
 
     t: np.ndarray            # (rows,) or (B, rows) when every member keeps its own clock
     x: np.ndarray            # (B, rows, n)
@@ -225,10 +226,11 @@ class _BatchOutputs:
 
     @classmethod
     def empty(cls, run: Run, B: int, n: int, m: int, own_clock: bool, controls: bool):
+        """Uninitialized trajectories (the C loop writes every row or pads it with NaN: one
+        pass over the memory, not two), NaN-filled schedules."""
         rows, J = run.rows(), run.intervals
-        return cls(t=np.full((B, rows) if own_clock else rows, np.nan),
-                   x=np.full((B, rows, n), np.nan),
-                   u=np.full((B, rows, m), np.nan) if controls else None,
+        return cls(t=np.empty((B, rows) if own_clock else rows), x=np.empty((B, rows, n)),
+                   u=np.empty((B, rows, m)) if controls else None,
                    t_samples=np.full((B, J + 1), np.nan), stretch=np.full((B, J + 1), np.nan),
                    used=np.zeros(B, dtype=np.int_), status=np.zeros(B, dtype=np.intc),
                    fault=np.empty((B, n + 1)), effort=np.zeros((B, m + 1)))
