@@ -8,6 +8,7 @@ import os
 import signal
 import socket
 import subprocess
+import re
 import sys
 import time
 from pathlib import Path
@@ -342,3 +343,16 @@ def test_a_chunk_in_which_every_run_fails_is_recorded_as_such(build, tmp_path, c
     table = pd.read_parquet(outdir / "sweep.parquet")
     assert list(table["status"]) == ["nonfinite"] * 4
     assert "| nonfinite | 4 |" in (outdir / "summary.md").read_text()
+
+
+@pytest.mark.parametrize("arguments, field, message", [
+    (dict(grid={"kappa": [1, 2]}), "grid['kappa']", "unknown swept name 'kappa'"),
+    (dict(grid={"epsilon": ["fast"]}), "grid['epsilon']", "expected numbers"),
+    (dict(grid={"gamma": [1.0]}, noise=0.1, mode="gradient"), "noise", "use mode='pi'"),
+    (dict(grid={"gamma": [1.0]}, chunk=0), "chunk", "chunk size >= 1"),
+])
+def test_sweep_from_python_names_its_arguments_not_options(arguments, field, message):
+    with pytest.raises(UsageError, match=re.escape(message)) as caught:
+        sweep(UNICYCLE, **arguments)
+    assert caught.value.field == field
+    assert "--" not in str(caught.value)

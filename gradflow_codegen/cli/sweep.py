@@ -53,7 +53,7 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     """gradflow-gen sweep: a study over a grid of run-time inputs and initial states."""
     from ..studies.engines import engine
-    from ..studies.grid import box_states, file_states, parse_assignments, plan
+    from ..studies.grid import OPTION_NAMES, box_states, file_states, parse_assignments, plan
     from ..studies.outputs import prepare_outdir, success, write_outputs
     from ..studies.sweep import execute
 
@@ -76,9 +76,9 @@ def run(args) -> int:
             import numpy as np
 
             x0 = np.array([model.x0])
-        study = plan(model, grid, x0, seed=args.seed, mode=args.mode,
-                                noise=args.noise, plant=plant, limits=limits_from_options(args, model),
-                                chunk=args.chunk, allow_huge=args.yes)
+        study = plan(model, grid, x0, seed=args.seed, mode=args.mode, noise=args.noise,
+                     plant=plant, limits=limits_from_options(args, model), chunk=args.chunk,
+                     allow_huge=args.yes, names=OPTION_NAMES)
         outdir = Path(args.outdir or f"sweeps/{model.name}")
         runner = engine(args.scheduler)  # before anything is written
     except UsageError as error:

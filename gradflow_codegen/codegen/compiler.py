@@ -74,27 +74,31 @@ def compile_library(folder: Path, name: str, key: str, model_file: str) -> tuple
 
 
 def _run_compiler(compiler: str, folder: Path, name: str, key: str, seconds: float):
-    """One compiler run when every source is small; else one object per source (each at its
-    own level) and a link. The completed process of the first failing step, or the last."""
-    sources = c_sources(name)
-    library = library_name(name, key)
-    if all((folder / source).stat().st_size <= LARGE_SOURCE_BYTES for source in sources):
-        return subprocess.run([compiler, *COMPILE_FLAGS, "-o", library, *sources, "-lm"],
-                              cwd=folder, capture_output=True, text=True, timeout=seconds)
+    """One object per source, compiled side by side (each at its own level: -O1 for large
+    ones), then a link. The completed process of the first failing step, or of the link."""
     deadline = time.monotonic() + seconds
     flags = [flag for flag in COMPILE_FLAGS if flag != "-shared"]
-    objects = []
-    for source in sources:
-        level = LARGE_SOURCE_FLAG if (folder / source).stat().st_size > LARGE_SOURCE_BYTES \
-            else flags[0]
-        objects.append(source[:-2] + ".o")
-        result = subprocess.run([compiler, level, *flags[1:], "-c", "-o", objects[-1], source],
-                                cwd=folder, capture_output=True, text=True,
-                                timeout=max(deadline - time.monotonic(), 0.1))
-        if result.returncode != 0:
-            return result
-    result = subprocess.run([compiler, *COMPILE_FLAGS, "-o", library, *objects, "-lm"],
-                            cwd=folder, capture_output=True, text=True,
+    objects, running = [], []
+    try:
+        for source in c_sources(name):
+            level = LARGE_SOURCE_FLAG if (folder / source).stat().st_size > LARGE_SOURCE_BYTES \
+                else flags[0]
+            objects.append(source[:-2] + ".o")
+            command = [compiler, level, *flags[1:], "-c", "-o", objects[-1], source]
+            running.append((command, subprocess.Popen(command, cwd=folder, text=True,
+                                                      stdout=subprocess.PIPE,
+                                                      stderr=subprocess.PIPE)))
+        for command, process in running:
+            stdout, stderr = process.communicate(timeout=max(deadline - time.monotonic(), 0.1))
+            if process.returncode != 0:
+                return subprocess.CompletedProcess(command, process.returncode, stdout, stderr)
+    finally:
+        for _, process in running:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+    result = subprocess.run([compiler, *COMPILE_FLAGS, "-o", library_name(name, key),
+                             *objects, "-lm"], cwd=folder, capture_output=True, text=True,
                             timeout=max(deadline - time.monotonic(), 0.1))
     for item in objects:
         (folder / item).unlink(missing_ok=True)

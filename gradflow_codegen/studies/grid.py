@@ -201,50 +201,69 @@ class Study:
         return digest.hexdigest()[:32]
 
 
+#: How plan()'s errors name its inputs: as the Python arguments of sweep() ...
+PYTHON_NAMES = {"grid": "grid[{name!r}]", "grid size": "grid", "x0": "x0", "mode": "mode",
+                "noise": "noise", "plant": "plant", "chunk": "chunk",
+                "huge": "allow_huge=True", "pi": "mode='pi'"}
+#: ... or as the command line's options.
+OPTION_NAMES = {"grid": "--set {name}", "grid size": "--set", "x0": "--x0-box",
+                "mode": "--mode", "noise": "--noise", "plant": "--plant-set",
+                "chunk": "--chunk", "huge": "--yes", "pi": "--mode pi"}
+
+
 def plan(model, grid: Mapping[str, Sequence[float]], x0, *, seed: int = 0, mode: str = "pi",
          noise: float = 0.0, plant: Mapping[str, float] | None = None, limits=None,
-         chunk: int = CHUNK_RUNS, allow_huge: bool = False) -> Study:
-    """Check a study's inputs against the model (UsageError naming the option)."""
-
+         chunk: int = CHUNK_RUNS, allow_huge: bool = False,
+         names: Mapping[str, str] = PYTHON_NAMES) -> Study:
+    """Check a study's inputs against the model (UsageError naming the input as ``names``
+    spells it: the Python arguments by default, the options from the command line)."""
     if mode not in MODES:
-        raise UsageError(f"expected one of {list(MODES)}, got {mode!r}", field="--mode")
+        raise UsageError(f"expected one of {list(MODES)}, got {mode!r}", field=names["mode"])
     parameters = dict(model.parameters)
-    checked = {}
-    for name, values in grid.items():
-        if name not in SETTINGS and name not in parameters:
-            raise UsageError(f"unknown swept name {name!r}: sweep {', '.join(SETTINGS)} or a "
-                             f"parameter ({', '.join(parameters) or 'the model has none'})",
-                             field=f"--set {name}")
-        values = tuple(float(v) for v in values)
-        if not values or not all(math.isfinite(v) for v in values):
-            raise UsageError("expected at least one finite value", field=f"--set {name}")
-        if name in ("epsilon", "gamma") and min(values) <= 0:
-            raise UsageError(f"{name} must be positive", field=f"--set {name}")
-        if name == "substeps" and any(v != int(v) or v < 1 for v in values):
-            raise UsageError("substeps must be whole numbers >= 1", field="--set substeps")
-        if name == "t_final" and min(values) <= model.t0:
-            raise UsageError(f"t_final must exceed t0 = {model.t0:g}", field="--set t_final")
-        checked[name] = values
+    checked = {name: _swept_values(model, name, values, names["grid"].format(name=name))
+               for name, values in grid.items()}
     x0 = np.ascontiguousarray(x0, dtype=float)
     if x0.ndim != 2 or x0.shape[1] != model.n or not len(x0) or not np.all(np.isfinite(x0)):
         raise UsageError(f"initial states must be a non-empty (N, {model.n}) array of finite "
-                         "numbers", field="--x0-box")
+                         "numbers", field=names["x0"])
     if not (math.isfinite(noise) and noise >= 0):
-        raise UsageError(f"expected a noise level >= 0, got {noise}", field="--noise")
+        raise UsageError(f"expected a noise level >= 0, got {noise}", field=names["noise"])
     plant = dict(plant or {})
     for name, value in plant.items():
         if name not in parameters:
             raise UsageError(f"unknown parameter {name!r} (parameters: "
-                             f"{', '.join(parameters) or 'none'})", field="--plant-set")
+                             f"{', '.join(parameters) or 'none'})", field=names["plant"])
         if not math.isfinite(value):
-            raise UsageError(f"expected a finite value for {name}", field="--plant-set")
+            raise UsageError(f"expected a finite value for {name}", field=names["plant"])
     if (noise or plant) and mode != "pi":
         raise UsageError("measurement noise and plant mismatch act on the sampled controller: "
-                         "use --mode pi", field="--noise" if noise else "--plant-set")
+                         f"use {names['pi']}", field=names["noise"] if noise else names["plant"])
     if not (isinstance(chunk, int) and chunk >= 1):
-        raise UsageError(f"expected a chunk size >= 1, got {chunk!r}", field="--chunk")
+        raise UsageError(f"expected a chunk size >= 1, got {chunk!r}", field=names["chunk"])
     study = Study(model, checked, x0, int(seed), mode, float(noise), plant, limits, chunk)
     if study.runs > MAX_RUNS and not allow_huge:
         raise UsageError(f"the grid has {study.runs:,} runs, more than {MAX_RUNS:,}; give "
-                         "--yes to run it anyway", field="--set")
+                         f"{names['huge']} to run it anyway", field=names["grid size"])
     return study
+
+
+def _swept_values(model, name: str, values, field: str) -> tuple[float, ...]:
+    """One swept input's values, checked."""
+    parameters = dict(model.parameters)
+    if name not in SETTINGS and name not in parameters:
+        raise UsageError(f"unknown swept name {name!r}: sweep {', '.join(SETTINGS)} or a "
+                         f"parameter ({', '.join(parameters) or 'the model has none'})",
+                         field=field)
+    try:
+        values = tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        raise UsageError(f"expected numbers, got {values!r}", field=field) from None
+    if not values or not all(math.isfinite(v) for v in values):
+        raise UsageError("expected at least one finite value", field=field)
+    if name in ("epsilon", "gamma") and min(values) <= 0:
+        raise UsageError(f"{name} must be positive", field=field)
+    if name == "substeps" and any(v != int(v) or v < 1 for v in values):
+        raise UsageError("substeps must be whole numbers >= 1", field=field)
+    if name == "t_final" and min(values) <= model.t0:
+        raise UsageError(f"t_final must exceed t0 = {model.t0:g}", field=field)
+    return values

@@ -80,7 +80,7 @@ def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
     ``"local:N"`` or ``"tcp://host:port"``; ``outdir``: keep the chunks (and resume) there
     and write sweep.parquet, sweep.csv, summary.md and the heatmaps (default: a temporary
     folder, nothing kept). The generated package goes to ``build`` (default: the cache of
-    :func:`gradflow_codegen.compile`).
+    :func:`gradflow_codegen.compile_model`).
     """
     import tempfile
 
