@@ -7,7 +7,7 @@ import sympy
 
 from ..derivation.basis import entry_label, sample_points
 from ..derivation.derive import Derivation
-from ..derivation.numeric import potential_and_gradient
+from ..derivation.numeric import matrix_evaluator, potential_and_gradient
 from ..runtime.constants import SINGULAR_TOL
 from ..runtime.linalg import is_singular
 
@@ -83,13 +83,11 @@ def angle_warnings(derivation: Derivation) -> list[str]:
 def sampled_singular_values(derivation: Derivation):
     """sigma_min of F, the worst sigma_min/sigma_max, and (x, t, singular?) at each of the
     basis choice's sample points."""
-    evaluate = sympy.lambdify([list(derivation.x), derivation.t, list(derivation.p)],
-                              derivation.F, modules="numpy", dummify=True)
+    evaluate = matrix_evaluator(derivation.F, list(derivation.x), derivation.t,
+                                list(derivation.p))
     smallest, worst, where = np.inf, np.inf, []
     for point, time, params in sample_points(derivation.model):
-        with np.errstate(all="ignore"):
-            matrix = np.broadcast_to(np.asarray(evaluate(point, time, params), dtype=float),
-                                     derivation.F.shape)
+        matrix = evaluate(point, time, params)
         where.append((point, time, is_singular(matrix)))
         if not np.all(np.isfinite(matrix)):
             worst = 0.0

@@ -25,6 +25,7 @@ from ..errors import BasisError
 from ..frontend.basis_entries import bracket_label
 from ..frontend.model import Model
 from ..runtime.constants import SINGULAR_TOL
+from .numeric import matrix_evaluator
 from ..runtime.linalg import is_singular
 
 #: Most candidate bases scored when choosing.
@@ -430,16 +431,13 @@ def _first_dependent_column(columns, values) -> int | None:
 
 def _column_evaluator(model: Model, fields, brackets, x):
     """A numeric function (x, t, params) -> (fields array (n, m), {pair: bracket (n,)})."""
-    t, p = model.time_symbol, model.parameter_symbols
     pairs = list(brackets)
     stacked = sympy.Matrix.hstack(fields, *[brackets[pair] for pair in pairs])
-    evaluate = sympy.lambdify([list(x), t, list(p)], stacked, modules="numpy", dummify=True)
+    evaluate = matrix_evaluator(stacked, list(x), model.time_symbol, model.parameter_symbols)
     m = model.m
 
     def columns(point, time, params):
-        with np.errstate(all="ignore"):
-            value = np.asarray(evaluate(point, time, params), dtype=float)
-        value = np.broadcast_to(value, stacked.shape) if value.shape != stacked.shape else value
+        value = evaluate(point, time, params)
         return value[:, :m], {pair: value[:, m + k] for k, pair in enumerate(pairs)}
 
     return columns
