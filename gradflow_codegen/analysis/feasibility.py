@@ -69,7 +69,7 @@ def distance_to_target(package, x: np.ndarray, t=None, params=None) -> np.ndarra
     for name in package.ANGLES:
         k = package.STATES.index(name)
         difference[..., k] = np.angle(np.exp(1j * difference[..., k]))
-    return np.linalg.norm(difference, axis=-1)
+    return np.sqrt(np.einsum("...i,...i->...", difference, difference))
 
 
 def reach_time(package, trajectory, tolerance: float = REACH_TOLERANCE) -> float:

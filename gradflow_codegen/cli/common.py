@@ -7,7 +7,7 @@ import os
 import sys
 from pathlib import Path
 
-from ..budget import alarm
+from ..budget import alarm, derivation_budget
 from ..errors import ModelError, UsageError
 
 #: Longest the command line lets the loading of one model file take, in seconds
@@ -27,7 +27,7 @@ def load(path: str):
 
 
 def derive_model(path: str):
-    from ..budget import derivation_budget
+    """The derivation of a model file, under the load and derivation budgets."""
     from ..derivation.derive import derive
 
     model = load(path)
@@ -37,7 +37,6 @@ def derive_model(path: str):
 
 def generated(model, outdir):
     """generate_model under the derivation budget, with the model's warnings on stderr."""
-    from ..budget import derivation_budget
     from ..codegen.pipeline import generate_model
 
     for warning in model.warnings:
