@@ -14,6 +14,7 @@ from ..version import __version__
 from . import compiler
 from .files import BUILD_KEY_FILE, MANIFEST_FILE, RUNTIME_FOLDER, library_name
 from .render import PACKAGE, template_folder
+from .trust import untrusted
 
 #: What shapes a package's files, below PACKAGE (the build key hashes these sources with the
 #: templates): the front end, the derivation, code generation, the runtime and the
@@ -60,6 +61,8 @@ def package_is_current(outdir: str | os.PathLike, name: str, model_hash: str,
     templates (and its library, unless there is no compiler to make one). ``key``: the
     model's build key, when the caller has it already."""
     target = Path(outdir) / name
+    if not target.is_dir() or untrusted(target) is not None:
+        return False
     try:
         stored = (target / BUILD_KEY_FILE).read_text().strip()
     except OSError:
@@ -76,12 +79,22 @@ def write_manifest(folder: Path) -> None:
 
 
 def manifest_holds(folder: Path) -> bool:
+    """Every file in the manifest has its digest, and no other file is there (bytecode
+    caches aside: packages are imported from source)."""
     try:
         lines = (folder / MANIFEST_FILE).read_text().splitlines()
-        return bool(lines) and (folder / RUNTIME_FOLDER / "__init__.py").exists() and all(
-            _file_digest(folder / relative) == digest
-            for digest, relative in (line.split("  ", 1) for line in lines))
+        listed = dict(reversed(line.split("  ", 1)) for line in lines)
     except (OSError, ValueError):
+        return False
+    present = {path.relative_to(folder).as_posix() for path in folder.rglob("*")
+               if path.is_file() and path.name != MANIFEST_FILE
+               and "__pycache__" not in path.relative_to(folder).parts}
+    try:
+        return bool(listed) and present == set(listed) \
+            and (folder / RUNTIME_FOLDER / "__init__.py").exists() \
+            and all(_file_digest(folder / relative) == digest
+                    for relative, digest in listed.items())
+    except OSError:
         return False
 
 

@@ -28,6 +28,7 @@ from .compiler import compile_library
 from .files import HASH_FILE, library_name
 from .functions import Functions
 from .render import render_sources
+from .trust import foreign, seal
 
 
 @dataclass(frozen=True)
@@ -73,7 +74,8 @@ def emit_package(derivation: Derivation, functions: Functions,
         _prepare_outdir(outdir)
         _refuse_foreign(target)
         scratch = Path(tempfile.mkdtemp(prefix=f".{model.name}.tmp-{os.getpid()}-", dir=outdir))
-        os.chmod(scratch, 0o777 & ~_umask())  # mkdtemp makes it 0700 whatever the umask
+        # mkdtemp makes it 0700 whatever the umask; never writable by group or others
+        os.chmod(scratch, 0o755 & ~_umask())
     try:
         with _disk_errors(model.file, outdir):
             for relative, content in sources.items():
@@ -81,7 +83,9 @@ def emit_package(derivation: Derivation, functions: Functions,
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_bytes(content)
             compiled, note = compile_library(scratch, model.name, key, model.file)
+            seal(scratch)
             write_manifest(scratch)
+            seal(scratch)
             _install(scratch, target)
     finally:
         if scratch.exists():
@@ -134,6 +138,10 @@ def _refuse_foreign(target: Path) -> None:
     if target.exists() and not (target / HASH_FILE).exists():
         raise UsageError(f"{target} exists and is not a package made by gradflow-codegen; "
                          "move it away or choose another -o", field="-o")
+    reason = foreign(target) if target.exists() else None
+    if reason is not None:  # not this user's: neither loaded nor replaced
+        raise UsageError(f"{target} is not this user's own package ({reason}); move it away "
+                         "or choose another -o", field="-o")
 
 
 def _install(scratch: Path, target: Path) -> None:

@@ -9,10 +9,12 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-from ..errors import ModelError
+from ..errors import ModelError, UsageError
 from ..frontend.expressions import describe
 from ..frontend.model import Model, load_model
 from .emit import EmitResult, emit_package, reused_package
+from .files import RUNTIME_FOLDER
+from .trust import SourceLoader, private_folder, source_finder, untrusted
 
 
 def generate(model_path: str, outdir: str | os.PathLike = "build") -> tuple[Model, EmitResult]:
@@ -37,10 +39,19 @@ def generate_model(model: Model, outdir: str | os.PathLike = "build") -> EmitRes
 
 
 def import_package(path: str | os.PathLike) -> ModuleType:
-    """Import a generated package from its folder (registered under its own name)."""
-    path = Path(path).resolve()
+    """Import a generated package from its folder (registered under its own name), from its
+    sources: a ``__pycache__`` in it is neither read nor written. ImportError when this user
+    did not build what the folder holds (see :mod:`.trust`)."""
+    path = Path(path)
+    reason = untrusted(path) if path.is_dir() else f"{path} is not a folder"
+    if reason is not None:
+        raise ImportError(f"not importing {path}: {reason}")
+    path = path.resolve()
     name = path.name
-    spec = importlib.util.spec_from_file_location(name, path / "__init__.py",
+    for folder in (path, path / RUNTIME_FOLDER):
+        sys.path_importer_cache[str(folder)] = source_finder(folder)
+    init = str(path / "__init__.py")
+    spec = importlib.util.spec_from_file_location(name, init, loader=SourceLoader(name, init),
                                                   submodule_search_locations=[str(path)])
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
@@ -64,9 +75,21 @@ def cache_folder() -> Path:
 
 
 def cached_outdir(model: Model) -> Path:
-    """The cache folder that gets ``<name>/`` for this model (made if missing)."""
-    folder = cache_folder() / model.hash[:16]
-    folder.mkdir(parents=True, exist_ok=True)
+    """The cache folder that gets ``<name>/`` for this model, made if missing. The cache and
+    its entries are private (0700): a cache that another user owns or can open is refused
+    (UsageError naming GRADFLOW_CACHE), never used."""
+    cache = cache_folder()
+    folder = cache / model.hash[:16]
+    for entry in (cache, folder):
+        try:
+            entry.mkdir(mode=0o700, parents=True, exist_ok=True)
+            reason = private_folder(entry)
+        except OSError as error:
+            raise UsageError(f"cannot use the package cache {entry}: {error.strerror}",
+                             field="GRADFLOW_CACHE") from None
+        if reason is not None:
+            raise UsageError(f"the package cache is not private: {reason}",
+                             field="GRADFLOW_CACHE")
     return folder
 
 
