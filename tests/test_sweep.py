@@ -356,3 +356,80 @@ def test_sweep_from_python_names_its_arguments_not_options(arguments, field, mes
         sweep(UNICYCLE, **arguments)
     assert caught.value.field == field
     assert "--" not in str(caught.value)
+
+
+class _FakeScheduler:
+    """A listener on 127.0.0.1 that is not a Dask scheduler: it stays silent, answers like a
+    web server once asked, or announces a 2 GiB first message. It stops after 60 s."""
+
+    def __init__(self, behaviour: str):
+        import socket
+        import threading
+
+        self.behaviour = behaviour
+        self.server = socket.create_server(("127.0.0.1", 0))
+        self.server.settimeout(0.2)
+        self.port = self.server.getsockname()[1]
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._serve, daemon=True)
+        self.thread.start()
+
+    def _serve(self):
+        import socket
+        import struct
+
+        connections, deadline = [], time.monotonic() + 60
+        while not self.stop.is_set() and time.monotonic() < deadline:
+            try:
+                connection, _ = self.server.accept()
+            except socket.timeout:
+                continue
+            connections.append(connection)
+            if self.behaviour == "huge":
+                connection.sendall(struct.pack("<Q", 2 ** 31))
+            elif self.behaviour == "http":
+                connection.settimeout(0.5)
+                try:
+                    if connection.recv(1024):
+                        connection.sendall(b"HTTP/1.1 200 OK\r\ncontent-length: 0\r\n\r\n")
+                except OSError:
+                    pass
+        for connection in connections:
+            connection.close()
+        self.server.close()
+
+    def close(self):
+        self.stop.set()
+        self.thread.join()
+
+
+@pytest.mark.parametrize("behaviour", ["silent", "http", "huge"])
+def test_a_listener_that_is_not_a_scheduler_is_refused_within_the_connect_budget(
+        tmp_path, behaviour):
+    fake = _FakeScheduler(behaviour)
+    try:
+        result = subprocess.run(
+            [sys.executable, "-m", "gradflow_codegen.cli", "sweep", str(UNICYCLE), "--set",
+             "gamma=1", "--scheduler", f"tcp://127.0.0.1:{fake.port}", "-o",
+             str(tmp_path / "study"), "--build", str(tmp_path / "build")],
+            capture_output=True, text=True, timeout=45,  # a hang fails the test here
+            env={**os.environ, "GRADFLOW_CONNECT_SECONDS": "2"})
+    finally:
+        fake.close()
+    assert result.returncode == 2, result.stderr
+    line = result.stderr.strip().splitlines()[-1]
+    assert "--scheduler: " in line
+    assert ("not a Dask scheduler" if behaviour == "huge" else "no Dask handshake") in line
+    assert not (tmp_path / "study").exists() and not (tmp_path / "build").exists()
+
+
+@pytest.mark.parametrize("address", ["ucx://127.0.0.1:8786", "tcp://127.0.0.1", "tcp://:8786",
+                                     "tcp://host:99999", "127.0.0.1:8786", "local:x"])
+def test_addresses_that_are_not_tcp_or_local_exit_2_naming_the_option(tmp_path, address,
+                                                                       capsys):
+    from gradflow_codegen.cli import main
+
+    status = main(["sweep", str(UNICYCLE), "--set", "gamma=1", "--scheduler", address,
+                   "-o", str(tmp_path / "study"), "--build", str(tmp_path / "build")])
+    line = capsys.readouterr().err.strip().splitlines()[-1]
+    assert status == 2 and "--scheduler: expected" in line, line

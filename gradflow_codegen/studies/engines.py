@@ -3,12 +3,19 @@ LocalCluster of worker processes, or a scheduler's address)."""
 
 from __future__ import annotations
 
+import socket
+import struct
+import time
+
 from ..errors import UsageError
 from .grid import Chunk, Study
 from .metrics import run_chunk
 
 #: How long a scheduler may take to answer ($GRADFLOW_CONNECT_SECONDS overrides).
 CONNECT_SECONDS = 10.0
+#: The largest first message a Dask scheduler's handshake is allowed to announce, in bytes
+#: (it is about a hundred): a peer announcing more is not a scheduler.
+MAX_HANDSHAKE_BYTES = 64 * 1024
 
 
 class LocalEngine:
@@ -50,10 +57,11 @@ class DaskEngine:
                                             processes=True, dashboard_address=None)
                 self.client = Client(self.cluster, timeout=seconds)
             else:
+                probe_scheduler(address, seconds)
                 self.client = Client(address, timeout=seconds)
         except UsageError:
             raise
-        except (OSError, TimeoutError, ValueError) as error:
+        except (OSError, TimeoutError, ValueError, RuntimeError) as error:
             raise UsageError(f"cannot reach the scheduler {address!r} within {seconds:g} s: "
                              f"{error}", field="--scheduler") from None
 
@@ -74,6 +82,52 @@ class DaskEngine:
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+
+
+def scheduler_endpoint(address: str) -> tuple[str, int]:
+    """(host, port) of ``tcp://HOST:PORT`` (``[::1]`` for IPv6); UsageError otherwise."""
+    expected = f"expected tcp://HOST:PORT or local:N, got {address!r}"
+    if not address.startswith("tcp://"):
+        raise UsageError(expected, field="--scheduler")
+    host, _, port = address[len("tcp://"):].rpartition(":")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    if not host or not port.isdigit() or not 1 <= int(port) <= 65535 or "/" in host:
+        raise UsageError(expected, field="--scheduler")
+    return host, int(port)
+
+
+def probe_scheduler(address: str, seconds: float) -> None:
+    """Check, within ``seconds``, that a Dask scheduler answers at ``address``: it sends its
+    handshake as soon as a connection opens (an 8-byte length, then that many bytes). A
+    silent listener, a web server (the dashboard's port) or a peer announcing a huge message
+    is refused here, before Dask's own client could wait on it for minutes."""
+    host, port = scheduler_endpoint(address)
+    deadline = time.monotonic() + seconds
+
+    def received(count: int) -> bytes:
+        data = b""
+        while len(data) < count:
+            connection.settimeout(max(deadline - time.monotonic(), 0.01))
+            chunk = connection.recv(count - len(data))
+            if not chunk:
+                raise OSError("the peer closed the connection before a Dask handshake")
+            data += chunk
+        return data
+
+    try:
+        with socket.create_connection((host, port), timeout=seconds) as connection:
+            announced = struct.unpack("<Q", received(8))[0]
+            if not 0 < announced <= MAX_HANDSHAKE_BYTES:
+                raise UsageError(f"{address!r} is not a Dask scheduler (it announced a "
+                                 f"{announced}-byte first message)", field="--scheduler")
+            received(announced)
+    except socket.timeout:
+        raise UsageError(f"cannot reach the scheduler {address!r} within {seconds:g} s: no "
+                         "Dask handshake (is it a Dask scheduler's address, not its "
+                         "dashboard's?)", field="--scheduler") from None
+    except OSError as error:
+        raise UsageError(f"cannot reach the scheduler {address!r} within {seconds:g} s: "
+                         f"{error.strerror or error}", field="--scheduler") from None
 
 
 def engine(scheduler: str | None):
