@@ -306,3 +306,26 @@ def test_the_report_escapes_the_description(tmp_path):
     line = (tmp_path / "r.md").read_text().splitlines()[2]
     assert line == (r"\$\\input\{/etc/passwd\}\$ \<script\>x\</script\> \*bold\* "
                     r"\[link\](http://x) \| cell")
+
+
+def test_check_derives_the_model_once_under_one_budget(tmp_path, capsys, monkeypatch):
+    from gradflow_codegen.derivation import derive as stage
+
+    calls = []
+    real = stage.derive
+    monkeypatch.setattr(stage, "derive", lambda model: calls.append(model) or real(model))
+    assert main(["check", str(ROOT / "models" / "unicycle_stabilize.yaml"), "-o",
+                 str(tmp_path)]) == 0
+    assert len(calls) == 1 and "feasibility along the nominal" in capsys.readouterr().out
+
+
+def test_check_refuses_a_nominal_run_the_package_refuses_with_exit_2(tmp_path, capsys):
+    text = (ROOT / "models" / "unicycle_stabilize.yaml").read_text()
+    path = tmp_path / "long.yaml"
+    path.write_text(text.replace("t_final: 6,", "t_final: 2.0e+6,", 1))
+    assert "t_final: 2.0e+6" in path.read_text()  # 10^9 RK4 steps: more than a run may take
+    status = main(["check", str(path), "-o", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert status == 2, err
+    assert "long.yaml: simulation: the nominal run is refused: " in err
+    assert err.count("\n") == 1

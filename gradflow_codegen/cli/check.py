@@ -3,7 +3,10 @@ feasibility, without writing anything but the package the run needs."""
 
 from __future__ import annotations
 
-from .common import derive_model, feasibility_lines, generated
+import sys
+
+from ..errors import UsageError
+from .common import feasibility_lines, load
 
 
 def add_arguments(parser) -> None:
@@ -16,14 +19,18 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     from ..analysis.check import check_text
     from ..budget import derivation_budget
-    from ..codegen.pipeline import import_package
+    from ..codegen.pipeline import generate_model, import_package
+    from ..derivation.derive import derive
 
-    derivation = derive_model(args.model)
-    model = derivation.model
+    model = load(args.model)
+    for warning in model.warnings:
+        print(f"gradflow-gen: warning: {warning}", file=sys.stderr)
+    # one budget for all of it, and one derivation: the report's and the package's
     with derivation_budget(model.file):
-        text = check_text(derivation)
-    print(text)
-    package = import_package(generated(model, args.outdir).path)
+        derivation = derive(model)
+        print(check_text(derivation))
+        result = generate_model(model, args.outdir, derivation)
+    package = import_package(result.path)
     print(f"feasibility along the nominal pi_eps run (eps = {model.epsilon:g}, "
           f"t_final = {model.t_final:g}):")
     from ..analysis.feasibility import flat_potential_warning, jump_warning
@@ -35,6 +42,9 @@ def run(args) -> int:
         print(f"  the run fails: {error}")
         print(flat or "", end="\n" if flat else "")
         return 0
+    except package.ArgumentError as error:  # the model's own settings refused, as simulate does
+        raise UsageError(f"the nominal run is refused: {error}", file=args.model,
+                         field="simulation") from None
     for line in feasibility_lines(package, model, nominal, limits={}):
         print(line)
     for warning in (flat, jump_warning(package, model, nominal)):

@@ -35,14 +35,15 @@ def derive_model(path: str):
         return derive(model)
 
 
-def generated(model, outdir):
-    """generate_model under the derivation budget, with the model's warnings on stderr."""
+def generated(model, outdir, derivation=None):
+    """generate_model under the derivation budget, with the model's warnings on stderr
+    (``derivation``: the model's, when the caller has it already)."""
     from ..codegen.pipeline import generate_model
 
     for warning in model.warnings:
         print(f"gradflow-gen: warning: {warning}", file=sys.stderr)
     with derivation_budget(model.file):
-        return generate_model(model, outdir)
+        return generate_model(model, outdir, derivation)
 
 
 def feasibility_lines(package, model, trajectory, limits, unlimited=None, settings=None):

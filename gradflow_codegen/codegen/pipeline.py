@@ -23,8 +23,10 @@ def generate(model_path: str, outdir: str | os.PathLike = "build") -> tuple[Mode
     return model, generate_model(model, outdir)
 
 
-def generate_model(model: Model, outdir: str | os.PathLike = "build") -> EmitResult:
-    """Derive, build and emit a loaded model (or reuse its unchanged package)."""
+def generate_model(model: Model, outdir: str | os.PathLike = "build",
+                   derivation=None) -> EmitResult:
+    """Derive, build and emit a loaded model (or reuse its unchanged package). A caller that
+    derived the model already passes its ``derivation``: the model is not derived twice."""
     reused = reused_package(model, outdir)
     if reused is not None:
         return reused
@@ -32,7 +34,7 @@ def generate_model(model: Model, outdir: str | os.PathLike = "build") -> EmitRes
     from ..derivation.derive import derive
     from .functions import build_functions
 
-    derivation = derive(model)
+    derivation = derive(model) if derivation is None else derivation
     with stage("the CasADi functions (translation and differentiation)"):
         functions = build_functions(derivation)
     return emit_package(derivation, functions, outdir)
