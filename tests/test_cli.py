@@ -329,3 +329,40 @@ def test_check_refuses_a_nominal_run_the_package_refuses_with_exit_2(tmp_path, c
     assert status == 2, err
     assert "long.yaml: simulation: the nominal run is refused: " in err
     assert err.count("\n") == 1
+
+
+@pytest.mark.parametrize("value", ["abc", "nan", "-1", "inf", "0"])
+def test_a_bad_load_budget_is_an_error_naming_the_variable(value, capsys, monkeypatch):
+    monkeypatch.setenv("GRADFLOW_LOAD_SECONDS", value)
+    assert main(["check", str(ROOT / "models" / "unicycle_stabilize.yaml")]) == 2
+    line = capsys.readouterr().err.strip()
+    assert "GRADFLOW_LOAD_SECONDS: expected a positive number of seconds" in line, line
+
+
+def test_report_refuses_an_empty_name_and_a_symlink(tmp_path, capsys):
+    model = str(ROOT / "models" / "unicycle_stabilize.yaml")
+    assert main(["report", model, "-o", ""]) == 2
+    assert "-o: expected a file name" in capsys.readouterr().err
+    victim = tmp_path / "victim.md"
+    victim.write_text("keep me")
+    (tmp_path / "link.md").symlink_to(victim)
+    assert main(["report", model, "-o", str(tmp_path / "link.md")]) == 2
+    assert "symbolic link" in capsys.readouterr().err
+    assert victim.read_text() == "keep me"
+
+
+def test_simulate_does_not_write_a_csv_through_a_symlink(tmp_path, capsys):
+    victim = tmp_path / "victim.csv"
+    victim.write_text("keep me")
+    (tmp_path / "out.csv").symlink_to(victim)
+    assert main(["simulate", str(ROOT / "models" / "unicycle_stabilize.yaml"), "-o",
+                 str(tmp_path / "build"), "--csv", str(tmp_path / "out.csv")]) == 2
+    assert "--csv: " in capsys.readouterr().err and victim.read_text() == "keep me"
+
+
+def test_check_escapes_a_hostile_file_name(tmp_path, capsys):
+    hostile = tmp_path / "evil\x1b[2Jname.yaml"
+    hostile.write_text((ROOT / "models" / "unicycle_stabilize.yaml").read_text())
+    assert main(["check", str(hostile), "-o", str(tmp_path / "out")]) == 0
+    out = capsys.readouterr().out
+    assert "\x1b" not in out and "evil\\x1b[2Jname.yaml" in out

@@ -433,3 +433,17 @@ def test_addresses_that_are_not_tcp_or_local_exit_2_naming_the_option(tmp_path, 
                    "-o", str(tmp_path / "study"), "--build", str(tmp_path / "build")])
     line = capsys.readouterr().err.strip().splitlines()[-1]
     assert status == 2 and "--scheduler: expected" in line, line
+
+
+def test_an_x0_file_that_is_a_fifo_or_repeats_a_column_is_refused(tmp_path, capsys):
+    from gradflow_codegen.cli import main
+
+    fifo = tmp_path / "states.csv"
+    os.mkfifo(fifo)
+    repeated = tmp_path / "repeated.csv"
+    repeated.write_text("x1,x2,x3,x1\n0,0,0,1\n")
+    for path, message in ((fifo, "is not a regular file"), (repeated, "more than once")):
+        status = main(["sweep", str(UNICYCLE), "--set", "gamma=1", "--x0-file", str(path),
+                       "-o", str(tmp_path / "study"), "--build", str(tmp_path / "build")])
+        line = capsys.readouterr().err.strip().splitlines()[-1]
+        assert status == 2 and "--x0-file: " in line and message in line, line

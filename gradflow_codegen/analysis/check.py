@@ -8,6 +8,7 @@ import sympy
 from ..derivation.basis import entry_label, sample_points
 from ..derivation.derive import Derivation
 from ..derivation.numeric import matrix_evaluator, potential_and_gradient
+from ..errors import printable
 from ..runtime.constants import SINGULAR_TOL
 from ..runtime.linalg import is_singular
 
@@ -18,7 +19,7 @@ def check_text(derivation: Derivation) -> str:
     names = basis.names(model.controls)
     columns = names["fields"] + [entry_label(entry, model.controls) for entry in basis.brackets]
     lines = [
-        f"model: {model.name} ({model.file})",
+        f"model: {model.name} ({printable(model.file)})",
         f"n = {model.n} states, m = {model.m} inputs"
         + (" (fully actuated: no brackets, no dithers)" if derivation.fully_actuated else ""),
         f"basis ({'chosen by the tool' if basis.chosen else 'from the model'}): "

@@ -73,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as error:  # an internal error: say so plainly
         if os.environ.get("GRADFLOW_DEBUG"):
             raise
-        print(f"gradflow-gen: internal error: {type(error).__name__}: {error} "
+        print(f"gradflow-gen: internal error: {type(error).__name__}: {printable(str(error))} "
               "(set GRADFLOW_DEBUG=1 for the traceback)", file=sys.stderr)
         return 1
 

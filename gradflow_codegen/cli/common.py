@@ -7,7 +7,7 @@ import os
 import sys
 from pathlib import Path
 
-from ..budget import alarm, derivation_budget
+from ..budget import alarm, derivation_budget, seconds_from_environment
 from ..errors import ModelError, UsageError
 
 #: Longest the command line lets the loading of one model file take, in seconds
@@ -20,7 +20,7 @@ def load(path: str):
     """load_model under a wall-clock budget (the CLI runs in the main thread: a timer signal)."""
     from ..frontend.model import load_model
 
-    seconds = float(os.environ.get("GRADFLOW_LOAD_SECONDS", LOAD_SECONDS))
+    seconds = seconds_from_environment("GRADFLOW_LOAD_SECONDS", LOAD_SECONDS)
     with alarm(seconds, lambda: ModelError(f"loading took longer than {seconds:g} s: the "
                                            "expressions are too costly to build", file=path)):
         return load_model(path)
@@ -107,7 +107,12 @@ def check_output_path(model_file: str, option: str, path: str, suffixes) -> None
     def fail(message: str):
         return UsageError(message, file=model_file, field=option)
 
+    if not path:
+        raise fail("expected a file name, got ''")
     target = Path(path)
+    if target.is_symlink():
+        raise fail(f"{path} is a symbolic link; give the file itself (nothing is written "
+                   "through a link)")
     if suffixes and target.suffix.lower() not in suffixes:
         raise fail(f"expected a file name ending in {' or '.join(suffixes)}, got {path!r}")
     if target.is_dir():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from ..errors import UsageError
-from .common import derive_model
+from .common import check_output_path, derive_model
 
 
 def add_arguments(parser) -> None:
@@ -17,10 +17,12 @@ def run(args) -> int:
     from ..analysis.report import report_markdown
     from ..budget import derivation_budget
 
+    if args.output is not None:
+        check_output_path(args.model, "-o", args.output, None)
     derivation = derive_model(args.model)
     with derivation_budget(derivation.model.file):
         text = report_markdown(derivation)
-    if args.output:
+    if args.output is not None:
         try:
             with open(args.output, "w", encoding="utf-8") as handle:
                 handle.write(text)

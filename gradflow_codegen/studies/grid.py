@@ -4,6 +4,7 @@ depend on."""
 
 from __future__ import annotations
 
+import csv
 import functools
 import hashlib
 import itertools
@@ -11,6 +12,7 @@ import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -27,6 +29,8 @@ MAX_VALUES = 10 ** 6
 
 
 MAX_RUNS = 10 ** 8
+#: The largest --x0-file read, in bytes.
+MAX_X0_FILE_BYTES = 256 * 2 ** 20
 
 
 #: Default initial states per chunk; a chunk is also capped by the memory its trajectories
@@ -110,10 +114,23 @@ def file_states(model, path: str) -> np.ndarray:
     """Initial states from a CSV file with a header naming the states (any order)."""
     import pandas as pd
 
+    if not Path(path).exists():
+        raise UsageError(f"cannot read {path}: no such file", field="--x0-file")
+    if not Path(path).is_file():  # a FIFO or a device would block or never end
+        raise UsageError(f"{path} is not a regular file", field="--x0-file")
+    if Path(path).stat().st_size > MAX_X0_FILE_BYTES:
+        raise UsageError(f"{path} is larger than {MAX_X0_FILE_BYTES:,} bytes",
+                         field="--x0-file")
     try:
         table = pd.read_csv(path)
-    except (OSError, ValueError) as error:
+        with open(path, newline="", encoding="utf-8", errors="replace") as handle:
+            header = next(csv.reader(handle), [])
+    except (OSError, ValueError, csv.Error) as error:
         raise UsageError(f"cannot read {path}: {error}", field="--x0-file") from None
+    repeated = sorted({str(name) for name in header if header.count(name) > 1})
+    if repeated:
+        raise UsageError(f"{path} names the column(s) {repeated} more than once",
+                         field="--x0-file")
     missing = [name for name in model.states if name not in table.columns]
     if missing:
         raise UsageError(f"{path} has no column for {missing} (its header must name the "
