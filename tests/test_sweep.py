@@ -447,3 +447,26 @@ def test_an_x0_file_that_is_a_fifo_or_repeats_a_column_is_refused(tmp_path, caps
                        "-o", str(tmp_path / "study"), "--build", str(tmp_path / "build")])
         line = capsys.readouterr().err.strip().splitlines()[-1]
         assert status == 2 and "--x0-file: " in line and message in line, line
+
+
+@pytest.mark.parametrize("arguments, option, message", [
+    (["--set", "substeps=2000000"], "--set substeps", "more than 1000000"),
+    (["--set", "epsilon=1e-12"], "--set epsilon", "at least 1e-09"),
+    (["--set", "t_final=1e300"], "--set t_final", "RK4 steps is more than"),
+    (["--set", "epsilon=100"], "--set epsilon", "longer than the horizon"),
+    (["--set", "gamma=1", "--noise", "1e308"], "--noise", "noise level"),
+    (["--set", "gamma=1", "--seed", "-1"], "--seed", "seed from 0"),
+    (["--set", "gamma=1", "--seed", str(2 ** 64)], "--seed", "seed from 0"),
+    (["--set", "gamma=1", "--x0-box=-1e308,1e308"], "--x0-box", "wider than a double"),
+])
+def test_run_settings_are_checked_before_anything_is_written(tmp_path, arguments, option,
+                                                               message, capsys):
+    from gradflow_codegen.cli import main
+
+    status = main(["sweep", str(UNICYCLE), *arguments, "-o", str(tmp_path / "study"),
+                   "--build", str(tmp_path / "build")])
+    err = capsys.readouterr().err
+    line = err.strip().splitlines()[-1]
+    assert status == 2 and f": {option}: " in line and message in line, line
+    assert err.count("\n") == 1  # no numpy warning on the way
+    assert not (tmp_path / "study").exists() and not (tmp_path / "build").exists()

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UsageError
-from ..runtime.constants import MODES
+from ..runtime.constants import MAX_STEPS, MAX_SUBSTEPS, MIN_EPSILON, MODES
 from ..runtime.simulation import interval_count
 
 #: Run-time settings a study may sweep besides the model's parameters.
@@ -29,6 +29,8 @@ MAX_VALUES = 10 ** 6
 
 
 MAX_RUNS = 10 ** 8
+#: How many standard deviations of noise must stay finite (a larger noise level overflows).
+MAX_NOISE_SIGMAS = 1e3
 #: The largest --x0-file read, in bytes.
 MAX_X0_FILE_BYTES = 256 * 2 ** 20
 
@@ -85,9 +87,16 @@ def parse_assignments(items: Sequence[str], option: str) -> dict[str, tuple[floa
     return result
 
 
+def check_seed(seed, field: str) -> None:
+    """A seed is a whole number from 0 to 2^64 - 1."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 64:
+        raise UsageError(f"expected a seed from 0 to 2^64 - 1, got {seed!r}", field=field)
+
+
 def box_states(model, box: Sequence[str], samples: int, seed: int) -> np.ndarray:
     """``samples`` initial states drawn uniformly (seeded) from a box: ``LO,HI`` for every
     state, or ``NAME=LO,HI`` per state (the others stay at the model's x0)."""
+    check_seed(seed, "--seed")
     if samples < 1 or samples > MAX_VALUES:
         raise UsageError(f"expected 1 to {MAX_VALUES:,} samples, got {samples}",
                          field="--samples")
@@ -100,6 +109,10 @@ def box_states(model, box: Sequence[str], samples: int, seed: int) -> np.ndarray
             raise UsageError(f"expected LO,HI with LO <= HI, got {bounds!r}", field="--x0-box")
         for index in indices:
             low[index], high[index] = values
+    with np.errstate(over="ignore", invalid="ignore"):
+        width = high - low
+    if not np.all(np.isfinite(width)):
+        raise UsageError("the box is wider than a double can hold", field="--x0-box")
     return np.random.default_rng([seed, 0]).uniform(low, high, (samples, model.n))
 
 
@@ -221,11 +234,11 @@ class Study:
 #: How plan()'s errors name its inputs: as the Python arguments of sweep() ...
 PYTHON_NAMES = {"grid": "grid[{name!r}]", "grid size": "grid", "x0": "x0", "mode": "mode",
                 "noise": "noise", "plant": "plant", "chunk": "chunk",
-                "huge": "allow_huge=True", "pi": "mode='pi'"}
+                "huge": "allow_huge=True", "pi": "mode='pi'", "seed": "seed"}
 #: ... or as the command line's options.
 OPTION_NAMES = {"grid": "--set {name}", "grid size": "--set", "x0": "--x0-box",
                 "mode": "--mode", "noise": "--noise", "plant": "--plant-set",
-                "chunk": "--chunk", "huge": "--yes", "pi": "--mode pi"}
+                "chunk": "--chunk", "huge": "--yes", "pi": "--mode pi", "seed": "--seed"}
 
 
 def plan(model, grid: Mapping[str, Sequence[float]], x0, *, seed: int = 0, mode: str = "pi",
@@ -243,7 +256,7 @@ def plan(model, grid: Mapping[str, Sequence[float]], x0, *, seed: int = 0, mode:
     if x0.ndim != 2 or x0.shape[1] != model.n or not len(x0) or not np.all(np.isfinite(x0)):
         raise UsageError(f"initial states must be a non-empty (N, {model.n}) array of finite "
                          "numbers", field=names["x0"])
-    if not (math.isfinite(noise) and noise >= 0):
+    if not (math.isfinite(noise * MAX_NOISE_SIGMAS) and noise >= 0):
         raise UsageError(f"expected a noise level >= 0, got {noise}", field=names["noise"])
     plant = dict(plant or {})
     for name, value in plant.items():
@@ -257,11 +270,45 @@ def plan(model, grid: Mapping[str, Sequence[float]], x0, *, seed: int = 0, mode:
                          f"use {names['pi']}", field=names["noise"] if noise else names["plant"])
     if not (isinstance(chunk, int) and chunk >= 1):
         raise UsageError(f"expected a chunk size >= 1, got {chunk!r}", field=names["chunk"])
+    check_seed(seed, names["seed"])
+    _check_horizons(model, checked, names["grid"])
     study = Study(model, checked, x0, int(seed), mode, float(noise), plant, limits, chunk)
     if study.runs > MAX_RUNS and not allow_huge:
         raise UsageError(f"the grid has {study.runs:,} runs, more than {MAX_RUNS:,}; give "
                          f"{names['huge']} to run it anyway", field=names["grid size"])
     return study
+
+
+def _check_horizons(model, grid: dict, field: str) -> None:
+    """Every grid point's run fits the runtime's limits and has at least one interval:
+    refused here, before anything is generated or written, naming the swept input."""
+    def extreme(name, pick, default):
+        return pick(grid[name]) if name in grid else default
+
+    def where(*names):
+        swept = [name for name in names if name in grid]
+        return field.format(name=swept[0]) if swept else "simulation"
+
+    longest = extreme("t_final", max, model.t_final) - model.t0
+    shortest = extreme("t_final", min, model.t_final) - model.t0
+    finest, coarsest = extreme("epsilon", min, model.epsilon), extreme("epsilon", max,
+                                                                       model.epsilon)
+    substeps = extreme("substeps", max, model.substeps)
+    if substeps > MAX_SUBSTEPS:
+        raise UsageError(f"{substeps:g} substeps is more than {MAX_SUBSTEPS}",
+                         field=where("substeps"))
+    if finest < MIN_EPSILON:
+        raise UsageError(f"epsilon must be at least {MIN_EPSILON:g}, got {finest:g}",
+                         field=where("epsilon"))
+    steps = longest / finest * substeps
+    if not math.isfinite(steps) or steps > MAX_STEPS:
+        raise UsageError(f"(t_final - t0) / epsilon x substeps = {steps:.3g} RK4 steps is "
+                         f"more than {MAX_STEPS} per run", field=where("t_final", "epsilon",
+                                                                      "substeps"))
+    if interval_count(0.0, shortest, coarsest) < 1:
+        raise UsageError(f"epsilon = {coarsest:g} is longer than the horizon t_final - t0 = "
+                         f"{shortest:g}: a run would have no sampling interval",
+                         field=where("epsilon", "t_final"))
 
 
 def _swept_values(model, name: str, values, field: str) -> tuple[float, ...]:
