@@ -123,3 +123,23 @@ def test_trajectories_for_notebooks(generated):
     assert "<table>" in package.BASIS._repr_html_() and package.BASIS == {
         "fields": ["f1", "f2"], "brackets": [["f1", "f2"]], "kappa": [1]}
     assert "\\cos" in g.load_model(str(ROOT / "models" / "unicycle_stabilize.yaml"))._repr_latex_()
+
+
+def _nested(depth: int):
+    expression = x1
+    for _ in range(depth):
+        expression = sp.sin(expression, evaluate=False)
+    return expression
+
+
+@pytest.mark.parametrize("potential, message", [
+    (lambda: sp.Symbol("x1 + x2", real=True) ** 2, "the Symbol name 'x1 [+] x2' is not a name"),
+    (lambda: sp.Integer(10) ** 5000 * x1 ** 2, "a number has more than 399 digits"),
+    (lambda: sp.Rational(1, 10 ** 600) * x1 ** 2, "a number has more than 399 digits"),
+    (lambda: _nested(150), "nested"),
+    (lambda: _nested(900), "nested"),
+], ids=["symbol-name-is-text", "10**5000", "1/10**600", "150-deep", "900-deep"])
+def test_hostile_sympy_objects_are_model_errors_naming_the_field(potential, message):
+    with pytest.raises(g.ModelError, match=message) as caught:
+        unicycle(potential=potential())
+    assert caught.value.field == "potential"

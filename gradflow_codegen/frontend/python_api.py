@@ -18,9 +18,10 @@ import sympy
 from sympy.printing.str import StrPrinter
 
 from ..errors import ModelError
-from .expressions import describe
+from .expressions import MAX_DEPTH, describe
 from .model import Model, build_model
-from .yamlsafe import MAX_FILE_BYTES, MAX_NESTING, MAX_VALUES, Document, parse_document
+from .yamlsafe import (MAX_FILE_BYTES, MAX_INTEGER_BITS, MAX_NESTING, MAX_VALUES, Document,
+                       parse_document)
 
 
 def load_model_text(text: str, name: str = "<string>") -> Model:
@@ -111,6 +112,7 @@ def _text(expr, field: str, name: str) -> object:
     if not isinstance(expr, sympy.Basic):
         raise ModelError(f"expected a sympy expression, got {describe(expr)}", file=name,
                          field=field)
+    _check_leaves(expr, field, name)
     if expr.is_Integer:
         return int(expr)  # as YAML would give a whole number
     if expr.is_Float and math.isfinite(float(expr)):
@@ -122,6 +124,29 @@ def _text(expr, field: str, name: str) -> object:
         return _LanguagePrinter().doprint(expr)
     except ValueError as error:
         raise ModelError(str(error), file=name, field=field) from None
+
+
+def _check_leaves(expr: sympy.Basic, field: str, name: str) -> None:
+    """Walk the expression without recursion: no deeper than the language allows, no number
+    longer than a model file may write, no Symbol whose name would read back as text."""
+    stack, seen = [(expr, 1)], set()
+    while stack:
+        node, depth = stack.pop()
+        if node in seen:  # a shared subexpression is checked once (a DAG stays linear)
+            continue
+        seen.add(node)
+        if depth > MAX_DEPTH:
+            raise ModelError(f"the expression is nested deeper than {MAX_DEPTH} levels",
+                             file=name, field=field)
+        if isinstance(node, sympy.Rational) and max(abs(node.p).bit_length(),
+                                                    node.q.bit_length()) > MAX_INTEGER_BITS:
+            raise ModelError(f"a number has more than {MAX_INTEGER_BITS * 3 // 10} digits",
+                             file=name, field=field)
+        if isinstance(node, sympy.Symbol) and not node.name.isidentifier():
+            raise ModelError(f"the Symbol name {node.name!r} is not a name (letters, digits "
+                             "and underscores): it would be read as model text", file=name,
+                             field=field)
+        stack.extend((arg, depth + 1) for arg in node.args)
 
 
 def _name(item, field: str, name: str) -> str:
