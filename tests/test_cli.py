@@ -366,3 +366,15 @@ def test_check_escapes_a_hostile_file_name(tmp_path, capsys):
     assert main(["check", str(hostile), "-o", str(tmp_path / "out")]) == 0
     out = capsys.readouterr().out
     assert "\x1b" not in out and "evil\\x1b[2Jname.yaml" in out
+
+
+@pytest.mark.parametrize("command", [["schema"], ["report", "models/unicycle_stabilize.yaml"]])
+@pytest.mark.parametrize("stdout", ["> /dev/full", ">&-"])
+def test_an_unwritable_standard_output_is_one_line_and_exit_2(command, stdout):
+    if stdout == "> /dev/full" and not Path("/dev/full").exists():
+        pytest.skip("no /dev/full here")
+    line = " ".join([PYTHON, "-m", "gradflow_codegen.cli", *command, stdout])
+    result = subprocess.run(["bash", "-c", line], capture_output=True, text=True, cwd=ROOT,
+                            env=clean_env(), timeout=120)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.count("\n") == 1 and "gradflow-gen: stdout: " in result.stderr

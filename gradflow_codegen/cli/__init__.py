@@ -48,6 +48,10 @@ def _parser(command: str | None) -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     command = argv[0] if argv and argv[0] in COMMANDS else None
+    if sys.stdout is None:  # started with its standard output closed (>&-)
+        print("gradflow-gen: stdout: standard output is closed; redirect it to a file or "
+              "/dev/null", file=sys.stderr)
+        return 2
     try:
         args = _parser(command).parse_args(argv[1:] if command else argv)
         if getattr(args, "outdir", None) == "":
@@ -70,12 +74,26 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # the reader went away (| head): stop quietly, as cat does
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    except OSError as error:
+        if error.filename is not None:  # a file's error the command did not expect
+            return _internal(error)
+        # writing the standard output failed (a full disk, /dev/full): say so once and
+        # leave nothing buffered for the interpreter to fail on again at exit
+        print(f"gradflow-gen: stdout: cannot write the standard output: "
+              f"{error.strerror or error}", file=sys.stderr)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 2
     except Exception as error:  # an internal error: say so plainly
-        if os.environ.get("GRADFLOW_DEBUG"):
-            raise
-        print(f"gradflow-gen: internal error: {type(error).__name__}: {printable(str(error))} "
-              "(set GRADFLOW_DEBUG=1 for the traceback)", file=sys.stderr)
-        return 1
+        return _internal(error)
+
+
+def _internal(error: Exception) -> int:
+    """An internal error in one escaped line (the traceback with GRADFLOW_DEBUG=1); exit 1."""
+    if os.environ.get("GRADFLOW_DEBUG"):
+        raise error
+    print(f"gradflow-gen: internal error: {type(error).__name__}: {printable(str(error))} "
+          "(set GRADFLOW_DEBUG=1 for the traceback)", file=sys.stderr)
+    return 1
 
 
 def _run(command: str | None, args) -> int:
