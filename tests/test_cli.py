@@ -378,3 +378,19 @@ def test_an_unwritable_standard_output_is_one_line_and_exit_2(command, stdout):
                             env=clean_env(), timeout=120)
     assert result.returncode == 2, result.stderr
     assert result.stderr.count("\n") == 1 and "gradflow-gen: stdout: " in result.stderr
+
+
+@pytest.mark.parametrize("options, field, message", [
+    (["--slow-down", "1e308"], "--slow-down", "steps is more than"),
+    (["--epsilon", "1e-12"], "--epsilon", "epsilon must be at least 1e-09"),
+    (["--gamma", "-1"], "--gamma", "gamma must be positive"),
+    (["--t-final", "1e9"], "--t-final", "steps is more than"),
+    (["--substeps", "2000000"], "--substeps", "more than 1000000"),
+])
+def test_simulate_refuses_a_run_before_generating_anything(tmp_path, capsys, options, field,
+                                                           message):
+    status = main(["simulate", str(ROOT / "models" / "unicycle_stabilize.yaml"), "-o",
+                   str(tmp_path / "build"), *options])
+    line = capsys.readouterr().err.strip()
+    assert status == 2 and f": {field}: " in line and message in line, line
+    assert not (tmp_path / "build").exists()

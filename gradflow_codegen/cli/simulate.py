@@ -144,7 +144,35 @@ def _run_settings(args, model) -> dict:
         settings["t_final"] = (model.t_final if args.t_final is None else args.t_final) * slow
         settings["epsilon"] = (model.epsilon if args.epsilon is None else args.epsilon) * slow
         settings["gamma"] = (model.gamma if args.gamma is None else args.gamma) / slow
+    _check_run(args, model, settings)
     return settings
+
+
+def _check_run(args, model, settings: dict) -> None:
+    """The runtime's own checks of the run, asked before anything is generated (a refused
+    run leaves the output folder as it was), naming the option that made it."""
+    from ..runtime.arguments import epsilon as checked_epsilon, positive
+    from ..runtime.errors import ArgumentError
+    from ..runtime.simulation import check_horizon, check_output
+
+    def value(name):
+        return getattr(model, name) if settings[name] is None else settings[name]
+
+    slowed = args.slow_down is not None
+    steps = [("--slow-down" if slowed else "--epsilon",
+              lambda: checked_epsilon(value("epsilon"), model.epsilon)),
+             ("--slow-down" if slowed else "--gamma",
+              lambda: positive(value("gamma"), model.gamma, "gamma")),
+             ("--slow-down" if slowed else "--t-final" if args.substeps is None
+              else "--substeps", lambda: check_output(
+                  check_horizon(model.t0, value("t_final"), value("epsilon"),
+                                value("substeps")) * value("substeps") + 1,
+                  1, 1 + model.n + model.m, "all"))]
+    for option, check in steps:
+        try:
+            check()
+        except ArgumentError as error:
+            raise UsageError(str(error), file=args.model, field=option) from None
 
 
 def csv_header(model) -> list[str]:

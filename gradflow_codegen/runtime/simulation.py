@@ -72,6 +72,22 @@ def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=Non
     t_final = finite(simulation["t_final"] if t_final is None else t_final, "t_final")
     epsilon, gamma = runtime.epsilon(epsilon), runtime.gamma(gamma)
     substeps = simulation["substeps"] if substeps is None else substeps
+    intervals = check_horizon(t0, t_final, epsilon, substeps)
+    fastest = max((k * (2 if cubic else 1) for k, cubic in zip(runtime.spec.kappa,
+                                                               runtime.cubic)), default=0)
+    if mode != "gradient" and runtime.nb and substeps < _STEPS_PER_DITHER * fastest:
+        warnings.warn(f"{runtime.spec.name}: the step eps/{substeps} is coarse for the fastest "
+                      f"dither (kappa = {fastest}); use substeps >= "
+                      f"{_STEPS_PER_DITHER * fastest}", RuntimeWarning, stacklevel=4)
+    return Run(t0, intervals, int(substeps), epsilon, gamma, runtime.params(params), mode,
+               keep, runtime.limits(limits))
+
+
+def check_horizon(t0: float, t_final: float, epsilon: float, substeps) -> int:
+    """The interval count of a run from t0 to t_final in steps of eps / substeps, or
+    ArgumentError when the run cannot be made: substeps not a whole number from 1 to
+    MAX_SUBSTEPS, t_final before t0, or more than MAX_STEPS RK4 steps. The command line
+    asks it before generating anything."""
     if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
         raise ArgumentError(f"substeps must be a whole number >= 1, got {substeps!r}")
     if t_final < t0:
@@ -83,17 +99,10 @@ def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=Non
     if not math.isfinite(count) or count * int(substeps) > MAX_STEPS:
         raise ArgumentError(f"(t_final - t0) / eps = {count:.3g} intervals of {substeps} "
                             f"steps is more than {MAX_STEPS} steps")
-    fastest = max((k * (2 if cubic else 1) for k, cubic in zip(runtime.spec.kappa,
-                                                               runtime.cubic)), default=0)
-    if mode != "gradient" and runtime.nb and substeps < _STEPS_PER_DITHER * fastest:
-        warnings.warn(f"{runtime.spec.name}: the step eps/{substeps} is coarse for the fastest "
-                      f"dither (kappa = {fastest}); use substeps >= "
-                      f"{_STEPS_PER_DITHER * fastest}", RuntimeWarning, stacklevel=4)
-    return Run(t0, interval_count(t0, t_final, epsilon), int(substeps), epsilon, gamma,
-               runtime.params(params), mode, keep, runtime.limits(limits))
+    return interval_count(t0, t_final, epsilon)
 
 
-def _check_output(rows: int, members: int, width: int, keep: str) -> None:
+def check_output(rows: int, members: int, width: int, keep: str) -> None:
     """Refuse, before allocating, a run whose outputs would not fit MAX_OUTPUT_BYTES."""
     size = 8.0 * rows * members * width
     if size > MAX_OUTPUT_BYTES:
@@ -129,7 +138,7 @@ def simulate(runtime: Runtime, x0=None, t0: float | None = None,
                    substeps=substeps, mode=mode, keep=keep, params=params, limits=limits)
     rows = run.rows()
     n, m = runtime.n, runtime.m
-    _check_output(rows, 1, 1 + n + m, keep)
+    check_output(rows, 1, 1 + n + m, keep)
     t, x, u = np.empty(rows), np.empty((rows, n)), np.empty((rows, m))
     t_samples, stretch = np.empty(run.intervals + 1), np.empty(run.intervals + 1)
     used, fault = np.zeros(1, dtype=np.int_), np.empty(n + 1)
@@ -180,7 +189,7 @@ def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
         else whole(threads, "threads", 1, MAX_THREADS)
     own_clock = run.limited and mode == "pi"
     B = X0.shape[0]
-    _check_output(run.rows(), B, 1 + runtime.n + runtime.m, keep)
+    check_output(run.rows(), B, 1 + runtime.n + runtime.m, keep)
     out = _BatchOutputs.empty(run, B, runtime.n, runtime.m, own_clock, controls)
     plant, noise = _robustness(runtime, run, B, params, plant_params, noise)
     library["simulate_batch"](
