@@ -251,3 +251,22 @@ def test_feasibility_statistics_of_a_run(generated):
     limited = package.simulate(limits={"f1": 1.0, "f2": 3.0})
     for s in control_statistics(package, limited, substeps, epsilon, {"f1": 1.0, "f2": 3.0}):
         assert s.peak <= s.limit * (1 + 1e-12)
+
+
+def test_a_limit_too_small_for_a_stretch_is_refused_everywhere(generated, tmp_path, capsys):
+    """5e-324 is positive, but bound / U overflows: the stretch and the clock would be
+    inf and NaN. The model file, the command line and the Python API refuse it."""
+    from gradflow_codegen.cli import main
+
+    package = generated(UNICYCLE)
+    with pytest.raises(package.ArgumentError, match=r"limits\['f1'\] must be at least 1e-12"):
+        package.simulate(t_final=1, limits={"f1": 5e-324})
+    assert main(["simulate", str(UNICYCLE), "--limit", "f1=5e-324", "-o",
+                 str(tmp_path / "build")]) == 2
+    assert "--limit: a limit must be at least 1e-12" in capsys.readouterr().err
+    path = tmp_path / "tiny.yaml"
+    text = UNICYCLE.read_text()
+    path.write_text(text.replace("controller: {", "controller: {limits: {f1: 5.0e-324}, ", 1))
+    assert "5.0e-324" in path.read_text()
+    with pytest.raises(ModelError, match=r"controller\.limits\.f1: a limit must be at least"):
+        load_model(str(path))

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ..budget import alarm, derivation_budget, seconds_from_environment
 from ..errors import ModelError, UsageError
+from ..runtime.constants import MIN_LIMIT
 
 #: Longest the command line lets the loading of one model file take, in seconds
 #: ($GRADFLOW_LOAD_SECONDS overrides). Shipped models load in about a second; the limits of
@@ -150,5 +151,7 @@ def limits_from_options(args, model) -> dict:
             value = math.nan
         if not (math.isfinite(value) and value > 0):
             raise fail("--limit", f"expected a positive number for {name}, got {text!r}")
+        if value < MIN_LIMIT:
+            raise fail("--limit", f"a limit must be at least {MIN_LIMIT:g}, got {text!r}")
         limits[name] = value
     return limits

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import sympy
 
-from ..runtime.constants import MAX_SUBSTEPS
+from ..runtime.constants import MAX_SUBSTEPS, MIN_LIMIT
 from ..version import __version__
 from . import schema
 from .basis_entries import BasisReader, BasisSpec
@@ -329,7 +329,11 @@ class _Builder(BasisReader):
                     raise self.fail(path + (str(control),), f"expected one of the controls "
                                                             f"{list(controls)}, got "
                                                             f"{describe(control)}")
-                limits += ((control, self.positive(bound, path + (control,))),)
+                value = self.positive(bound, path + (control,))
+                if value < MIN_LIMIT:
+                    raise self.fail(path + (control,), f"a limit must be at least {MIN_LIMIT:g}, "
+                                                       f"got {value:g}")
+                limits += ((control, value),)
         return gamma, epsilon, feedforward, limits
 
     def numbers(self, value: object, path: FieldPath, n: int) -> tuple[float, ...]:

@@ -31,6 +31,9 @@ MAX_OUTPUT_BYTES = 4 * 2 ** 30
 #: (eps^-1/2, eps^-2/3) and phases (t / eps) leave the range where a double keeps them
 #: meaningful, and the controls come out NaN.
 MIN_EPSILON = 1e-9
+#: The smallest actuator limit U accepted: an interval's stretch c = bound / U must stay a
+#: number (5e-324 gives c = inf and a clock of NaN).
+MIN_LIMIT = 1e-12
 
 #: The classical solution's error control: Dormand-Prince 5(4) sub-steps within each grid
 #: step, accepted when the error estimate is at most ATOL + RTOL |y| (every component), or

@@ -18,7 +18,7 @@ import numpy as np
 from . import simulation
 from .arguments import epsilon as checked_epsilon
 from .arguments import finite, positive
-from .constants import STATUS
+from .constants import MIN_LIMIT, STATUS
 from .errors import ArgumentError, NotCompiledError, SimulationError
 from .library import address, bind_library
 from .trajectory import Trajectory, TrajectoryBatch
@@ -160,7 +160,11 @@ class Runtime:
             if key not in self.spec.controls:
                 raise ArgumentError(f"limits: unknown control {key!r}; the controls are "
                                     f"{list(self.spec.controls)}")
-            bounds[self.spec.controls.index(key)] = positive(value, None, f"limits[{key!r}]")
+            bound = positive(value, None, f"limits[{key!r}]")
+            if bound < MIN_LIMIT:
+                raise ArgumentError(f"limits[{key!r}] must be at least {MIN_LIMIT:g}, got "
+                                    f"{value!r}")
+            bounds[self.spec.controls.index(key)] = bound
         return bounds
 
     def gamma(self, gamma) -> float:
