@@ -318,18 +318,6 @@ def test_a_damaged_package_is_rebuilt_not_reused(damage, tmp_path):
     assert third.cached
 
 
-def test_the_package_folder_follows_the_umask(tmp_path):
-    import os
-    import stat
-
-    previous = os.umask(0o022)
-    try:
-        _, result = generate(str(UNICYCLE), tmp_path)
-    finally:
-        os.umask(previous)
-    assert stat.S_IMODE(result.path.stat().st_mode) == 0o755
-
-
 def test_a_planted_lock_symlink_is_not_followed(tmp_path):
     outdir = tmp_path / "out"
     outdir.mkdir()

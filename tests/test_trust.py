@@ -62,14 +62,15 @@ def test_a_package_others_can_write_to_is_rebuilt_closed(built):
     assert writable_by_others(again.path) == []
 
 
-def test_packages_are_never_writable_by_others_whatever_the_umask(tmp_path):
-    previous = os.umask(0o002)
+@pytest.mark.parametrize("umask, mode", [(0o022, 0o755), (0o002, 0o755), (0o027, 0o750)])
+def test_packages_follow_the_umask_but_are_never_writable_by_others(tmp_path, umask, mode):
+    previous = os.umask(umask)
     try:
         _, result = generate(str(UNICYCLE), tmp_path)
     finally:
         os.umask(previous)
     assert writable_by_others(result.path) == []
-    assert stat.S_IMODE(result.path.stat().st_mode) == 0o755
+    assert stat.S_IMODE(result.path.stat().st_mode) == mode
 
 
 def test_a_planted_bytecode_cache_does_not_run(built, tmp_path):

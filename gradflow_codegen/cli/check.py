@@ -3,10 +3,8 @@ feasibility, without writing anything but the package the run needs."""
 
 from __future__ import annotations
 
-import sys
-
 from ..errors import UsageError
-from .common import feasibility_lines, load
+from .common import feasibility_lines, load, print_warnings
 
 
 def add_arguments(parser) -> None:
@@ -23,8 +21,7 @@ def run(args) -> int:
     from ..derivation.derive import derive
 
     model = load(args.model)
-    for warning in model.warnings:
-        print(f"gradflow-gen: warning: {warning}", file=sys.stderr)
+    print_warnings(model)
     # one budget for all of it, and one derivation: the report's and the package's
     with derivation_budget(model.file):
         derivation = derive(model)

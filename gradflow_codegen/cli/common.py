@@ -36,13 +36,18 @@ def derive_model(path: str):
         return derive(model)
 
 
+def print_warnings(model) -> None:
+    """The model's load-time warnings, one line each on stderr."""
+    for warning in model.warnings:
+        print(f"gradflow-gen: warning: {warning}", file=sys.stderr)
+
+
 def generated(model, outdir, derivation=None):
     """generate_model under the derivation budget, with the model's warnings on stderr
     (``derivation``: the model's, when the caller has it already)."""
     from ..codegen.pipeline import generate_model
 
-    for warning in model.warnings:
-        print(f"gradflow-gen: warning: {warning}", file=sys.stderr)
+    print_warnings(model)
     with derivation_budget(model.file):
         return generate_model(model, outdir, derivation)
 

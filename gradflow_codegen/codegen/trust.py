@@ -16,29 +16,35 @@ from pathlib import Path
 OTHERS_WRITE = stat.S_IWGRP | stat.S_IWOTH
 
 
-def untrusted(folder: Path) -> str | None:
-    """Why this user must not load what ``folder`` holds, or None when it may: every entry
-    owned by this user, none a symbolic link, none writable by its group or by others."""
+def _problems(folder: Path):
+    """(reason, foreign) for each entry this user must not load: foreign when the entry is a
+    symbolic link or another user's (not this user's to replace either), else writable by
+    its group or by others."""
     uid = os.getuid()
     if folder.is_symlink():
-        return f"{folder} is a symbolic link"
+        yield f"{folder} is a symbolic link", True
+        return
     for root, folders, files in os.walk(folder, followlinks=False):
         for entry in [root] + [os.path.join(root, name) for name in folders + files]:
             info = os.lstat(entry)
             if stat.S_ISLNK(info.st_mode):
-                return f"{entry} is a symbolic link"
-            if info.st_uid != uid:
-                return f"{entry} belongs to another user (uid {info.st_uid})"
-            if info.st_mode & OTHERS_WRITE:
-                return f"{entry} can be changed by its group or by other users"
-    return None
+                yield f"{entry} is a symbolic link", True
+            elif info.st_uid != uid:
+                yield f"{entry} belongs to another user (uid {info.st_uid})", True
+            elif info.st_mode & OTHERS_WRITE:
+                yield f"{entry} can be changed by its group or by other users", False
+
+
+def untrusted(folder: Path) -> str | None:
+    """Why this user must not load what ``folder`` holds, or None when it may: every entry
+    owned by this user, none a symbolic link, none writable by its group or by others."""
+    return next((reason for reason, _ in _problems(folder)), None)
 
 
 def foreign(folder: Path) -> str | None:
     """Why ``folder`` is not this user's to replace (a symbolic link, or an entry of
     another user's), or None."""
-    reason = untrusted(folder)
-    return None if reason is None or "can be changed" in reason else reason
+    return next((reason for reason, is_foreign in _problems(folder) if is_foreign), None)
 
 
 def seal(folder: Path) -> None:
