@@ -62,7 +62,7 @@ def test_tabulated_dithers_equal_the_direct_formula(generated, tmp_path):
     p = np.zeros(1)  # no parameters: the padding entry
     status = direct["simulate"](address(x0), t0, intervals, substeps, eps, 1.0, address(p),
                                 None, 0, 0, address(t), address(x), address(u), None, None,
-                                None, address(fault))
+                                None, None, address(fault))
     assert status == 0
     tabulated = package.simulate(x0, t0, t0 + intervals * eps, epsilon=eps, substeps=substeps)
     assert np.array_equal(tabulated.t, t)

@@ -150,11 +150,13 @@ DIFFDRIVE = ROOT / "models" / "diffdrive.yaml"
 
 
 @pytest.mark.parametrize("options, field, message", [
-    (["--limit", "f9=1"], "--limit", "CONTROL=U with CONTROL one of"),
+    (["--limit", "f9=1"], "--limit", "NAME=VALUE with NAME one of"),
+    (["--rate-limit", "v=-1"], "--rate-limit", "expected a positive number"),
+    (["--hold", "-1"], "--hold", "expected a distance"),
     (["--limit", "v=0"], "--limit", "positive number"),
     (["--limit", "v=-2"], "--limit", "positive number"),
     (["--limit", "v=nan"], "--limit", "positive number"),
-    (["--limit", "v"], "--limit", "CONTROL=U"),
+    (["--limit", "v"], "--limit", "NAME=VALUE"),
     (["--slow-down", "0"], "--slow-down", "positive number"),
     (["--slow-down", "-1"], "--slow-down", "positive number"),
     (["--slow-down", "inf"], "--slow-down", "positive number"),
@@ -187,7 +189,7 @@ def test_limits_on_the_command_line_report_their_cost_in_time(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "f1: max |u| 1 (limit 1)" in out
     assert "with the limits" in out and "without them" in out
-    assert "limits stretched" in out
+    assert "intervals stretched" in out and "longest open-loop interval" in out
     assert main(["simulate", str(model), "-o", str(tmp_path / "out"), "--t-final", "30"]) == 0
     assert "no actuator limits" in capsys.readouterr().out
 

@@ -43,9 +43,13 @@ def stage_controls(package, trajectory, substeps, epsilon):
     return np.concatenate(rows)
 
 
+#: No bound, no warp, no hold: the paper's pi_eps (a model's rate limits or hold would apply).
+FREE = {"limits": {}, "rate_limits": {}, "smooth": False, "hold": 0}
+
+
 def nominal_limits(package, fraction, t_final=None):
     """Limits at a fraction of the unlimited run's largest |u_k|."""
-    peak = np.max(np.abs(package.simulate(t_final=t_final, limits={}).u), axis=0)
+    peak = np.max(np.abs(package.simulate(t_final=t_final, **FREE).u), axis=0)
     return {name: float(fraction * value) for name, value in zip(package.CONTROLS, peak)}
 
 
@@ -62,7 +66,7 @@ def test_limits_hold_at_every_stage_and_keep_the_sampled_path(path, generated):
     limits = nominal_limits(package, 0.3, horizon)
     bound = np.array(list(limits.values()))
     substeps, epsilon = package.SIMULATION["substeps"], package.EPSILON
-    limited = package.simulate(t_final=horizon, limits=limits)
+    limited = package.simulate(t_final=horizon, **{**FREE, "limits": limits})
     stages = stage_controls(package, limited, substeps, epsilon)
     assert np.all(np.abs(stages) <= bound * (1 + 1e-12)), "a stage exceeds its limit"
     # the stored rows are the first stage of each step
@@ -71,7 +75,7 @@ def test_limits_hold_at_every_stage_and_keep_the_sampled_path(path, generated):
     assert_close(limited.u[:-1], stages.reshape(J, 2 * substeps + 1, m)[:, :-1:2]
                  .reshape(-1, m), 1e-10, "stored controls")
     assert limited.stretch.max() > 1.5, "the limits should bind"
-    nominal = package.simulate(t_final=horizon, limits={})
+    nominal = package.simulate(t_final=horizon, **FREE)
     assert J < len(nominal.stretch) and np.all(nominal.stretch == 1)
     assert_close(limited.x[::substeps], nominal.x[::substeps][:J + 1],
                  SAMPLED_TOLERANCE.get(path.stem, 1e-9), "sampled states")
@@ -239,17 +243,18 @@ def test_feasibility_statistics_of_a_run(generated):
     package = generated(UNICYCLE)
     substeps, epsilon = package.SIMULATION["substeps"], package.EPSILON
     trajectory = package.simulate(limits={})
-    statistics = control_statistics(package, trajectory, substeps, epsilon, limits={})
-    u, h = trajectory.u, epsilon / substeps
+    statistics = control_statistics(package, trajectory, limits={})
+    u = trajectory.u
     instants = np.arange(substeps, len(trajectory.t) - 1, substeps)
     for k, s in enumerate(statistics):
         assert s.peak == np.max(np.abs(u[:, k]))
-        # one step before t_j the control is within rate * h of its value just before t_j
-        nearby = np.max(np.abs(u[instants, k] - u[instants - 1, k]))
-        assert abs(s.jump - nearby) <= s.rate * h * 1.01 and s.jump > 0.1
+        # the loop's own control at the end of each interval, against the next one's first
+        assert s.jump == np.max(np.abs(u[instants, k] - trajectory.u_end[:-1, k]))
+        assert s.jump > 0.1
+        assert s.rate == np.max(np.abs(np.diff(u[:, k])) / np.diff(trajectory.t))
         assert math.isinf(s.limit)
     limited = package.simulate(limits={"f1": 1.0, "f2": 3.0})
-    for s in control_statistics(package, limited, substeps, epsilon, {"f1": 1.0, "f2": 3.0}):
+    for s in control_statistics(package, limited, {"f1": 1.0, "f2": 3.0}):
         assert s.peak <= s.limit * (1 + 1e-12)
 
 

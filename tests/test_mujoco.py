@@ -18,6 +18,8 @@ MODEL = ROOT / "models" / "diffdrive.yaml"
 #: The plant's path stays this close to simulate()'s kinematic prediction (measured 0.145 m:
 #: the servos and the chassis' inertia round the zigzag's corners).
 PATH_TOLERANCE = 0.2
+#: Long enough to arrive within the wheel budget (about 33 s) and to sit there a while.
+T_FINAL = 50.0
 
 
 def example():
@@ -30,17 +32,34 @@ def example():
 
 
 @pytest.mark.slow
-def test_the_robot_reaches_its_target_within_limits_on_the_plant(generated):
+def test_the_robot_reaches_its_target_within_its_wheel_budget_on_the_plant(generated):
     drive, package = example(), generated(MODEL)
-    run = drive.drive(package, t_final=40.0)
+    run = drive.drive(package, t_final=T_FINAL)
     target = np.array(package.TARGET)
     assert np.hypot(*(run.pose[-1, :2] - target[:2])) < 0.02
     assert drive.heading_error(run, target[2]) < 0.05
-    # what the limits promise: |v| <= 0.5, |omega| <= 3 give wheel rates <= 19 rad/s
-    limits = package.LIMITS
-    assert np.all(np.abs(run.controls) <= np.array([limits["v"], limits["omega"]]) * (1 + 1e-9))
-    bound = (limits["v"] + drive.HALF_TRACK * limits["omega"]) / drive.WHEEL_RADIUS
-    assert np.max(np.abs(run.commands)) <= min(bound, run.wheel_limit)
-    assert drive.deviation(run, package.simulate(t_final=40.0)) < PATH_TOLERANCE
+    # the wheel budget (an actuators block): every command within its limit, every
+    # tick-to-tick change within rate_limit * dt, sampling instants included
+    assert np.all(np.abs(run.commands) <= package.LIMITS["left"] * (1 + 1e-9))
+    assert np.all(np.abs(np.diff(run.commands, axis=0))
+                  <= package.RATE_LIMITS["left"] / drive.RATE * (1 + 1e-6))
+    assert drive.deviation(run, package.simulate(t_final=T_FINAL)) < PATH_TOLERANCE
     # the controller was fed the tracker's heading in (-pi, pi]
     assert np.all(np.abs(run.measured) <= math.pi)
+
+
+@pytest.mark.slow
+def test_with_noise_the_hold_keeps_the_wheels_still_after_arrival(generated):
+    """2 mm / 0.01 rad of measurement noise: without a hold the robot would dither at the
+    target forever; with the model's hold the wheel commands are exactly 0 on at least 90 %
+    of the ticks after it arrives (its first sample within the hold distance)."""
+    drive, package = example(), generated(MODEL)
+    target = np.array(package.TARGET)
+    for seed in (3, 4):
+        run = drive.drive(package, t_final=T_FINAL, noise=(0.002, 0.01), seed=seed)
+        distance = np.hypot(run.pose[:, 0] - target[0], run.pose[:, 1] - target[1])
+        assert np.any(run.held[: -5 * drive.RATE])  # arrived 5 s before the end, at least
+        arrived = int(np.argmax(run.held))
+        still = np.all(run.commands[arrived:] == 0, axis=1)
+        assert still.mean() >= 0.9, (seed, still.mean())
+        assert distance[-1] < 0.05 and drive.heading_error(run, target[2]) < 0.05

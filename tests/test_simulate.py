@@ -232,26 +232,28 @@ def test_every_model_function_takes_a_stack_of_states(path, generated, rng):
         package.potential(np.zeros((7, n + 1)))
 
 
-def test_the_largest_jump_is_measured_against_the_runs_own_gamma(generated):
-    """With gamma other than the model's, the jump at each sampling instant is the run's
-    (a controller with that gamma, just before and at t_j), not the model gamma's law."""
+@pytest.mark.parametrize("settings", [{"gamma": 0.25}, {"slow_down": 30.0}])
+def test_the_largest_jump_is_the_runs_own(generated, settings):
+    """With gamma or a slow-down other than the model's, the jump at each sampling instant
+    is the run's (a controller with those settings, just before and at t_j), as the compiled
+    loop recorded it: not recomputed with the model's gamma (it was: 9.394 reported where
+    the run's jump is 1.593)."""
     from gradflow_codegen.analysis.feasibility import control_statistics
 
     package = generated(UNICYCLE)
-    gamma, eps, substeps = 0.25, package.EPSILON, 50
-    run = package.simulate(t_final=3, gamma=gamma, substeps=substeps, limits={})
-    (drive, turn) = control_statistics(package, run, substeps, eps, {}, gamma=gamma)
-    controller = package.SampledController(gamma=gamma, limits={})
+    substeps = 50
+    run = package.simulate(t_final=3 * settings.get("slow_down", 1), substeps=substeps,
+                           limits={}, **settings)
+    (drive, turn) = control_statistics(package, run, {})
+    controller = package.SampledController(limits={}, **settings)
     jumps = []
     for j in range(1, len(run.t_samples) - 1):
         t_j = run.t_samples[j]
         controller(run.x[(j - 1) * substeps], run.t_samples[j - 1])
-        before = controller(run.x[j * substeps - 1], t_j - 1e-7)
+        before = controller(run.x[j * substeps - 1], t_j - 1e-8)  # outside the tolerance
         jumps.append(np.abs(controller(run.x[j * substeps], t_j) - before))
     largest = np.max(jumps, axis=0)
-    assert_close([drive.jump, turn.jump], largest, 1e-2, "largest jumps")
-    model_gamma = control_statistics(package, run, substeps, eps, {})
-    assert abs(model_gamma[0].jump - drive.jump) > 0.1 * drive.jump  # the bug it replaces
+    assert_close([drive.jump, turn.jump], largest, 1e-4, "largest jumps")
 
 
 @pytest.mark.parametrize("mode, keep", [("pi", "all"), ("pi", "samples"), ("classical", "all"),

@@ -3,9 +3,11 @@
     python examples/diffdrive/drive.py [-o OUTDIR]
 
 generates models/diffdrive.yaml, runs its ``SampledController`` at 500 Hz on the measured
-pose (the heading from the chassis quaternion, wrapped to (-pi, pi] as a tracker gives it),
-turns (v, omega) into wheel-rate commands for the velocity servos, and writes a figure of
-the path against ``simulate()``'s kinematic prediction and an animation of the run.
+pose (the heading from the chassis quaternion, wrapped to (-pi, pi] as a tracker gives it,
+plus optional measurement noise), turns (v, omega) into wheel-rate commands for the
+velocity servos through the model's actuator matrix (its wheel budget: the controller keeps
+every wheel within its limit and rate limit), and writes a figure of the path against
+``simulate()``'s kinematic prediction and an animation of the run.
 """
 
 from __future__ import annotations
@@ -23,8 +25,6 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 MODEL = ROOT / "models" / "diffdrive.yaml"
 MJCF = HERE / "diffdrive.xml"
-WHEEL_RADIUS = 0.05  # m, as in diffdrive.xml
-HALF_TRACK = 0.15    # m, half the distance between the wheels
 RATE = 500           # Hz, the control loop
 
 
@@ -33,16 +33,12 @@ class Run:
     """One run on the plant, one row per control tick."""
 
     t: np.ndarray          # (N,)
-    pose: np.ndarray       # (N, 3) measured x, y and the heading unwrapped (for plotting)
+    pose: np.ndarray       # (N, 3) true x, y and the heading unwrapped (for plotting)
     measured: np.ndarray   # (N,) the heading as measured, in (-pi, pi]
     controls: np.ndarray   # (N, 2) v, omega from the controller
     commands: np.ndarray   # (N, 2) wheel-rate commands, rad/s
-    wheel_limit: float     # the servos' rate limit, rad/s
-
-
-def wheel_rates(v: float, omega: float) -> tuple[float, float]:
-    """(left, right) wheel rates in rad/s for forward speed v and turn rate omega."""
-    return (v - HALF_TRACK * omega) / WHEEL_RADIUS, (v + HALF_TRACK * omega) / WHEEL_RADIUS
+    held: np.ndarray       # (N,) whether the controller held at the target (commands 0)
+    wheel_limit: float     # the model's wheel budget, rad/s
 
 
 def measure(data) -> np.ndarray:
@@ -52,8 +48,10 @@ def measure(data) -> np.ndarray:
     return np.array([data.qpos[0], data.qpos[1], heading])
 
 
-def drive(package, t_final: float, rate: int = RATE) -> Run:
-    """Run the controller on the plant from the model's x0 for t_final seconds."""
+def drive(package, t_final: float, rate: int = RATE, noise=(0.0, 0.0), seed: int = 0) -> Run:
+    """Run the controller on the plant from the model's x0 for t_final seconds; ``noise``:
+    the standard deviations (m, rad) of Gaussian errors on the measured position and
+    heading."""
     import mujoco
 
     model = mujoco.MjModel.from_xml_path(str(MJCF))
@@ -63,24 +61,32 @@ def drive(package, t_final: float, rate: int = RATE) -> Run:
     data.qpos[3:7] = [math.cos(x0[2] / 2), 0.0, 0.0, math.sin(x0[2] / 2)]
     mujoco.mj_forward(model, data)
     substeps = round(1.0 / (rate * model.opt.timestep))
-    wheel_limit = float(model.actuator_ctrlrange[0, 1])
-    controller = package.SampledController()  # the model's limits: |v| <= 0.5, |omega| <= 3
+    wheel_limit = float(package.LIMITS["left"])  # within the servos' range
+    assert wheel_limit <= model.actuator_ctrlrange[0, 1]
+    controller = package.SampledController()  # the model's wheel budget, smoothing and hold
+    wheels = package.actuator_matrix()        # (left, right) = M (v, omega)
+    rng = np.random.default_rng(seed)
+    sigma = np.array([noise[0], noise[0], noise[1]])
     ticks = int(round(t_final * rate))
     rows = {"t": np.empty(ticks), "pose": np.empty((ticks, 3)), "measured": np.empty(ticks),
-            "controls": np.empty((ticks, 2)), "commands": np.empty((ticks, 2))}
+            "controls": np.empty((ticks, 2)), "commands": np.empty((ticks, 2)),
+            "held": np.zeros(ticks, dtype=bool)}
     heading = None
     for k in range(ticks):
         t = k / rate
-        measured = measure(data)
+        true = measure(data)
+        measured = true + sigma * rng.standard_normal(3)
+        measured[2] = math.remainder(measured[2], 2 * math.pi)
         u = controller(measured, t)
-        command = wheel_rates(*u)
+        command = wheels @ u
         data.ctrl[:] = command
         mujoco.mj_step(model, data, nstep=substeps)
-        heading = measured[2] if heading is None else \
-            heading + math.remainder(measured[2] - heading, 2 * math.pi)
+        heading = true[2] if heading is None else \
+            heading + math.remainder(true[2] - heading, 2 * math.pi)
         rows["t"][k], rows["measured"][k] = t, measured[2]
-        rows["pose"][k] = (measured[0], measured[1], heading)
+        rows["pose"][k] = (true[0], true[1], heading)
         rows["controls"][k], rows["commands"][k] = u, command
+        rows["held"][k] = controller.holding
     return Run(wheel_limit=wheel_limit, **rows)
 
 
@@ -119,7 +125,7 @@ def figure(run: Run, kinematic, target, path: Path) -> None:
         wheels.axhline(sign * run.wheel_limit, color="k", linestyle=":", linewidth=1)
     wheels.set_xlabel("t (s)")
     wheels.set_ylabel("wheel-rate command (rad/s)")
-    wheels.set_title(f"wheel rates (servo limit {run.wheel_limit:g} rad/s)")
+    wheels.set_title(f"wheel rates (budget {run.wheel_limit:g} rad/s)")
     wheels.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -134,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("-o", "--outdir", default=str(ROOT / "build" / "diffdrive_example"))
-    parser.add_argument("--t-final", type=float, default=40.0)
+    parser.add_argument("--t-final", type=float, default=60.0)
     args = parser.parse_args(argv)
     outdir = Path(args.outdir)
     outdir.mkdir(parents=True, exist_ok=True)
@@ -149,7 +155,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"final position error {np.hypot(*(run.pose[-1, :2] - target[:2])):.4f} m, "
           f"heading error {heading_error(run, target[2]):.4f} rad")
     print(f"largest wheel-rate command {np.max(np.abs(run.commands)):.3f} rad/s "
-          f"(limit {run.wheel_limit:g}); largest distance from the kinematic prediction "
+          f"(budget {run.wheel_limit:g}); largest "
+          f"tick-to-tick change {np.max(np.abs(np.diff(run.commands, axis=0))) * RATE:.3g} "
+          f"rad/s^2 (rate limit {package.RATE_LIMITS['left']:g}); largest distance from the "
+          "kinematic prediction "
           f"{deviation(run, kinematic):.4f} m")
     print(f"wrote {outdir / 'diffdrive_mujoco.png'} and {outdir / 'diffdrive_mujoco.gif'}")
     return 0

@@ -36,9 +36,12 @@ static unicycle_stabilize_controller controller;  /* all state: no heap, no thre
 
 int control_main(unsigned long steps) {
   const real parameters[3] = {1.0f, -1.0f, 3.14159265f};  /* the target pose xs1, xs2, xs3 */
-  const real limits[2] = {1.0f, 3.0f};  /* |v| <= 1 m/s, |omega| <= 3 rad/s (docs/method.md, actuator limits) */
+  unicycle_stabilize_options options;
   unsigned long k;
-  if (unicycle_stabilize_controller_init(&controller, parameters, 1.0f, 0.1f, 0.0, limits))
+  unicycle_stabilize_options_default(&options);  /* the model file's limits, hold, ... */
+  options.limits[0] = 1.0f;  /* |v| <= 1 m/s (docs/method.md, actuator limits) */
+  options.limits[1] = 3.0f;  /* |omega| <= 3 rad/s */
+  if (unicycle_stabilize_controller_init(&controller, parameters, 1.0f, 0.1f, 0.0, &options))
     return 1;
   for (k = 0; k < steps; ++k) {
     real pose[3], u[2];

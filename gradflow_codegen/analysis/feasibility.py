@@ -18,47 +18,52 @@ REACH_TOLERANCE = 0.05
 
 @dataclass(frozen=True)
 class ControlStatistics:
-    """Per control, along one run: max |u|, the largest jump at a sampling instant (pi_eps
-    only; 0 for continuous modes) and the largest |du/dt| inside the intervals."""
+    """Per control and per actuator, along one run: max |value|, the largest jump at a
+    sampling instant (pi_eps only; 0 for continuous modes), the largest |d/dt| between
+    consecutive steps including the sampling instants (a jump counts as jump / step), the
+    limits in force (inf: none) and the unit (or "")."""
 
     name: str
     peak: float
     jump: float
     rate: float
     limit: float
+    rate_limit: float = math.inf
+    unit: str = ""
 
 
-def control_statistics(package, trajectory, substeps: int, epsilon: float,
-                       limits: dict | None = None, *, gamma: float | None = None,
+def control_statistics(package, trajectory, limits: dict | None = None,
+                       rate_limits: dict | None = None, *,
                        params: dict | None = None) -> list[ControlStatistics]:
-    """The statistics of every control of a ``keep="all"`` trajectory, run with these
-    ``substeps``, ``epsilon``, ``gamma`` and ``params`` (None: the model's): the jumps are
-    measured against the law the run itself froze."""
-    u, t = trajectory.u, trajectory.t
-    limits = package.LIMITS if limits is None else limits
+    """The statistics of every control and actuator of a ``keep="all"`` trajectory (the
+    jumps are the run's own: the control starting each interval against the one that ended
+    the interval before, as the compiled loop recorded them). ``limits``/``rate_limits``
+    name the bounds shown (None: the package's)."""
     if trajectory.mode == "gradient":
         return []
-    peak = np.max(np.abs(u), axis=0)
-    steps = np.diff(t)
-    inside = (np.arange(1, len(t)) % substeps) != 0  # the pair does not cross a t_j
-    if trajectory.mode != "pi":
-        inside[:] = True
-    rates = np.abs(np.diff(u, axis=0))[inside] / steps[inside, None]
-    rate = np.max(rates, axis=0, initial=0.0)
-    jump = np.zeros(len(package.CONTROLS))
-    intervals = len(trajectory.stretch)
-    if trajectory.mode == "pi" and intervals > 1:
-        # u just before t_j: the law frozen at t_{j-1} at the end of its interval (stacked)
-        before = np.arange(intervals - 1)
-        a = package.coefficients(trajectory.x[before * substeps], trajectory.t_samples[before],
-                                 params, gamma)
-        theta = trajectory.t_samples[0] + before * epsilon  # the schedule starts with the run
-        left = package.control_law(a, theta + epsilon, theta, epsilon, params) \
-            / trajectory.stretch[before, None]
-        jump = np.max(np.abs(u[(before + 1) * substeps] - left), axis=0)
-    return [ControlStatistics(name, float(peak[k]), float(jump[k]), float(rate[k]),
-                              float(limits.get(name, math.inf)))
-            for k, name in enumerate(package.CONTROLS)]
+    limits = package.LIMITS if limits is None else limits
+    rate_limits = package.RATE_LIMITS if rate_limits is None else rate_limits
+    rows = actuator_rows(package, params)
+    values = trajectory.u @ rows.T
+    steps = np.diff(trajectory.t)
+    rates = np.abs(np.diff(values, axis=0)) / steps[:, None]
+    jumps = np.abs(trajectory.jumps() @ rows.T)
+    names = [*package.CONTROLS, *package.ACTUATORS]
+    units = package.UNITS.get("controls", {})
+    return [ControlStatistics(name, float(np.max(np.abs(values[:, k]))),
+                              float(np.max(jumps[:, k], initial=0.0)),
+                              float(np.max(rates[:, k], initial=0.0)),
+                              float(limits.get(name, math.inf)),
+                              float(rate_limits.get(name, math.inf)), units.get(name, ""))
+            for k, name in enumerate(names)]
+
+
+def actuator_rows(package, params=None) -> np.ndarray:
+    """The rows y = M u of the controls (identity) and the actuators, an array (r, m)."""
+    identity = np.eye(len(package.CONTROLS))
+    if not package.ACTUATORS:
+        return identity
+    return np.vstack([identity, package.actuator_matrix(params)])
 
 
 def distance_to_target(package, x: np.ndarray, t=None, params=None) -> np.ndarray:
@@ -81,6 +86,27 @@ def reach_time(package, trajectory, tolerance: float = REACH_TOLERANCE) -> float
     return float(trajectory.t[np.argmax(close)]) if np.any(close) else math.nan
 
 
+#: ``check`` runs the nominal loop until the target is reached: the model's horizon, doubled
+#: until the run arrives, up to this many times it (and at most MANOEUVRE_STEPS RK4 steps).
+MANOEUVRE_HORIZONS = 64
+MANOEUVRE_STEPS = 20_000_000
+
+
+def manoeuvre(package, model, **settings):
+    """The pi_eps run from the model's x0 until it comes within REACH_TOLERANCE of the target
+    (the whole manoeuvre, so that its peak demands are the manoeuvre's), or over the model's
+    horizon when it declares no target. Returns the run and whether it arrived."""
+    span, factor = model.t_final - model.t0, 1
+    while True:
+        run = package.simulate(t_final=model.t0 + factor * span, **settings)
+        arrived = reach_time(package, run) == reach_time(package, run)  # not NaN
+        steps = 2 * factor * span / (run.epsilon or model.epsilon) * (run.substeps or 1)
+        if package.TARGET is None or arrived or 2 * factor > MANOEUVRE_HORIZONS \
+                or steps > MANOEUVRE_STEPS:
+            return run, arrived
+        factor *= 2
+
+
 def schedule_lag(trajectory, t0: float, epsilon: float) -> float:
     """How far the controller's schedule (t0 + j eps) is behind the clock at the last
     sampling instant: eps * sum(c_j - 1) in pi_eps runs."""
@@ -90,13 +116,29 @@ def schedule_lag(trajectory, t0: float, epsilon: float) -> float:
 
 
 def format_statistics(statistics: list[ControlStatistics]) -> list[str]:
-    """One line per control, for the command line."""
+    """One line per control and actuator, for the command line."""
     lines = []
     for s in statistics:
+        unit = f" {s.unit}" if s.unit else ""
+        rate_unit = (f" {s.unit}^2" if s.unit.endswith("/s") else f" {s.unit}/s") \
+            if s.unit else ""
         limit = "" if math.isinf(s.limit) else f" (limit {s.limit:.4g})"
-        jump = f", largest jump at a sampling instant {s.jump:.4g}" if s.jump else ""
-        lines.append(f"  {s.name}: max |u| {s.peak:.4g}{limit}{jump}, max |du/dt| {s.rate:.4g}")
+        rate_limit = "" if math.isinf(s.rate_limit) else f" (limit {s.rate_limit:.4g})"
+        jump = f", largest jump at a sampling instant {s.jump:.4g}{unit}" if s.jump else ""
+        lines.append(f"  {s.name}: max |u| {s.peak:.4g}{unit}{limit}{jump}, max |du/dt| "
+                     f"{s.rate:.4g}{rate_unit}{rate_limit} (sampling instants included)")
     return lines
+
+
+def schedule_lines(trajectory, epsilon: float) -> list[str]:
+    """What the stretch did to the schedule: the largest factor and the longest open-loop
+    interval (the longest the robot runs on one sample of the state)."""
+    if trajectory.mode != "pi" or trajectory.stretch is None or not len(trajectory.stretch):
+        return []
+    stretch = trajectory.stretch
+    return [f"  largest stretch {stretch.max():.3g} ({int(np.sum(stretch > 1))} of "
+            f"{len(stretch)} intervals stretched); longest open-loop interval "
+            f"{stretch.max() * epsilon:.4g} s"]
 
 
 #: check's "flat" warning: the gradient flow would cover less than this share of the way.

@@ -28,13 +28,14 @@ def run(args) -> int:
         print(check_text(derivation))
         result = generate_model(model, args.outdir, derivation)
     package = import_package(result.path)
-    print(f"feasibility along the nominal pi_eps run (eps = {model.epsilon:g}, "
-          f"t_final = {model.t_final:g}):")
-    from ..analysis.feasibility import flat_potential_warning, jump_warning
+    from ..analysis.feasibility import flat_potential_warning, jump_warning, manoeuvre
 
     flat = flat_potential_warning(package, model)
+    print(f"feasibility along the nominal pi_eps run without limits (eps = {model.epsilon:g}), "
+          "until the target is reached:")
+    free = {"limits": {}, "rate_limits": {}, "hold": 0, "smooth": False}
     try:
-        nominal = package.simulate(limits={})
+        nominal, arrived = manoeuvre(package, model, **free)
     except package.SimulationError as error:
         print(f"  the run fails: {error}")
         print(flat or "", end="\n" if flat else "")
@@ -42,15 +43,27 @@ def run(args) -> int:
     except package.ArgumentError as error:  # the model's own settings refused, as simulate does
         raise UsageError(f"the nominal run is refused: {error}", file=args.model,
                          field="simulation") from None
-    for line in feasibility_lines(package, model, nominal, limits={}):
-        print(line)
+    _print_run(package, model, nominal, arrived, free)
     for warning in (flat, jump_warning(package, model, nominal)):
         if warning is not None:
             print(warning)
-    if model.limits:
-        limited = package.simulate()
-        print(f"with the model's limits {dict(model.limits)}:")
-        for line in feasibility_lines(package, model, limited, limits=dict(model.limits),
-                                 unlimited=nominal):
-            print(line)
+    if package.LIMITS or package.RATE_LIMITS:
+        bounds = {"limits": package.LIMITS, "rate_limits": package.RATE_LIMITS}
+        smooth = package.SMOOTH if package.SMOOTH is not None else bool(package.RATE_LIMITS)
+        print(f"with the model's limits {package.LIMITS}, rate limits {package.RATE_LIMITS}"
+              f"{', smooth controls' if smooth else ''}:")
+        try:
+            limited, arrived = manoeuvre(package, model)
+        except package.SimulationError as error:
+            print(f"  the run fails: {error}")
+            return 0
+        _print_run(package, model, limited, arrived, bounds, nominal)
     return 0
+
+
+def _print_run(package, model, run, arrived: bool, settings: dict, unlimited=None) -> None:
+    ended = f"t = {run.t[-1]:.4g}"
+    print(f"  run to {ended}" + ("" if package.TARGET is None or arrived
+                                 else " (the cap: the target was not reached)"))
+    for line in feasibility_lines(package, model, run, settings, unlimited):
+        print(line)

@@ -3,6 +3,7 @@ under the derivation budget, the feasibility lines, and checks of output paths."
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from pathlib import Path
@@ -52,22 +53,21 @@ def generated(model, outdir, derivation=None):
         return generate_model(model, outdir, derivation)
 
 
-def feasibility_lines(package, model, trajectory, limits, unlimited=None, settings=None):
-    """The lines that say what a run asks of the actuators and what limits cost in time."""
+def feasibility_lines(package, model, trajectory, settings: dict, unlimited=None):
+    """The lines that say what a run asks of the actuators and what limits cost in time
+    (``settings``: the run's keyword arguments, with its limits and rate limits)."""
     from ..analysis.feasibility import (REACH_TOLERANCE, control_statistics, format_statistics,
-                                        reach_time, schedule_lag)
+                                        reach_time, schedule_lag, schedule_lines)
 
-    settings = settings or {}
-    epsilon = settings.get("epsilon") or model.epsilon
-    substeps = settings.get("substeps") or model.substeps
-    lines = format_statistics(control_statistics(
-        package, trajectory, substeps, epsilon, limits, gamma=settings.get("gamma"),
-        params=settings.get("params")))
+    limits, rates = settings.get("limits") or {}, settings.get("rate_limits") or {}
+    epsilon = trajectory.epsilon or model.epsilon
+    lines = format_statistics(control_statistics(package, trajectory, limits, rates,
+                                                 params=settings.get("params")))
     if trajectory.mode == "gradient":
         return lines
-    if not limits:
-        lines.append("  no actuator limits: declare controller.limits or give "
-                     "--limit CONTROL=U")
+    if not limits and not rates:
+        lines.append("  no actuator limits: declare controller.limits, rate_limits or "
+                     "actuators, or give --limit NAME=U, --rate-limit NAME=A")
     reached = reach_time(package, trajectory)
     if package.TARGET is not None:
         text = "never" if reached != reached else f"at t = {reached:.4g}"
@@ -76,15 +76,12 @@ def feasibility_lines(package, model, trajectory, limits, unlimited=None, settin
             text += " with the limits, " + ("never" if free != free else f"at t = {free:.4g}") \
                 + " without them"
         lines.append(f"  within {REACH_TOLERANCE} of the target: {text}")
-    if limits and trajectory.mode == "pi":
-        stretched = int(sum(trajectory.stretch > 1))
-        lines.append(f"  limits stretched {stretched} of {len(trajectory.stretch)} intervals "
-                     f"(largest factor {trajectory.stretch.max(initial=1):.3g})")
-        if time_varying(model):
-            lag = schedule_lag(trajectory, trajectory.t_samples[0], epsilon)
-            lines.append(f"  time-varying model: the controller's schedule lags the model's "
-                         f"clock by {lag:.4g} at t = {trajectory.t[-1]:.4g} (the limits cannot "
-                         "keep up with the reference there)")
+    lines += schedule_lines(trajectory, epsilon)
+    if (limits or rates) and trajectory.mode == "pi" and time_varying(model):
+        lag = schedule_lag(trajectory, trajectory.t_samples[0], epsilon)
+        lines.append(f"  time-varying model: the controller's schedule lags the model's "
+                     f"clock by {lag:.4g} at t = {trajectory.t[-1]:.4g} (the limits cannot "
+                     "keep up with the reference there)")
     return lines
 
 
@@ -137,26 +134,67 @@ def scratch_path(path: str) -> str:
     return str(target.with_name(f".{target.stem}.tmp-{os.getpid()}{target.suffix}"))
 
 
-def limits_from_options(args, model) -> dict:
-    """The model's limits (unless --no-limits) with each --limit CONTROL=U over them."""
-    import math
+def add_robot_arguments(parser) -> None:
+    """The options that bound a run: limits, rate limits, hold, smoothing."""
+    parser.add_argument("--limit", action="append", default=[], metavar="NAME=U",
+                        help="bound |u_NAME| (a control or an actuator) <= U by local time "
+                             "scaling (repeatable; over the model's limits)")
+    parser.add_argument("--rate-limit", action="append", default=[], metavar="NAME=A",
+                        dest="rate_limit",
+                        help="bound |du_NAME/dt| <= A (repeatable; over the model's)")
+    parser.add_argument("--no-limits", action="store_true",
+                        help="ignore the model's limits and rate limits")
+    parser.add_argument("--hold", type=float, metavar="D",
+                        help="zero the controls within D of the target (0: no hold)")
+    smooth = parser.add_mutually_exclusive_group()
+    smooth.add_argument("--smooth", action="store_true", default=None,
+                        help="warp every interval: every control 0 at every sampling instant")
+    smooth.add_argument("--no-smooth", action="store_false", dest="smooth",
+                        help="no warp (controls may jump at sampling instants)")
 
-    def fail(option: str, message: str):
+
+def robot_options(args, model) -> dict:
+    """The run's limits, rate limits, hold and smoothing: the model's (limits and rate
+    limits dropped by --no-limits), each option over them; exit 2 naming the option."""
+    rows = list(model.controls) + [a.name for a in model.robot.actuators]
+    declared = {**dict(model.limits), **{a.name: a.limit for a in model.robot.actuators}}
+    declared_rates = {**dict(model.robot.rate_limits),
+                      **{a.name: a.rate_limit for a in model.robot.actuators}}
+    limits = {} if args.no_limits else {k: v for k, v in declared.items() if v != float("inf")}
+    rates = {} if args.no_limits else \
+        {k: v for k, v in declared_rates.items() if v != float("inf")}
+    limits.update(_named_bounds(args, "--limit", args.limit, rows))
+    rates.update(_named_bounds(args, "--rate-limit", args.rate_limit, rows))
+    options = {"limits": limits, "rate_limits": rates}
+    if args.hold is not None:
+        if not (math.isfinite(args.hold) and args.hold >= 0):
+            raise UsageError(f"expected a distance >= 0, got {args.hold:g}", file=args.model,
+                             field="--hold")
+        if args.hold > 0 and model.target is None:
+            raise UsageError("a hold needs the model's target: declare target",
+                             file=args.model, field="--hold")
+        options["hold"] = args.hold
+    if args.smooth is not None:
+        options["smooth"] = args.smooth
+    return options
+
+
+def _named_bounds(args, option: str, items: list, rows: list) -> dict:
+    def fail(message: str):
         return UsageError(message, file=args.model, field=option)
 
-    limits = {} if args.no_limits else dict(model.limits)
-    for item in args.limit:
+    bounds = {}
+    for item in items:
         name, equals, text = item.partition("=")
-        if not equals or name not in model.controls:
-            raise fail("--limit", f"expected CONTROL=U with CONTROL one of "
-                                  f"{list(model.controls)}, got {item!r}")
+        if not equals or name not in rows:
+            raise fail(f"expected NAME=VALUE with NAME one of {rows}, got {item!r}")
         try:
             value = float(text)
         except ValueError:
             value = math.nan
         if not (math.isfinite(value) and value > 0):
-            raise fail("--limit", f"expected a positive number for {name}, got {text!r}")
+            raise fail(f"expected a positive number for {name}, got {text!r}")
         if value < MIN_LIMIT:
-            raise fail("--limit", f"a limit must be at least {MIN_LIMIT:g}, got {text!r}")
-        limits[name] = value
-    return limits
+            raise fail(f"a limit must be at least {MIN_LIMIT:g}, got {text!r}")
+        bounds[name] = value
+    return bounds

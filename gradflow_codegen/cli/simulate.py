@@ -8,8 +8,8 @@ import time
 from pathlib import Path
 
 from ..errors import ModelError, UsageError
-from .common import (check_output_path, feasibility_lines, generated, limits_from_options, load,
-                     position_states, scratch_path)
+from .common import (add_robot_arguments, check_output_path, feasibility_lines, generated, load,
+                     position_states, robot_options, scratch_path)
 
 
 def add_arguments(parser) -> None:
@@ -22,11 +22,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--epsilon", type=float)
     parser.add_argument("--gamma", type=float)
     parser.add_argument("--substeps", type=int)
-    parser.add_argument("--limit", action="append", default=[], metavar="CONTROL=U",
-                        help="bound |u_CONTROL| <= U by local time scaling (repeatable; "
-                             "adds to or overrides the model's controller.limits)")
-    parser.add_argument("--no-limits", action="store_true",
-                        help="ignore the model's controller.limits")
+    add_robot_arguments(parser)
     parser.add_argument("--slow-down", type=float, dest="slow_down", metavar="C",
                         help="run the whole controller C times slower (gamma/C, C eps, "
                              "C t_final): the same path, every control C times smaller")
@@ -50,8 +46,8 @@ def run(args) -> int:
         final = ", ".join(f"{s} = {v:.6g}" for s, v in zip(model.states, trajectory.x[-1]))
         print(f"{mode}: {len(trajectory.t)} points on [{trajectory.t[0]:g}, "
               f"{trajectory.t[-1]:g}]; final {final}; P = {potentials[mode][-1]:.6g}")
-        for line in feasibility_lines(package, model, trajectory, settings["limits"],
-                                 unlimited.get(mode), settings):
+        for line in feasibility_lines(package, model, trajectory, settings,
+                                      unlimited.get(mode)):
             print(line)
     _write_simulate_outputs(args, model, trajectories, potentials)
     if args.animate:
@@ -84,8 +80,9 @@ def _run_modes(package, args, settings: dict) -> tuple[dict, dict]:
     try:
         for mode in modes:
             trajectories[mode] = package.simulate(mode=mode, **settings)
-            if settings["limits"]:
-                unlimited[mode] = package.simulate(mode=mode, **{**settings, "limits": {}})
+            if settings["limits"] or settings["rate_limits"]:
+                unlimited[mode] = package.simulate(mode=mode, **{
+                    **settings, "limits": {}, "rate_limits": {}, "smooth": False})
     except package.ArgumentError as error:  # a bad option value; other errors are bugs
         raise UsageError(str(error), file=args.model, field="simulate") from None
     except package.SimulationError as error:
@@ -134,9 +131,8 @@ def _run_settings(args, model) -> dict:
     def fail(option: str, message: str):
         return UsageError(message, file=args.model, field=option)
 
-    limits = limits_from_options(args, model)
     settings = {"t_final": args.t_final, "epsilon": args.epsilon, "gamma": args.gamma,
-                "substeps": args.substeps, "limits": limits}
+                "substeps": args.substeps, **robot_options(args, model)}
     if args.slow_down is not None:
         slow = args.slow_down
         if not (math.isfinite(slow) and slow > 0):

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from ..errors import UsageError
-from .common import generated, limits_from_options, load
+from .common import add_robot_arguments, generated, load, robot_options
 
 
 def add_arguments(parser) -> None:
@@ -34,8 +34,7 @@ def add_arguments(parser) -> None:
                         metavar="PARAM=VALUE",
                         help="run the plant with this parameter value (the controller "
                              "keeps the model's): a model mismatch (pi mode)")
-    parser.add_argument("--limit", action="append", default=[], metavar="CONTROL=U")
-    parser.add_argument("--no-limits", action="store_true")
+    add_robot_arguments(parser)
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="tcp://host:port of a Dask scheduler, or local:N for a "
                              "LocalCluster of N worker processes (default: local threads)")
@@ -76,9 +75,10 @@ def run(args) -> int:
             import numpy as np
 
             x0 = np.array([model.x0])
+        robot = robot_options(args, model)
         study = plan(model, grid, x0, seed=args.seed, mode=args.mode, noise=args.noise,
-                     plant=plant, limits=limits_from_options(args, model), chunk=args.chunk,
-                     allow_huge=args.yes, names=OPTION_NAMES)
+                     plant=plant, limits=robot.pop("limits"), chunk=args.chunk,
+                     allow_huge=args.yes, names=OPTION_NAMES, robot=robot)
         outdir = Path(args.outdir or f"sweeps/{model.name}")
         runner = engine(args.scheduler)  # before anything is written
     except UsageError as error:

@@ -17,16 +17,16 @@ from ..translate import TranslationError, matrix_to_casadi
 #: The functions every generated package has, in the order they are emitted.
 FUNCTION_NAMES = (
     "vector_fields", "brackets", "F", "potential", "gradient", "sampling", "control_law",
-    "feedforward", "target", "field_action", "step_pi", "step_gradient",
+    "feedforward", "target", "actuator_map", "field_action", "step_pi", "step_gradient",
 )
 
 #: The functions the sampled controller calls: they go into its own C file, the others into
 #: the simulation library's.
-CONTROLLER_FUNCTIONS = ("sampling", "feedforward")
+CONTROLLER_FUNCTIONS = ("sampling", "feedforward", "target", "actuator_map")
 #: The functions the package's Python side calls (from the library, or serialized where
 #: there is no compiler): the model's own functions and the control law.
 PYTHON_FUNCTIONS = ("vector_fields", "brackets", "F", "potential", "gradient",
-                    "control_law", "target")
+                    "control_law", "target", "actuator_map")
 
 
 @dataclass(frozen=True)
@@ -85,6 +85,7 @@ def _expressions(derivation: Derivation, inputs: _Inputs) -> dict[str, ca.SX]:
     """The derivation's matrices in CasADi, translated once with one shared memo."""
     model = derivation.model
     symbols, memo = inputs.symbols(derivation), {}
+    actuators = model.robot.actuators
 
     def translate(matrix, field: str):
         try:
@@ -100,7 +101,10 @@ def _expressions(derivation: Derivation, inputs: _Inputs) -> dict[str, ca.SX]:
          "law": translate(derivation.control_law, "controller"),
          "feedforward": translate(derivation.feedforward, "controller.feedforward"),
          "target": translate(sympy.Matrix(model.target), "target") if model.target
-         else ca.SX(model.n, 1) + float("nan")}
+         else ca.SX(model.n, 1) + float("nan"),
+         "actuators": translate(sympy.Matrix(len(actuators), model.m, [
+             c for actuator in actuators for c in actuator.coefficients]), "actuators")
+         if actuators else ca.SX(0, model.m)}
     # grad P by reverse-mode algorithmic differentiation: its size and cost are a small
     # multiple of P's, where sympy's derivative of a product of N obstacle functions has N
     # products of N - 1 factors. Exact either way (no finite differences).
@@ -144,6 +148,7 @@ def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
         "control_law": function("control_law", "a t tau p eps", [expressions["law"]]),
         "feedforward": function("feedforward", "t p", [expressions["feedforward"]]),
         "target": function("target", "t p", [expressions["target"]]),
+        "actuator_map": function("actuator_map", "p", [expressions["actuators"]]),
         "field_action": function("field_action", "x t p u", [expressions["action"]]),
     }
 

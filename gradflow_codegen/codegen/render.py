@@ -79,7 +79,10 @@ def render_sources(derivation: Derivation, functions: Functions, key: str) -> di
         degrees=tuple(values["degrees"]), signs=tuple(values["signs"]),
         model_hash=model.hash, library=library_name(name, key), function_names=PYTHON_FUNCTIONS,
         build_key=key,
-        limits=dict(model.limits), angles=list(model.angles),
+        limits=values["limits"], rate_limits=values["rate_limits"], hold=model.robot.hold,
+        smooth=model.robot.smooth, actuators=values["actuator_names"],
+        units={"states": dict(model.robot.units[0]), "controls": dict(model.robot.units[1])},
+        angles=list(model.angles),
         target=None if model.target is None else list(model.target_values),
         has_feedforward=values["has_feedforward"], angle_indices=tuple(values["angles"]))
     normalized = {"tool": f"gradflow-codegen {__version__}", "hash": model.hash,
@@ -138,7 +141,20 @@ def _loop_values(derivation: Derivation, functions: Functions) -> dict:
     model, basis = derivation.model, derivation.basis
     simulation = [functions[short] for short in FUNCTION_NAMES
                   if short not in CONTROLLER_FUNCTIONS]
+    robot = model.robot
+    limits = {**dict(robot.limits), **{a.name: a.limit for a in robot.actuators
+                                       if a.limit != float("inf")}}
+    rate_limits = {**dict(robot.rate_limits), **{a.name: a.rate_limit for a in robot.actuators
+                                                 if a.rate_limit != float("inf")}}
+    rows = list(model.controls) + [a.name for a in robot.actuators]
     return {
+        "controls": list(model.controls), "actuator_names": [a.name for a in robot.actuators],
+        "n_actuators": len(robot.actuators), "nr": len(rows),
+        "limits": limits, "rate_limits": rate_limits,
+        "default_limits": [_c_bound(limits.get(row)) for row in rows],
+        "default_rate_limits": [_c_bound(rate_limits.get(row)) for row in rows],
+        "default_hold": c_double(robot.hold or 0.0), "default_smooth": int(robot.smoothing),
+        "ramps": constants.RAMPS,
         "prefix": model.name, "PREFIX": model.name.upper(),
         "n": model.n, "m": model.m, "nb": len(basis.brackets),
         "n_params": len(model.parameters),
@@ -159,6 +175,11 @@ def _loop_values(derivation: Derivation, functions: Functions) -> dict:
         "tableau": {"c": constants.DP_C, "a": constants.DP_A, "b": constants.DP_B,
                     "e": constants.DP_E},
     }
+
+
+def _c_bound(value: float | None) -> str:
+    """A bound as a C literal (INFINITY for none)."""
+    return "INFINITY" if value is None else c_double(value)
 
 
 def runtime_sources() -> dict[str, bytes]:

@@ -14,12 +14,14 @@ from dataclasses import dataclass
 
 import sympy
 
-from ..runtime.constants import MAX_SUBSTEPS, MIN_LIMIT
+from ..runtime.constants import MAX_SUBSTEPS
 from ..version import __version__
 from . import schema
 from .basis_entries import BasisReader, BasisSpec
 from .expressions import RESERVED_NAMES, describe
 from .obstacles import Obstacles
+from .robot import (RobotSettings, read_actuators, read_bounds, read_hold, read_smooth,
+                    read_units)
 from .sugar import check_start, expand_potential_sugar, read_target, values_at_start
 from .yamlsafe import Document, FieldPath, read_document
 
@@ -69,7 +71,7 @@ class Model:
     substeps: int
     normalized: str                                     # canonical JSON of the model
     obstacles: Obstacles | None = None                  # from the obstacles block
-    limits: tuple[tuple[str, float], ...] = ()          # (control, U): |u_k| <= U_k
+    robot: RobotSettings = RobotSettings()              # limits, rates, actuators, hold
     angles: tuple[str, ...] = ()                        # 2 pi-periodic states
     target: tuple[sympy.Expr, ...] | None = None        # x* (in t and parameters), if declared
     plot: tuple[tuple[int, ...], int | None] | None = None  # (position indices, heading)
@@ -79,6 +81,11 @@ class Model:
     @property
     def n(self) -> int:
         return len(self.states)
+
+    @property
+    def limits(self) -> tuple[tuple[str, float], ...]:
+        """(control, U): |u_k| <= U_k (controller.limits)."""
+        return self.robot.limits
 
     @property
     def m(self) -> int:
@@ -204,8 +211,9 @@ class _Builder(BasisReader):
                                              "give it once")
             target = read_target(self, data["target"], ("target",), len(states))
         basis = self.basis(data["basis"], controls) if "basis" in data else None
-        gamma, epsilon, feedforward, limits = self.controller(data.get("controller", {}),
-                                                              controls)
+        gamma, epsilon, feedforward, robot = self.controller(
+            data.get("controller", {}), controls, has_target=target is not None)
+        robot = self.robot(data, robot, controls, states, time)
         x0, t0, t_final, substeps = self.simulation(data.get("simulation", {}), len(states))
         self.check_clock(epsilon, t0, t_final, substeps)
         angles = self.angles(data.get("angles", []), states)
@@ -223,9 +231,19 @@ class _Builder(BasisReader):
             parameters=parameters, controls=controls, vector_fields=fields,
             potential=potential, basis=basis, gamma=gamma, epsilon=epsilon,
             feedforward=feedforward, x0=x0, t0=t0, t_final=t_final, substeps=substeps,
-            normalized=normalize_document(self.doc), obstacles=obstacles, limits=limits,
+            normalized=normalize_document(self.doc), obstacles=obstacles, robot=robot,
             angles=angles, target=target, target_values=target_values, plot=plot,
             warnings=warnings)
+
+    def robot(self, data: dict, declared: RobotSettings, controls, states, time: str):
+        """The controller's bounds with the actuators and the units."""
+        actuators = read_actuators(self, data["actuators"], controls, states, time) \
+            if "actuators" in data else ()
+        units = read_units(self, data["units"], states,
+                           controls + tuple(a.name for a in actuators)) \
+            if "units" in data else ((), ())
+        return RobotSettings(declared.limits, declared.rate_limits, declared.hold,
+                             declared.smooth, actuators, units)
 
     def model_name(self, value: object) -> str:
         """The model's name: an identifier that names a folder and C symbols, and shadows
@@ -301,7 +319,7 @@ class _Builder(BasisReader):
             controls.append(control)
         return tuple(controls), tuple(fields)
 
-    def controller(self, value: object, controls: tuple[str, ...]):
+    def controller(self, value: object, controls: tuple[str, ...], has_target: bool):
         data = self.mapping(value, ("controller",), _CONTROLLER_KEYS)
         gamma = self.positive(data.get("gamma", 1.0), ("controller", "gamma"))
         epsilon = self.positive(data.get("epsilon", 0.1), ("controller", "epsilon"))
@@ -318,23 +336,13 @@ class _Builder(BasisReader):
                 if used:
                     raise self.fail(path + (index,), "the feedforward is a function of time "
                                                      f"and parameters only; it uses {used}")
-        limits = ()
-        if "limits" in data:
-            path = ("controller", "limits")
-            if not isinstance(data["limits"], dict):
-                raise self.fail(path, "expected a mapping of control names to positive bounds, "
-                                      f"got {describe(data['limits'])}")
-            for control, bound in data["limits"].items():
-                if not isinstance(control, str) or control not in controls:
-                    raise self.fail(path + (str(control),), f"expected one of the controls "
-                                                            f"{list(controls)}, got "
-                                                            f"{describe(control)}")
-                value = self.positive(bound, path + (control,))
-                if value < MIN_LIMIT:
-                    raise self.fail(path + (control,), f"a limit must be at least {MIN_LIMIT:g}, "
-                                                       f"got {value:g}")
-                limits += ((control, value),)
-        return gamma, epsilon, feedforward, limits
+        path = ("controller",)
+        limits, rates = (read_bounds(self, data[key], path + (key,), controls, what)
+                         if key in data else ()
+                         for key, what in (("limits", "bounds"), ("rate_limits", "rate bounds")))
+        hold = read_hold(self, data["hold"], has_target) if "hold" in data else None
+        smooth = read_smooth(self, data["smooth"]) if "smooth" in data else None
+        return gamma, epsilon, feedforward, RobotSettings(limits, rates, hold, smooth)
 
     def numbers(self, value: object, path: FieldPath, n: int) -> tuple[float, ...]:
         items = self.sequence(value, path, n, "numbers (one per state)")

@@ -70,6 +70,11 @@ SECTIONS: dict[str, dict] = {
         "target": {**_EXPRESSIONS, "description": "x*, one expression (in time and the "
                                                    "parameters) per state"},
         "plot": _ref("plot"),
+        "actuators": {"type": "object", "additionalProperties": _ref("actuator"),
+                      "minProperties": 1,
+                      "description": "what the motors see, y = M u (linear in the controls), "
+                                     "each with its own limits"},
+        "units": _ref("units"),
     }, required=("name", "states", "vector_fields", "potential"),
         description="a gradflow-codegen model file (docs/method.md, the model file)"),
     "basis": _mapping({
@@ -84,6 +89,27 @@ SECTIONS: dict[str, dict] = {
         "feedforward": {"type": "array", "items": _EXPRESSION},
         "limits": {"type": "object", "additionalProperties": _POSITIVE,
                    "description": "control name -> U, |u| <= U by local time scaling"},
+        "rate_limits": {"type": "object", "additionalProperties": _POSITIVE,
+                        "description": "control name -> A, |du/dt| <= A by local time "
+                                       "scaling"},
+        "smooth": {"type": "boolean", "description": "warp each interval so that every "
+                                                     "control is 0 at every sampling instant "
+                                                     "(default: on when rates are limited)"},
+        "hold": {**_POSITIVE, "description": "zero controls within this distance of the "
+                                             "target (resume beyond twice it); needs target"},
+    }),
+    "actuator": _mapping({
+        "value": {**_EXPRESSION, "description": "linear in the controls, coefficients "
+                                                "constant or parameters"},
+        "limit": _POSITIVE,
+        "rate_limit": _POSITIVE,
+    }, required=("value",)),
+    "units": _mapping({
+        "states": {"type": "object", "additionalProperties": {"type": "string"},
+                   "description": "state name -> its unit (e.g. m, rad)"},
+        "controls": {"type": "object", "additionalProperties": {"type": "string"},
+                     "description": "control or actuator name -> its unit (e.g. m/s, "
+                                    "rad/s)"},
     }),
     "simulation": _mapping({
         "x0": _NUMBERS,

@@ -34,6 +34,13 @@ MIN_EPSILON = 1e-9
 #: The smallest actuator limit U accepted: an interval's stretch c = bound / U must stay a
 #: number (5e-324 gives c = inf and a clock of NaN).
 MIN_LIMIT = 1e-12
+#: The ramps tried when an interval is warped for smooth controls (docs/method.md, smooth
+#: controls): the share of the interval over which s' rises from 0 to its plateau
+#: 1 / (1 - ramp) (and falls back at the end). 0.5 is the sine warp s(r) = r -
+#: sin(2 pi r) / (2 pi), the gentlest; without rate limits it is the one used. With rate
+#: limits each interval takes the ramp that needs the smallest stretch (about 0.2 when the
+#: dithers' rates dominate).
+RAMPS = (0.5, 0.4, 0.3, 0.25, 0.2, 0.15, 0.1, 0.05)
 
 #: The classical solution's error control: Dormand-Prince 5(4) sub-steps within each grid
 #: step, accepted when the error estimate is at most ATOL + RTOL |y| (every component), or
@@ -99,11 +106,12 @@ def _c_constants() -> tuple[tuple[str, float], ...]:
 
 
 #: The scalars the C headers define, in the order ``<name>_constants`` reports them
-#: (followed by the tableau: DP_C, DP_A row by row, DP_B, DP_E; see :func:`c_table`).
+#: (followed by the tableau: DP_C, DP_A row by row, DP_B, DP_E, then RAMPS; see
+#: :func:`c_table`).
 C_CONSTANTS = _c_constants()
 
 
 def c_table() -> tuple[float, ...]:
     """Every shared number in the order the compiled library reports them."""
     tableau = [*DP_C, *(value for row in DP_A for value in row), *DP_B, *DP_E]
-    return tuple(float(value) for _, value in C_CONSTANTS) + tuple(tableau)
+    return tuple(float(value) for _, value in C_CONSTANTS) + tuple(tableau) + RAMPS

@@ -13,6 +13,7 @@ from .constants import SAMPLE_TOLERANCE, STATUS
 from .core import Runtime
 from .errors import ArgumentError
 from .library import address
+from .options import slowed
 
 
 class SampledController:
@@ -21,8 +22,11 @@ class SampledController:
     a is recomputed at each sampling instant t_j, from the state given at the first call at
     or after t_j (within 1e-9 eps; evaluated at that call's time); between sampling instants
     the control is u^eps(a, t) with a frozen and the dithers' phase running from t_j. Without
-    limits t_j = t0 + j eps; under ``limits`` (default :data:`LIMITS`) interval j lasts c_j eps
-    and every control is divided by c_j. Time must not go backwards: call ``reset()`` to start
+    limits t_j = t0 + j eps; under ``limits`` and ``rate_limits`` (defaults :data:`LIMITS`,
+    :data:`RATE_LIMITS`) interval j lasts c_j eps and its controls are those of the nominal
+    interval on that time law; ``smooth`` warps it so that every control is 0 at every
+    sampling instant, ``hold`` zeroes the controls near the target, ``slow_down`` C runs the
+    whole controller C times slower (see ``simulate``). Time must not go backwards: call ``reset()`` to start
     over. ``a``, ``t_sample``, ``next_sample`` and ``stretch`` describe the current interval.
     Angles (:data:`ANGLES`) may be measured in any branch (atan2's (-pi, pi]): each call
     unwraps them against the previous call. Every call runs the generated C controller, the
@@ -33,18 +37,22 @@ class SampledController:
     runtime: Runtime
 
     def __init__(self, params: dict | None = None, gamma: float | None = None,
-                 epsilon: float | None = None, t0: float = 0.0, limits: dict | None = None):
+                 epsilon: float | None = None, t0: float = 0.0, limits: dict | None = None,
+                 *, rate_limits: dict | None = None, hold: float | None = None,
+                 smooth: bool | None = None, slow_down: float | None = None):
         rt = self.runtime
         library = rt.c
         self.params = dict(params or {})
-        self.gamma = rt.gamma(gamma)
-        self.epsilon = rt.epsilon(epsilon)
+        self.gamma = rt.gamma(slowed(gamma, rt.spec.gamma, slow_down, True))
+        self.epsilon = rt.epsilon(slowed(epsilon, rt.spec.epsilon, slow_down, False))
         self.t0 = finite(t0, "t0")
         self._p = rt.params(params)
-        self.limits = rt.limits(limits)
+        self.options = rt.options(limits, rate_limits, hold, smooth)
+        self._options = self.options.structure(rt.options_type)
         self._state = ctypes.create_string_buffer(library["controller_size"]())
         status = library["controller_init"](self._state, address(self._p), self.gamma,
-                                            self.epsilon, self.t0, address(self.limits))
+                                            self.epsilon, self.t0,
+                                            ctypes.addressof(self._options))
         if status:
             raise ArgumentError(f"the controller refused its settings: {STATUS[status]}")
         self.reset()
@@ -55,12 +63,24 @@ class SampledController:
         self._t_last = -math.inf
 
     def _interval(self) -> tuple | None:
-        """(t_sample, next sample, stretch, a) of the current interval, None before the first
-        sample: the C controller's own."""
-        out = np.empty(3 + self.runtime.n)
+        """(t_sample, next sample, stretch, a, ramp, holding) of the current interval, None
+        before the first sample: the C controller's own."""
+        out = np.empty(5 + self.runtime.n)
         if not self.runtime.c["controller_interval"](self._state, address(out)):
             return None
-        return float(out[0]), float(out[1]), float(out[2]), out[3:]
+        return float(out[0]), float(out[1]), float(out[2]), out[5:], float(out[3]), \
+            bool(out[4])
+
+    @property
+    def holding(self) -> bool:
+        """Whether the current interval holds at the target (every control 0)."""
+        interval = self._interval()
+        return False if interval is None else interval[5]
+
+    @property
+    def limits(self) -> np.ndarray:
+        """The bounds in use, one per control then per actuator (inf for none)."""
+        return self.options.limits
 
     @property
     def a(self) -> np.ndarray | None:

@@ -18,9 +18,10 @@ import numpy as np
 from . import simulation
 from .arguments import epsilon as checked_epsilon
 from .arguments import finite, positive
-from .constants import MIN_LIMIT, STATUS
+from .constants import STATUS
 from .errors import ArgumentError, NotCompiledError, SimulationError
 from .library import address, bind_library
+from .options import Options, checked_options, options_type
 from .trajectory import Trajectory, TrajectoryBatch
 
 #: The most CasADi maps (one per function and stack size) a package keeps.
@@ -50,6 +51,11 @@ class Spec:
     degrees: tuple = ()                          # per bracket entry: 2 or 3
     signs: tuple = ()                            # per entry: -1 for [f_i, [f_j, f_i]]
     feedforward: bool = False                    # whether the model has a feedforward
+    rate_limits: dict = field(default_factory=dict)  # control or actuator name -> A
+    actuators: tuple = ()                        # the actuators' names (rows after the controls)
+    hold: float | None = None                    # the model's hold distance
+    smooth: bool | None = None                   # as declared (None: on when rates are bounded)
+    has_target: bool = False                     # whether the model declares a target
 
 
 class Runtime:
@@ -67,6 +73,7 @@ class Runtime:
         self.compiled = self._c is not None
         self.functions = self._load_functions(folder)
         self._maps: dict = {}  # (function, N) -> its CasADi map over N points
+        self.options_type = options_type(self.m + len(spec.actuators))
 
     # -- loading ---------------------------------------------------------------------------
 
@@ -148,24 +155,14 @@ class Runtime:
             values[key] = finite(value, f"parameter {key}")
         return np.array(list(values.values()), dtype=np.float64)
 
-    def limits(self, limits) -> np.ndarray:
-        """The bound per control (inf for none), from ``limits`` (a dict naming controls;
-        None: the model's :data:`LIMITS`; {}: none)."""
-        chosen = self.spec.limits if limits is None else limits
-        if not isinstance(chosen, dict):
-            raise ArgumentError(f"limits must be a dict of control names to bounds, got "
-                                f"{limits!r}")
-        bounds = np.full(self.m, np.inf)
-        for key, value in chosen.items():
-            if key not in self.spec.controls:
-                raise ArgumentError(f"limits: unknown control {key!r}; the controls are "
-                                    f"{list(self.spec.controls)}")
-            bound = positive(value, None, f"limits[{key!r}]")
-            if bound < MIN_LIMIT:
-                raise ArgumentError(f"limits[{key!r}] must be at least {MIN_LIMIT:g}, got "
-                                    f"{value!r}")
-            bounds[self.spec.controls.index(key)] = bound
-        return bounds
+    def options(self, limits=None, rate_limits=None, hold=None, smooth=None) -> Options:
+        """The bounds of a run or a controller (see :mod:`.options`; None: the model's)."""
+        return checked_options(self, limits, rate_limits, hold, smooth)
+
+    def actuator_matrix(self, params: dict | None = None) -> np.ndarray:
+        """M of the actuators y = M u at these parameters, an array (actuators, m)."""
+        return self.call("actuator_map", self.params(params)).reshape(
+            len(self.spec.actuators), self.m)
 
     def gamma(self, gamma) -> float:
         return positive(gamma, self.spec.gamma, "gamma")
@@ -326,10 +323,13 @@ class Runtime:
     def simulate(self, x0=None, t0: float | None = None, t_final: float | None = None, *,
                  mode: str = "pi", params: dict | None = None, gamma: float | None = None,
                  epsilon: float | None = None, substeps: int | None = None,
-                 keep: str = "all", limits: dict | None = None) -> Trajectory:
+                 keep: str = "all", limits: dict | None = None,
+                 rate_limits: dict | None = None, hold: float | None = None,
+                 smooth: bool | None = None, slow_down: float | None = None) -> Trajectory:
         return simulation.simulate(self, x0, t0, t_final, mode=mode, params=params,
                                    gamma=gamma, epsilon=epsilon, substeps=substeps,
-                                   keep=keep, limits=limits)
+                                   keep=keep, limits=limits, rate_limits=rate_limits,
+                                   hold=hold, smooth=smooth, slow_down=slow_down)
 
     def simulate_batch(self, X0, t0: float | None = None, t_final: float | None = None, *,
                        mode: str = "pi", params: dict | None = None,
@@ -337,11 +337,14 @@ class Runtime:
                        substeps: int | None = None, threads: int | None = None,
                        keep: str = "all", controls: bool = True,
                        limits: dict | None = None, plant_params: dict | None = None,
-                       noise=None, failures: str = "raise") -> TrajectoryBatch:
+                       noise=None, failures: str = "raise", rate_limits: dict | None = None,
+                       hold: float | None = None, smooth: bool | None = None,
+                       slow_down: float | None = None) -> TrajectoryBatch:
         return simulation.simulate_batch(
             self, X0, t0, t_final, mode=mode, params=params, gamma=gamma, epsilon=epsilon,
             substeps=substeps, threads=threads, keep=keep, controls=controls, limits=limits,
-            plant_params=plant_params, noise=noise, failures=failures)
+            plant_params=plant_params, noise=noise, failures=failures,
+            rate_limits=rate_limits, hold=hold, smooth=smooth, slow_down=slow_down)
 
     simulate.__doc__ = simulation.simulate.__doc__
     simulate_batch.__doc__ = simulation.simulate_batch.__doc__

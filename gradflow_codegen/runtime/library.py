@@ -10,21 +10,22 @@ _P, _D, _I, _L = ctypes.c_void_p, ctypes.c_double, ctypes.c_int, ctypes.c_long
 #: The C API of a generated library, ``<name>_<key>``: (result type, argument types). Every
 #: pointer is passed as a raw address of a float64 (or intc) array the caller made itself.
 C_SIGNATURES = {
-    # x0, t0, intervals, substeps, eps, gamma, p, limits, mode, keep, t_out, x_out, u_out,
-    # t_samples, stretch, used, fault
-    "simulate": (_I, [_P, _D, _L, _I, _D, _D, _P, _P, _I, _I, _P, _P, _P, _P, _P, _P, _P]),
-    # B, X0, t0, intervals, substeps, eps, gamma, p, limits, plant_p, noise, effort, mode,
+    # x0, t0, intervals, substeps, eps, gamma, p, options, mode, keep, t_out, x_out, u_out,
+    # t_samples, stretch, u_end, used, fault
+    "simulate": (_I, [_P, _D, _L, _I, _D, _D, _P, _P, _I, _I, _P, _P, _P, _P, _P, _P, _P,
+                      _P]),
+    # B, X0, t0, intervals, substeps, eps, gamma, p, options, plant_p, noise, effort, mode,
     # keep, threads, t_per_member, t_out, x_out, u_out, t_samples, stretch, used, status,
     # fault
     "simulate_batch": (_L, [_L, _P, _D, _L, _I, _D, _D, _P, _P, _P, _P, _P, _I, _I, _I, _I,
                             _P, _P, _P, _P, _P, _P, _P, _P]),
     "coefficients_checked": (_I, [_P, _D, _P, _D, _P]),  # x, t, p, gamma, a
     "controller_size": (ctypes.c_size_t, []),
-    # controller, p, gamma, eps, t0, limits
+    # controller, p, gamma, eps, t0, options
     "controller_init": (_I, [_P, _P, _D, _D, _D, _P]),
     "controller_step": (_I, [_P, _P, _D, _P]),            # controller, x, t, u
     "controller_reset": (None, [_P]),
-    "controller_interval": (_I, [_P, _P]),                # controller, out (3 + n)
+    "controller_interval": (_I, [_P, _P]),                # controller, out (5 + n)
     "dimensions": (None, [_P]),
     "constants": (_I, [_P, _I]),                          # out, capacity
 }

@@ -9,6 +9,7 @@ where a bracket coefficient changes sign.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import os
 import warnings
@@ -21,6 +22,7 @@ from .arguments import finite, whole
 from .constants import KEEP, MAX_OUTPUT_BYTES, MAX_STEPS, MAX_SUBSTEPS, MAX_THREADS, MODES, OK
 from .errors import ArgumentError, SimulationError
 from .library import address
+from .options import Options, slowed
 from .trajectory import Trajectory, TrajectoryBatch
 
 if TYPE_CHECKING:
@@ -42,11 +44,16 @@ class Run:
     p: np.ndarray        # the parameter vector, in model order
     mode: str
     keep: str
-    limits: np.ndarray   # one bound per control (inf for none)
+    options: Options     # the bounds, the hold and the smoothing
+    structure: object    # options as the C struct (kept alive while the call runs)
 
     @property
     def limited(self) -> bool:
-        return bool(np.any(np.isfinite(self.limits)))
+        return self.options.limited
+
+    @property
+    def address(self) -> int:
+        return ctypes.addressof(self.structure)
 
     def rows(self, intervals: int | None = None) -> int:
         """Rows of output for ``intervals`` intervals (default: the unlimited run's)."""
@@ -61,16 +68,23 @@ def interval_count(t0: float, t_final: float, epsilon: float) -> int:
 
 
 def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=None,
-             substeps=None, mode="pi", keep="all", params=None, limits=None) -> Run:
-    """A run's settings, checked (defaults from the model's ``simulation``)."""
+             substeps=None, mode="pi", keep="all", params=None, limits=None,
+             rate_limits=None, hold=None, smooth=None, slow_down=None) -> Run:
+    """A run's settings, checked (defaults from the model's ``simulation``). ``slow_down``
+    C runs the whole controller C times slower: C eps, gamma / C and, unless t_final is
+    given, a horizon C times longer."""
     simulation = runtime.spec.simulation
     if mode not in MODES:
         raise ArgumentError(f"mode must be one of {MODES}, got {mode!r}")
     if keep not in KEEP:
         raise ArgumentError(f"keep must be one of {KEEP}, got {keep!r}")
     t0 = finite(simulation["t0"] if t0 is None else t0, "t0")
+    if t_final is None and slow_down is not None:
+        t_final = t0 + (simulation["t_final"] - simulation["t0"]) * slowed(
+            None, 1.0, slow_down, False)
     t_final = finite(simulation["t_final"] if t_final is None else t_final, "t_final")
-    epsilon, gamma = runtime.epsilon(epsilon), runtime.gamma(gamma)
+    epsilon = runtime.epsilon(slowed(epsilon, runtime.spec.epsilon, slow_down, False))
+    gamma = runtime.gamma(slowed(gamma, runtime.spec.gamma, slow_down, True))
     substeps = simulation["substeps"] if substeps is None else substeps
     intervals = check_horizon(t0, t_final, epsilon, substeps)
     fastest = max((k * (2 if cubic else 1) for k, cubic in zip(runtime.spec.kappa,
@@ -79,8 +93,9 @@ def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=Non
         warnings.warn(f"{runtime.spec.name}: the step eps/{substeps} is coarse for the fastest "
                       f"dither (kappa = {fastest}); use substeps >= "
                       f"{_STEPS_PER_DITHER * fastest}", RuntimeWarning, stacklevel=4)
+    options = runtime.options(limits, rate_limits, hold, smooth)
     return Run(t0, intervals, int(substeps), epsilon, gamma, runtime.params(params), mode,
-               keep, runtime.limits(limits))
+               keep, options, options.structure(runtime.options_type))
 
 
 def check_horizon(t0: float, t_final: float, epsilon: float, substeps) -> int:
@@ -115,7 +130,9 @@ def simulate(runtime: Runtime, x0=None, t0: float | None = None,
              t_final: float | None = None, *, mode: str = "pi", params: dict | None = None,
              gamma: float | None = None, epsilon: float | None = None,
              substeps: int | None = None, keep: str = "all",
-             limits: dict | None = None) -> Trajectory:
+             limits: dict | None = None, rate_limits: dict | None = None,
+             hold: float | None = None, smooth: bool | None = None,
+             slow_down: float | None = None) -> Trajectory:
     """Integrate the closed loop in compiled code on the grid of steps h = eps / substeps.
 
     mode ``"pi"``: the pi_eps-solution (a and sign(a) frozen at the sampling instants, RK4
@@ -125,34 +142,43 @@ def simulate(runtime: Runtime, x0=None, t0: float | None = None,
     ``keep="all"`` (``t[::substeps]`` are the sampling instants), intervals + 1 with
     ``"samples"``, 1 with ``"final"``. Defaults come from :data:`SIMULATION`.
 
-    ``limits`` (default :data:`LIMITS`; ``{}`` for none) bounds |u_k| by local time
-    scaling: in mode ``"pi"`` interval j lasts c_j eps and the run ends at the first
-    sampling instant at or after the unlimited run's end (so it may have fewer rows);
-    classical and gradient runs keep the time grid and run their dither clock 1/c(x, t)
-    times slower. Raises SimulationError naming the time and state if F turns singular or a
+    ``limits`` and ``rate_limits`` (default :data:`LIMITS`, :data:`RATE_LIMITS`; ``{}`` for
+    none; keys: controls and :data:`ACTUATORS`) bound |u|, |du/dt| and the actuators' values
+    and rates by local time scaling: in mode ``"pi"`` interval j lasts c_j eps and the run
+    ends at the first sampling instant at or after the unlimited run's end (so it may have
+    fewer rows); classical and gradient runs keep the time grid and run their dither clock
+    1/c(x, t) times slower. ``smooth`` (default :data:`SMOOTH`, or on when rates are
+    bounded) warps each pi_eps interval so that every control is 0 at every sampling
+    instant; ``hold`` (default :data:`HOLD`) zeroes the controls of an interval sampled
+    within that distance of the target until the state leaves twice it (pi_eps runs only).
+    ``slow_down`` C runs the controller C times slower (C eps, gamma / C, a horizon C times
+    longer unless t_final is given). Raises SimulationError naming the time and state if F turns singular or a
     state becomes NaN/Inf, and NotCompiledError when the package has no compiled library.
     """
     library = runtime.c
     x0 = runtime.state(runtime.spec.simulation["x0"] if x0 is None else x0, "x0")
     run = settings(runtime, t0=t0, t_final=t_final, epsilon=epsilon, gamma=gamma,
-                   substeps=substeps, mode=mode, keep=keep, params=params, limits=limits)
+                   substeps=substeps, mode=mode, keep=keep, params=params, limits=limits,
+                   rate_limits=rate_limits, hold=hold, smooth=smooth, slow_down=slow_down)
     rows = run.rows()
     n, m = runtime.n, runtime.m
     check_output(rows, 1, 1 + n + m, keep)
     t, x, u = np.empty(rows), np.empty((rows, n)), np.empty((rows, m))
     t_samples, stretch = np.empty(run.intervals + 1), np.empty(run.intervals + 1)
+    u_end = np.full((run.intervals + 1, m), np.nan)
     used, fault = np.zeros(1, dtype=np.int_), np.empty(n + 1)
     status = library["simulate"](
         address(x0), run.t0, run.intervals, run.substeps, run.epsilon, run.gamma,
-        address(run.p), address(run.limits), MODES.index(mode), KEEP.index(keep),
+        address(run.p), run.address, MODES.index(mode), KEEP.index(keep),
         address(t), address(x), address(u), address(t_samples), address(stretch),
-        address(used), address(fault))
+        address(u_end), address(used), address(fault))
     if status:
         raise runtime.fault(status, float(fault[0]), fault[1:])
     j = int(used[0])
     rows = run.rows(j)
     return runtime.named(Trajectory(t[:rows], x[:rows], u[:rows], mode, t_samples[:j + 1],
-                                    stretch[:j]))
+                                    stretch[:j], u_end[:j] if mode == "pi" else None,
+                                    run.epsilon, run.substeps))
 
 
 def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
@@ -161,7 +187,9 @@ def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
                    epsilon: float | None = None, substeps: int | None = None,
                    threads: int | None = None, keep: str = "all", controls: bool = True,
                    limits: dict | None = None, plant_params: dict | None = None,
-                   noise=None, failures: str = "raise") -> TrajectoryBatch:
+                   noise=None, failures: str = "raise", rate_limits: dict | None = None,
+                   hold: float | None = None, smooth: bool | None = None,
+                   slow_down: float | None = None) -> TrajectoryBatch:
     """Simulate from every row of X0 (B, n) on ``threads`` threads (default: all cores).
 
     The threads run inside the compiled code, which releases the GIL. Returns ``t`` (N,),
@@ -176,7 +204,8 @@ def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
     ``noise`` (B, intervals, n) is added to the state the controller samples at each
     sampling instant (measurement errors; the plant integrates the true state).
 
-    ``failures="keep"`` returns instead of raising when members fail: a failed member's
+    ``limits``, ``rate_limits``, ``smooth``, ``hold`` and ``slow_down`` are those of
+    :func:`simulate`. ``failures="keep"`` returns instead of raising when members fail: a failed member's
     rows after its failure are NaN and its ``status`` says why.
     """
     library = runtime.c
@@ -184,7 +213,8 @@ def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
         raise ArgumentError(f"failures must be 'raise' or 'keep', got {failures!r}")
     X0 = _initial_states(X0, runtime.n)
     run = settings(runtime, t0=t0, t_final=t_final, epsilon=epsilon, gamma=gamma,
-                   substeps=substeps, mode=mode, keep=keep, params=params, limits=limits)
+                   substeps=substeps, mode=mode, keep=keep, params=params, limits=limits,
+                   rate_limits=rate_limits, hold=hold, smooth=smooth, slow_down=slow_down)
     threads = min(os.cpu_count() or 1, MAX_THREADS) if threads is None \
         else whole(threads, "threads", 1, MAX_THREADS)
     own_clock = run.limited and mode == "pi"
@@ -194,7 +224,7 @@ def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
     plant, noise = _robustness(runtime, run, B, params, plant_params, noise)
     library["simulate_batch"](
         B, address(X0), run.t0, run.intervals, run.substeps, run.epsilon, run.gamma,
-        address(run.p), address(run.limits), address(plant), address(noise),
+        address(run.p), run.address, address(plant), address(noise),
         address(out.effort), MODES.index(mode), KEEP.index(keep), threads, int(own_clock),
         address(out.t), address(out.x), address(out.u), address(out.t_samples),
         address(out.stretch), address(out.used), address(out.status), address(out.fault))

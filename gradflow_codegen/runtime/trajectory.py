@@ -25,16 +25,33 @@ class Trajectory:
     are the sampling instants used (the last one is where the run ends) and ``stretch`` (J,)
     each interval's factor c_j (all 1 without limits; under limits interval j lasts
     c_j eps and every control is divided by c_j: the local time scaling that keeps each
-    |u_k| within its limit).
+    |u_k| within its limit). In pi_eps runs ``u_end`` (J, m) is the control at the end of
+    each interval (just before the next sampling instant; None in other modes): the jump at
+    t_(j+1) is ``u[(j + 1) * substeps] - u_end[j]``, see :meth:`jumps`.
     """
 
     #: The names of the columns (set by the package that made the trajectory).
     states: tuple = ()
     controls: tuple = ()
 
-    def __init__(self, t, x, u, mode: str, t_samples=None, stretch=None):
+    def __init__(self, t, x, u, mode: str, t_samples=None, stretch=None, u_end=None,
+                 epsilon=None, substeps=None):
         self.t, self.x, self.u, self.mode = t, x, u, mode
-        self.t_samples, self.stretch = t_samples, stretch
+        self.t_samples, self.stretch, self.u_end = t_samples, stretch, u_end
+        self.epsilon, self.substeps = epsilon, substeps
+
+    def jumps(self) -> np.ndarray:
+        """The jump of every control at the sampling instants between intervals, t_1 ...
+        t_(J-1): the control that starts interval j + 1 minus the one that ended interval j,
+        an array (J - 1, m). Empty in continuous modes (their controls do not jump); NaN
+        where the run did not keep every step."""
+        if self.u_end is None:
+            return np.zeros((0, self.u.shape[-1]))
+        intervals = len(self.u_end)
+        if len(self.t) != intervals * self.substeps + 1:
+            return np.full((max(intervals - 1, 0), self.u.shape[-1]), np.nan)
+        starts = self.u[self.substeps:intervals * self.substeps:self.substeps]
+        return starts - self.u_end[:intervals - 1]
 
     def __repr__(self) -> str:
         return (f"Trajectory(mode={self.mode!r}, N={len(self.t)}, "

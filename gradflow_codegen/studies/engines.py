@@ -140,6 +140,7 @@ def worker_spec(study: Study) -> dict:
 
     obstacles = study.model.obstacles
     return {"mode": study.mode, "noise": study.noise, "seed": study.seed,
-            "plant": study.plant, "limits": study.limits, "t0": study.model.t0,
+            "plant": study.plant, "limits": study.limits, "robot": study.robot,
+            "t0": study.model.t0,
             # a fresh copy: no cached CasADi function travels to the workers
             "obstacles": None if obstacles is None else replace(obstacles)}

@@ -184,6 +184,7 @@ class Study:
     plant: dict = field(default_factory=dict)
     limits: dict | None = None
     chunk: int = CHUNK_RUNS
+    robot: dict = field(default_factory=dict)  # rate_limits, hold, smooth (given ones only)
 
     @property
     def runs(self) -> int:
@@ -194,7 +195,7 @@ class Study:
         return {"model": self.model.hash, "grid": {k: list(v) for k, v in self.grid.items()},
                 "x0": hashlib.sha256(np.ascontiguousarray(self.x0).tobytes()).hexdigest(),
                 "seed": self.seed, "mode": self.mode, "noise": self.noise,
-                "plant": self.plant, "limits": self.limits}
+                "plant": self.plant, "limits": self.limits, **self.robot}
 
     @functools.cached_property
     def chunks(self) -> list[Chunk]:
@@ -244,7 +245,7 @@ OPTION_NAMES = {"grid": "--set {name}", "grid size": "--set", "x0": "--x0-box",
 def plan(model, grid: Mapping[str, Sequence[float]], x0, *, seed: int = 0, mode: str = "pi",
          noise: float = 0.0, plant: Mapping[str, float] | None = None, limits=None,
          chunk: int = CHUNK_RUNS, allow_huge: bool = False,
-         names: Mapping[str, str] = PYTHON_NAMES) -> Study:
+         names: Mapping[str, str] = PYTHON_NAMES, robot: Mapping | None = None) -> Study:
     """Check a study's inputs against the model (UsageError naming the input as ``names``
     spells it: the Python arguments by default, the options from the command line)."""
     if mode not in MODES:
@@ -272,7 +273,9 @@ def plan(model, grid: Mapping[str, Sequence[float]], x0, *, seed: int = 0, mode:
         raise UsageError(f"expected a chunk size >= 1, got {chunk!r}", field=names["chunk"])
     check_seed(seed, names["seed"])
     _check_horizons(model, checked, names["grid"])
-    study = Study(model, checked, x0, int(seed), mode, float(noise), plant, limits, chunk)
+    robot = {key: value for key, value in (robot or {}).items() if value is not None}
+    study = Study(model, checked, x0, int(seed), mode, float(noise), plant, limits, chunk,
+                  robot)
     if study.runs > MAX_RUNS and not allow_huge:
         raise UsageError(f"the grid has {study.runs:,} runs, more than {MAX_RUNS:,}; give "
                          f"{names['huge']} to run it anyway", field=names["grid size"])

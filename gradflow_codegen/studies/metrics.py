@@ -50,7 +50,7 @@ def run_chunk(package_path: str, study: dict, chunk: Chunk, threads: int | None 
     batch = package.simulate_batch(
         chunk.states, t_final=settings["t_final"], mode=study["mode"], params=chunk.params,
         gamma=settings["gamma"], epsilon=settings["epsilon"], substeps=settings["substeps"],
-        threads=threads, limits=study["limits"], failures="keep",
+        threads=threads, limits=study["limits"], failures="keep", **study["robot"],
         plant_params=study["plant"] or None, noise=noise, controls=False,
         # the clearance needs every RK4 step; the rest needs only the sampling instants
         keep="all" if obstacles is not None else "samples")

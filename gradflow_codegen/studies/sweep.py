@@ -71,7 +71,8 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
 def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
           scheduler: str | None = None, outdir=None, seed: int = 0, mode: str = "pi",
           noise: float = 0.0, plant: Mapping[str, float] | None = None, limits=None,
-          chunk: int = CHUNK_RUNS, progress: bool = False, build=None):
+          chunk: int = CHUNK_RUNS, progress: bool = False, build=None,
+          rate_limits=None, hold=None, smooth=None):
     """Run a study and return its table (a pandas DataFrame, one row per run).
 
     ``model_or_path``: a model file or a :class:`~.model.Model`; ``grid``: swept name ->
@@ -80,7 +81,8 @@ def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
     ``"local:N"`` or ``"tcp://host:port"``; ``outdir``: keep the chunks (and resume) there
     and write sweep.parquet, sweep.csv, summary.md and the heatmaps (default: a temporary
     folder, nothing kept). The generated package goes to ``build`` (default: the cache of
-    :func:`gradflow_codegen.compile_model`).
+    :func:`gradflow_codegen.compile_model`). ``limits``, ``rate_limits``, ``hold`` and
+    ``smooth`` are those of ``simulate`` (None: the model's).
     """
     import tempfile
 
@@ -90,7 +92,8 @@ def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
     model = model_or_path if isinstance(model_or_path, Model) else load_model(str(model_or_path))
     x0 = np.array([model.x0]) if x0 is None else x0
     study = plan(model, grid, x0, seed=seed, mode=mode, noise=noise, plant=plant,
-                 limits=limits, chunk=chunk)
+                 limits=limits, chunk=chunk,
+                 robot={"rate_limits": rate_limits, "hold": hold, "smooth": smooth})
     package_path = str(generate_model(model, build or cached_outdir(model)).path)
     runner = engine(scheduler)  # an unreachable scheduler fails before anything is written
     try:

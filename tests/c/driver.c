@@ -35,7 +35,7 @@ int main(void) {
     status = unicycle_stabilize_simulate(x0, t0, intervals, substeps, eps, gamma, p,
                                          NULL, UNICYCLE_STABILIZE_MODE_PI,
                                          UNICYCLE_STABILIZE_KEEP_SAMPLES, t, x, u, NULL, NULL,
-                                         NULL, fault);
+                                         NULL, NULL, fault);
     if (status != UNICYCLE_STABILIZE_OK) return 5;
     for (k = 0; k < rows; ++k) printf("x %.17g %.17g %.17g %.17g\n", t[k], x[3 * k], x[3 * k + 1], x[3 * k + 2]);
     if (unicycle_stabilize_controller_init(&controller, p, gamma, eps, t0, NULL)) return 6;
