@@ -10,6 +10,7 @@ blue, obstacles as grey disks. Prints one line per figure with what was measured
 from __future__ import annotations
 
 import importlib.util
+import shutil
 import sys
 import warnings
 from pathlib import Path
@@ -168,6 +169,20 @@ def clutter_figure(outdir: Path, seed: int = 0, starts: int = 20) -> None:
           target.relative_to(ROOT))
 
 
+def mujoco_figures(folder: Path) -> None:
+    """The two MuJoCo robots of examples/ (the car parking, the differential drive), each
+    drawn by its own driver."""
+    for name in ("car", "diffdrive"):
+        spec = importlib.util.spec_from_file_location(f"{name}_example",
+                                                      ROOT / "examples" / name / "drive.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module  # its dataclass looks itself up there
+        spec.loader.exec_module(module)
+        scratch = ROOT / "build" / f"{name}_example"
+        module.main(["-o", str(scratch)])
+        shutil.copy(scratch / f"{name}_mujoco.png", folder / f"{name}_mujoco.png")
+
+
 def main(outdir: str, only: list[str] | None = None) -> None:
     folder = Path(outdir).resolve()
     folder.mkdir(parents=True, exist_ok=True)
@@ -177,6 +192,8 @@ def main(outdir: str, only: list[str] | None = None) -> None:
             figure(folder, *example)
     if not only or "clutter50" in only:
         clutter_figure(folder)
+    if not only or "mujoco" in only:
+        mujoco_figures(folder)
     if only:
         return
     obstacles = next(example for example in EXAMPLES if example[0] == "unicycle_obstacles")

@@ -22,9 +22,9 @@ PATH_TOLERANCE = 0.2
 T_FINAL = 50.0
 
 
-def example():
+def example(name: str = "diffdrive"):
     spec = importlib.util.spec_from_file_location(
-        "diffdrive_example", ROOT / "examples" / "diffdrive" / "drive.py")
+        f"{name}_example", ROOT / "examples" / name / "drive.py")
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # its dataclass looks itself up there
     spec.loader.exec_module(module)
@@ -63,3 +63,24 @@ def test_with_noise_the_hold_keeps_the_wheels_still_after_arrival(generated):
         still = np.all(run.commands[arrived:] == 0, axis=1)
         assert still.mean() >= 0.9, (seed, still.mean())
         assert distance[-1] < 0.05 and drive.heading_error(run, target[2]) < 0.05
+
+
+CAR = ROOT / "models" / "car_mujoco.yaml"
+
+
+@pytest.mark.slow
+def test_the_car_parks_at_the_models_own_settings(generated):
+    """The rear-wheel-drive Ackermann car, 0.2 m sideways from its parking spot, at the
+    model's own eps and gamma (no slow-down): rate limits and the warp keep every command
+    within its limit and every tick-to-tick change within rate_limit * dt (sampling instants
+    included), so the tyres do not spin and the car ends within 5 cm and 0.05 rad."""
+    drive, package = example("car"), generated(CAR)
+    run = drive.drive(package, t_final=50.0)
+    position, heading = drive.errors(run, package.TARGET)
+    assert position < 0.05 and heading < 0.05, (position, heading)
+    report = run.report(package)
+    assert np.all(report["peak / limit"] <= 1 + 1e-9), report
+    assert np.all(report["change / (rate limit dt)"] <= 1 + 1e-6), report
+    # the plant's side of it: no wheel spins, no servo sits at its torque limit
+    assert report["spinning share"] < 0.01 and report["saturated share"] < 0.01, report
+    assert run.controls[0].tolist() == [0.0, 0.0]  # no step from rest
