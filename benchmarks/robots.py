@@ -67,6 +67,52 @@ def classical_accuracy(package, path: Path) -> float:
     return float(np.max(np.abs(trajectory.x[::model.substeps] - exact)))
 
 
+def reach_table(robots: dict) -> list[str]:
+    """Reach times (0.05 of the target) under speed limits, speed and rate limits (jumps
+    left), and both with the warp, against one global slow-down C meeting the same limits
+    (C = max(max|u| / U, sqrt(max|du/dt| / A)) over the unlimited run, rates inside the
+    intervals: the jumps at sampling instants cannot be met by any slow-down)."""
+    from gradflow_codegen.analysis.feasibility import reach_time
+
+    lines = ["| robot | speed limits | + rate limits (jumps left) | + rate limits, smooth | "
+             "one global slow-down (C) | smooth / rates only |", "|---|---|---|---|---|---|"]
+    for name, (package, limits, rates) in robots.items():
+        horizon = 400.0
+        runs = {"speed": dict(limits=limits, rate_limits={}, smooth=False),
+                "rates": dict(limits=limits, rate_limits=rates, smooth=False),
+                "smooth": dict(limits=limits, rate_limits=rates, smooth=True)}
+        done = {key: package.simulate(t_final=horizon, hold=0, **kw) for key, kw in runs.items()}
+        reached = {key: reach_time(package, run) for key, run in done.items()}
+        free = package.simulate(t_final=horizon / 10, limits={}, rate_limits={}, smooth=False,
+                                hold=0)
+        substeps = package.SIMULATION["substeps"]
+        inside = (np.arange(1, len(free.t)) % substeps) != 0
+        slopes = np.abs(np.diff(free.u, axis=0))[inside] / np.diff(free.t)[inside, None]
+        U = np.array([limits[c] for c in package.CONTROLS])
+        A = np.array([rates[c] for c in package.CONTROLS])
+        slow = float(max(1.0, np.max(np.max(np.abs(free.u), axis=0) / U),
+                         np.sqrt(np.max(np.max(slopes, axis=0) / A))))
+        slowed = package.simulate(slow_down=slow, hold=0, limits={}, rate_limits={},
+                                  smooth=False, t_final=horizon * slow / 10)
+        done["global"] = slowed
+
+        def jump(key):  # the largest jump at a sampling instant, as a share of the limit
+            return float(np.max(np.abs(done[key].jumps()) / U))
+
+        lines.append(f"| {name} | {reached['speed']:.1f} s (jumps {jump('speed'):.2f} U) | "
+                     f"{reached['rates']:.1f} s (jumps {jump('rates'):.2f} U) | "
+                     f"{reached['smooth']:.1f} s (no jump) | "
+                     f"{reach_time(package, slowed):.1f} s (C = {slow:.0f}; jumps "
+                     f"{jump('global'):.2f} U) | {reached['smooth'] / reached['rates']:.2f} |")
+    lines += ["", "A jump at a sampling instant is an unbounded rate: only the smooth column meets "
+              "the rate limits everywhere. "
+              "The prototype before it (unicycle): 14.7, 28.2 and 63.5 s, smooth / rates only "
+              "2.25 with the sine warp; the car's estimate 17, 18.5 and 39 s. Here each interval "
+              "takes the ramp of its warp that needs the least stretch (docs/method.md), and "
+              "degree-2 dithers are bounded by the root of the sum of squares.", ""]
+    return lines
+
+
 def main() -> None:
     out = Path(tempfile.mkdtemp(prefix="gradflow-robots-"))
     lines = ["## 8. Real robots: limits, classical accuracy, stacks, degree 3, the MuJoCo loop", ""]
@@ -93,20 +139,13 @@ def main() -> None:
               f"call (CasADi map) {medians['stack'] * 1e3:.2f} ms: "
               f"{medians['rows'] / medians['stack']:.0f} x faster.", ""]
 
-    limits = {"f1": 1.0, "f2": 3.0}
-    local = unicycle.simulate(t_final=60, limits=limits)
-    slow = float(local.stretch.max())
-    globally = unicycle.simulate(t_final=60 * slow, gamma=unicycle.GAMMA / slow,
-                                 epsilon=unicycle.EPSILON * slow, limits={})
-
-    def reach(trajectory) -> float:  # the unicycle model declares no target: x* by hand
-        close = np.linalg.norm(trajectory.x - [1.0, -1.0, np.pi], axis=1) <= 0.05
-        return float(trajectory.t[np.argmax(close)])
-
-    lines += [f"Limits (1, 3) on the unicycle: 0.05 of x* reached at t = {reach(local):.1f} "
-              f"with the local stretch (largest factor {slow:.1f}), {reach(globally):.1f} with "
-              f"one global slow-down by that factor (ratio {reach(local) / reach(globally):.2f};"
-              " the prototype before it: 14.7 and 35.7).", ""]
+    car_mujoco = import_package(generate(str(ROOT / "models" / "car_mujoco.yaml"),
+                                         out / "m")[1].path)
+    lines += reach_table({
+        "unicycle (eps 0.1, U = (1, 3), A = (2, 10))":
+            (unicycle, {"f1": 1.0, "f2": 3.0}, {"f1": 2.0, "f2": 10.0}),
+        "car, L = 0.4, 0.2 m sideways (eps 0.1, U = (0.9, 3), A = (4, 30))":
+            (car_mujoco, car_mujoco.LIMITS, car_mujoco.RATE_LIMITS)})
 
     car = import_package(generate(str(ROOT / "models" / "car_stabilize.yaml"), out / "c")[1].path)
     settings = dict(t_final=10.0, substeps=100, epsilon=0.1, keep="final")
@@ -146,13 +185,14 @@ def main() -> None:
         model = mujoco.MjModel.from_xml_path(str(drive.MJCF))
         data = mujoco.MjData(model)
         controller = diffdrive.SampledController()
+        wheels = diffdrive.actuator_matrix()
         ticks = 2_000
         state = {"k": 0}
 
         def with_controller():
             for _ in range(ticks):
                 u = controller(drive.measure(data), state["k"] / drive.RATE)
-                data.ctrl[:] = drive.wheel_rates(*u)
+                data.ctrl[:] = wheels @ u
                 mujoco.mj_step(model, data, nstep=2)
                 state["k"] += 1
 

@@ -212,3 +212,40 @@ def test_sweeps_take_rate_limits_and_holds(tmp_path):
                   rate_limits=RATES, hold=0.05)
     free = sweep(UNICYCLE, {"gamma": [1.0]}, x0, build=tmp_path / "build", limits=LIMITS)
     assert table["max_abs_u_f1"].iloc[0] < free["max_abs_u_f1"].iloc[0]
+
+
+def test_every_rk4_stage_keeps_the_limits(generated):
+    """The loop's controls at every RK4 stage (the step's start, middle and end on each
+    interval's own time law), from the controller that shares the loop's law: within U, and
+    their difference quotients within A, across the sampling instants too."""
+    package = generated(UNICYCLE)
+    substeps = 40
+    run = package.simulate(t_final=30, substeps=substeps, limits=LIMITS, rate_limits=RATES)
+    controller = package.SampledController(limits=LIMITS, rate_limits=RATES)
+    times, controls = [], []
+    for j, (t_j, c) in enumerate(zip(run.t_samples[:-1], run.stretch)):
+        h = c * package.EPSILON / substeps
+        state = run.x[j * substeps]  # a is frozen: the state only matters at t_j
+        for i in range(2 * substeps):
+            times.append(t_j + 0.5 * h * i)
+            controls.append(controller(state, times[-1]))
+    times, controls = np.array(times), np.array(controls)
+    assert np.all(np.abs(controls) <= np.array(list(LIMITS.values())) * (1 + SLACK))
+    slopes = np.abs(np.diff(controls, axis=0)) / np.diff(times)[:, None]
+    assert np.all(slopes <= np.array(list(RATES.values())) * (1 + 1e-3))
+
+
+@pytest.mark.parametrize("option", [["--gamma", "0.25"], ["--slow-down", "30"]])
+def test_the_command_line_reports_the_runs_own_jumps(generated, tmp_path, capsys, option):
+    """simulate's "largest jump" is the run's, with --gamma and --slow-down (it was
+    recomputed with the model's gamma: 9.394 reported where the run's jump is 1.593)."""
+    from gradflow_codegen.cli import main
+
+    package = generated(UNICYCLE)
+    assert main(["simulate", str(UNICYCLE), "-o", str(tmp_path / "out"), *option]) == 0
+    out = capsys.readouterr().out
+    settings = {"gamma": 0.25} if option[0] == "--gamma" else {"slow_down": 30.0}
+    run = package.simulate(**settings)
+    largest = np.abs(run.jumps()).max(axis=0)
+    for name, value in zip(package.CONTROLS, largest):
+        assert f"{name}: max |u| " in out and f"sampling instant {value:.4g}" in out, out

@@ -103,7 +103,9 @@ def _write_simulate_outputs(args, model, trajectories: dict, potentials: dict) -
         try:
             plot(Curves(title=f"{model.name}", states=model.states, trajectories=trajectories,
                         potentials=potentials, obstacles=model.obstacles,
-                        plane=position[:2] if position else (0, 1)), figure)
+                        plane=position[:2] if position else (0, 1),
+                        units=dict(model.robot.units[0]),
+                        time_unit="s" if any(model.robot.units) else ""), figure)
         except BaseException:
             Path(figure).unlink(missing_ok=True)
             raise

@@ -28,6 +28,14 @@ class Curves:
     obstacles: object = None                      # .sugar.Obstacles
     plane: tuple[int, int] = (0, 1)
     heading: int | None = None                    # draw the robot along the pi_eps path
+    units: Mapping[str, str] = field(default_factory=dict)  # state -> unit, for the axes
+    time_unit: str = ""                           # the time's unit (s when states have units)
+
+    def label(self, index: int) -> str:
+        """The axis label of state ``index``: its name and, when declared, its unit."""
+        name = self.states[index]
+        unit = self.units.get(name)
+        return f"${_tex(name)}$" + (f" ({unit})" if unit else "")
 
 
 def plot(curves: Curves, path: str) -> None:
@@ -61,10 +69,10 @@ def _state_panel(axes, curves: Curves, index: int) -> None:
     if curves.reference is not None:
         axes.plot(curves.reference[0], curves.reference[1][:, index], "--",
                   color=REFERENCE_COLOUR, label=r"reference $x^*(t)$", linewidth=1.2)
-    axes.set_ylabel(f"${_tex(curves.states[index])}$")
+    axes.set_ylabel(curves.label(index))
     axes.grid(alpha=0.3)
     if index == len(curves.states) - 1:
-        axes.set_xlabel("$t$")
+        axes.set_xlabel("$t$" + (f" ({curves.time_unit})" if curves.time_unit else ""))
     if index == 0:
         axes.legend(fontsize=8, loc="best")
 
@@ -83,8 +91,8 @@ def _plane_panel(plane, curves: Curves) -> None:
                    color=REFERENCE_COLOUR, label=r"reference $x^*(t)$", linewidth=1.2)
     if curves.heading is not None and "pi" in curves.trajectories:
         _draw_robots(plane, curves.trajectories["pi"], i, j, curves.heading)
-    plane.set_xlabel(f"${_tex(curves.states[i])}$")
-    plane.set_ylabel(f"${_tex(curves.states[j])}$")
+    plane.set_xlabel(curves.label(i))
+    plane.set_ylabel(curves.label(j))
     plane.set_aspect("equal", adjustable="datalim")
     plane.grid(alpha=0.3)
     plane.legend(fontsize=8, loc="best")
@@ -109,7 +117,7 @@ def _progress_panel(lower, curves: Curves) -> None:
         if any(np.all(v > 0) for v in curves.potentials.values()):
             lower.set_yscale("log")
         lower.set_ylabel(r"$P(x(t), t)$")
-    lower.set_xlabel("$t$")
+    lower.set_xlabel("$t$" + (f" ({curves.time_unit})" if curves.time_unit else ""))
     lower.grid(alpha=0.3)
     lower.legend(fontsize=8, loc="best")
 
