@@ -50,11 +50,10 @@ class Reference:
     def coefficients(self, x, t, gamma, p=None):
         return np.linalg.solve(self.F(x, t, p), -gamma * self.gradient(x, t, p))
 
-    def law(self, a, t, epsilon, p=None, t_sample=None):
-        """u^eps(a, t): the dithers' phase runs from t_sample (pi_eps), or from 0 (classical)."""
+    def law(self, a, t, epsilon, p=None):
+        """u^eps(a, t) of the paper: the dithers in absolute time (cos(2 pi kappa t / eps))."""
         p = self.params if p is None else p
-        tau = t if t_sample is None else t - t_sample
-        return np.asarray(self._law(a, t, tau, p, epsilon), dtype=float).reshape(self.m)
+        return np.asarray(self._law(a, t, t, p, epsilon), dtype=float).reshape(self.m)
 
     def pi_samples(self, x0, t0, intervals, epsilon, gamma, rtol=1e-10, atol=1e-12):
         """x(t_j) of the pi_eps-solution, integrated by DOP853 interval by interval."""
@@ -63,8 +62,7 @@ class Reference:
         for j in range(intervals):
             tj = t0 + j * epsilon
             a = self.coefficients(x, tj, gamma)
-            solution = solve_ivp(lambda t, y: self.fields(y, t) @ self.law(a, t, epsilon,
-                                                                           t_sample=tj),
+            solution = solve_ivp(lambda t, y: self.fields(y, t) @ self.law(a, t, epsilon),
                                  (tj, tj + epsilon), x, method="DOP853", rtol=rtol, atol=atol)
             x = solution.y[:, -1]
             samples.append(x)

@@ -169,13 +169,15 @@ def test_a_controller_ticking_at_k_dt_samples_on_time(generated):
         "the test must include ticks that fall an ulp short"
 
 
-def test_control_law_is_the_frozen_law_with_its_phase_from_t_sample(generated, derived, rng):
+def test_control_law_is_the_papers_law_in_absolute_time(generated, derived, rng):
     package, reference = generated(FEASIBLE), Reference(derived(FEASIBLE))
     for _ in range(10):
         a, t_sample = rng.standard_normal(3), float(rng.uniform(0, 5))
         t = t_sample + float(rng.uniform(0, 0.1))
         assert_close(package.control_law(a, t, t_sample), reference.law(
-            a, t, package.EPSILON, t_sample=t_sample), 1e-12, "law")
+            a, t, package.EPSILON), 1e-12, "law")
+    with pytest.raises(package.ArgumentError, match="t_sample must not be after t"):
+        package.control_law(a, 1.0, 1.5)
 
 
 def test_batches_keep_one_clock_per_member(generated):

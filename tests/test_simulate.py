@@ -47,14 +47,20 @@ def test_generated_functions_match_sympy(path, generated, derived, rng):
                      reference.law(a, t, epsilon), 1e-9, "u")
 
 
-@pytest.mark.parametrize("path", [UNICYCLE, VARYING], ids=["unicycle", "time-varying"])
-def test_pi_eps_matches_dop853_at_the_sampling_instants(path, generated, derived):
+@pytest.mark.parametrize("path, t0, epsilon", [(UNICYCLE, 0.0, None), (VARYING, 0.0, None),
+                                               (VARYING, 0.5, 0.08)],
+                         ids=["unicycle", "time-varying", "t0-off-the-grid"])
+def test_pi_eps_matches_dop853_at_the_sampling_instants(path, t0, epsilon, generated, derived):
+    """Against DOP853 of the paper's sampled loop, dithers in absolute time: also when t0 is
+    not a multiple of eps (the phase ran from t_j for a while: 3.1e-2 off there)."""
     package, d = generated(path), derived(path)
-    x0, epsilon, gamma = np.asarray(d.model.x0), d.model.epsilon, d.model.gamma
-    trajectory = package.simulate(x0, 0.0, 3.0, keep="samples")
-    expected = Reference(d).pi_samples(x0, 0.0, 30, epsilon, gamma)
-    assert_close(trajectory.t, np.arange(31) * epsilon, 1e-12, "sampling instants")
-    assert np.max(np.abs(trajectory.x - expected)) <= 1e-6
+    x0, gamma = np.asarray(d.model.x0), d.model.gamma
+    epsilon = epsilon or d.model.epsilon
+    trajectory = package.simulate(x0, t0, t0 + 30 * epsilon, epsilon=epsilon, keep="samples",
+                                  substeps=100)
+    expected = Reference(d).pi_samples(x0, t0, 30, epsilon, gamma)
+    assert_close(trajectory.t, t0 + np.arange(31) * epsilon, 1e-12, "sampling instants")
+    assert_close(trajectory.x, expected, 1e-6, "states")
 
 
 def observed_order(errors):

@@ -296,10 +296,12 @@ class Runtime:
 
     def control_law(self, a, t: float, t_sample: float, epsilon: float | None = None,
                     params: dict | None = None) -> np.ndarray:
-        """u^eps(a, t) with a frozen at the sampling instant ``t_sample`` (the dithers' phase
-        runs from it), an array (m,): the law a user integrating pi_eps in their own solver
-        needs. ``a`` has one entry per column of F, as :func:`coefficients` returns it; a
-        stack (N, n) with times (N,) gives (N, m)."""
+        """u^eps(a, t) with a frozen at the sampling instant ``t_sample``, an array (m,): the
+        law a user integrating pi_eps in their own solver needs. The dithers run in absolute
+        time, as in the paper (``cos(2 pi kappa t / eps)``; under limits t is the nominal
+        clock theta), so the value depends on t alone; ``t_sample`` (at most t) says where a
+        was frozen. ``a`` has one entry per column of F, as :func:`coefficients` returns it;
+        a stack (N, n) with times (N,) gives (N, m)."""
         a, t, stacked = self.points(a, t, "a")
         epsilon = self.epsilon(epsilon)
         if stacked:
@@ -308,7 +310,10 @@ class Runtime:
                 raise ArgumentError("t_sample must hold finite numbers")
         else:
             t_sample = finite(t_sample, "t_sample")
-        return self._law(a, t, t - t_sample, self.params(params), epsilon)
+        if np.any(t_sample > t):
+            raise ArgumentError("t_sample must not be after t: a is frozen at t_sample and "
+                                "used after it")
+        return self._law(a, t, t, self.params(params), epsilon)
 
     def _law(self, a, t, tau, p: np.ndarray, epsilon: float) -> np.ndarray:
         """control_law at checked arguments (one point, or a stack with times (N,))."""
