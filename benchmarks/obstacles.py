@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT))
 from sections import replace_section  # noqa: E402
 
 from gradflow_codegen.codegen.pipeline import import_package  # noqa: E402
-from gradflow_codegen.studies.maps import (free_starts, random_disks,  # noqa: E402
+from gradflow_codegen.maps import (free_starts, random_disks,  # noqa: E402
                                            unicycle_map_model)
 
 SIZES = (10, 50, 200, 1000)

@@ -136,7 +136,7 @@ def clutter_figure(outdir: Path, seed: int = 0, starts: int = 20) -> None:
     import matplotlib.patches as patches
     import matplotlib.pyplot as plt
 
-    from gradflow_codegen.studies.maps import free_starts, random_disks, unicycle_map_model
+    from gradflow_codegen.maps import free_starts, random_disks, unicycle_map_model
 
     disks = random_disks(seed, 50, 10.0)
     path = ROOT / "build" / "figures" / "clutter50.yaml"

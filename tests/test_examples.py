@@ -106,15 +106,16 @@ def test_kitty_tracking_feasible_beats_infeasible(generated):
 
 
 @pytest.mark.parametrize("epsilon", [0.25, 0.1])
-def test_artificial_potential_reaches_the_target_through_obstacles(generated, epsilon):
-    """docs/method.md, obstacles: with K = 0.1 the target is reached, but the path crosses obstacles (a
-    sampling step jumps over the 1/phi barrier), which only a dense collision check sees."""
+def test_safe_sampling_keeps_the_artificial_potential_out_of_the_obstacles(generated, epsilon):
+    """docs/method.md, obstacles: with K = 0.1 the artificial potential's pi_eps run used to
+    reach the target only by crossing obstacles (a sampled step jumped over the 1/phi
+    barrier). Safe sampling keeps every interval's reach within half the clearance: no RK4
+    step enters an obstacle, and the run stays where the potential's barrier holds it."""
     path = ROOT / "tests" / "models" / "unicycle_obstacles_artificial.yaml"
     package, obstacles = generated(path), load_model(str(path)).obstacles
     trajectory = package.simulate(mode="pi", epsilon=epsilon)
     clearance = obstacles.clearances(trajectory.x[:, list(obstacles.coordinates)])
-    assert np.linalg.norm(trajectory.x[-1] - [-2, 1, 0]) < 1e-2
-    assert clearance.min() < 0  # a collision, found along the dense trajectory
+    assert clearance.min() > 0
 
 
 @pytest.mark.parametrize("K", [2, 3])

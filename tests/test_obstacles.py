@@ -16,7 +16,7 @@ import pytest
 from gradflow_codegen.errors import ModelError
 from gradflow_codegen.frontend.model import load_model
 from gradflow_codegen.frontend.schema import MAX_DISKS
-from gradflow_codegen.studies.maps import (free_starts, map_parameters, random_disks,
+from gradflow_codegen.maps import (free_starts, map_parameters, random_disks,
                                            unicycle_map_model)
 
 from .conftest import ROOT

@@ -106,9 +106,10 @@ def test_obstacle_models_report_clearance_and_collisions(build):
     table = sweep(MODELS / "unicycle_obstacles.yaml", {"epsilon": [0.1, 0.25]},
                   build=build(MODELS / "unicycle_obstacles.yaml"))
     assert (table["status"] == "ok").all() and (table["min_clearance"] > 0).all()
-    artificial = ROOT / "tests" / "models" / "unicycle_obstacles_artificial.yaml"
-    crossing = sweep(artificial, {"epsilon": [0.25]}, build=build(artificial))
-    assert crossing["status"][0] == "collision" and crossing["min_clearance"][0] < 0
+    through = ROOT / "tests" / "models" / "unicycle_through_disk.yaml"
+    crossing = sweep(through, {"epsilon": [0.1]}, mode="gradient", build=build(through))
+    assert crossing["status"][0] == "collision"
+    assert math.isfinite(crossing["failure_time"][0])
 
 
 def test_an_interrupted_study_resumes_without_recomputing(build, tmp_path, monkeypatch):

@@ -12,17 +12,19 @@ import casadi as ca
 import sympy
 
 from ..derivation.derive import EPSILON, GAMMA, PHASE, Derivation
+from ..frontend.obstacles import signed_distances
 from ..translate import TranslationError, matrix_to_casadi
 
 #: The functions every generated package has, in the order they are emitted.
 FUNCTION_NAMES = (
     "vector_fields", "brackets", "F", "potential", "gradient", "sampling", "control_law",
-    "feedforward", "target", "actuator_map", "field_action", "step_pi", "step_gradient",
+    "feedforward", "target", "actuator_map", "safety", "field_action", "step_pi",
+    "step_gradient",
 )
 
 #: The functions the sampled controller calls: they go into its own C file, the others into
 #: the simulation library's.
-CONTROLLER_FUNCTIONS = ("sampling", "feedforward", "target", "actuator_map")
+CONTROLLER_FUNCTIONS = ("sampling", "feedforward", "target", "actuator_map", "safety")
 #: The functions the package's Python side calls (from the library, or serialized where
 #: there is no compiler): the model's own functions and the control law.
 PYTHON_FUNCTIONS = ("vector_fields", "brackets", "F", "potential", "gradient",
@@ -110,7 +112,46 @@ def _expressions(derivation: Derivation, inputs: _Inputs) -> dict[str, ca.SX]:
     # products of N - 1 factors. Exact either way (no finite differences).
     e["gradient"] = ca.densify(ca.gradient(e["potential"], inputs.x))
     e["action"] = ca.mtimes(e["fields"], inputs.u)
+    if model.flow == "normalized":
+        e["descent"] = _normalized_descent(model, inputs, e, translate)
+    e["x"] = inputs.x
+    e["safety"] = _safety(model, derivation, e, translate)
     return e
+
+
+def _safety(model, derivation: Derivation, e: dict, translate) -> list[ca.SX]:
+    """What safe sampling needs at (x, t): the signed distances to the obstacles (the
+    workspace first, when there is one), their gradients in the position coordinates (the
+    directions in which each distance grows), and the position rows of F and of the fields.
+    Empty for a model without obstacles."""
+    obstacles = model.obstacles
+    if obstacles is None:
+        return [ca.SX(0, 1), ca.SX(0, 0), ca.SX(0, model.n), ca.SX(0, model.m)]
+    x = e["x"]
+    distances = translate(sympy.Matrix(signed_distances(obstacles, list(derivation.x))),
+                          "obstacles")
+    rows = list(obstacles.coordinates)
+    normals = ca.densify(ca.jacobian(distances, x)[:, rows])
+    return [distances, normals, e["F"][rows, :], e["fields"][rows, :]]
+
+
+#: Added to |g| when normalizing: g / |g| stays finite (0) where the gradient vanishes.
+_NORM_FLOOR = 1e-300
+
+
+def _normalized_descent(model, inputs: _Inputs, e: dict, translate) -> ca.SX:
+    """g of the normalized flow xdot = -gamma g: min(1, d / rho) grad log P / |grad log P|,
+    d = |x - x*| (docs/method.md, obstacles). A navigation function evaluated in log space
+    (P = exp(log P)) gives grad log P directly; any other P gives grad P, whose direction is
+    the same wherever P > 0."""
+    potential = model.potential
+    if potential.func is sympy.exp:
+        log_potential = translate(sympy.Matrix([[potential.args[0]]]), "potential")
+        g = ca.densify(ca.gradient(log_potential, inputs.x))
+    else:
+        g = e["gradient"]
+    distance = ca.norm_2(inputs.x - e["target"])
+    return ca.fmin(1, distance / model.rho) * g / (ca.norm_2(g) + _NORM_FLOOR)
 
 
 def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
@@ -149,6 +190,7 @@ def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
         "feedforward": function("feedforward", "t p", [expressions["feedforward"]]),
         "target": function("target", "t p", [expressions["target"]]),
         "actuator_map": function("actuator_map", "p", [expressions["actuators"]]),
+        "safety": function("safety", "x t p", expressions["safety"]),
         "field_action": function("field_action", "x t p u", [expressions["action"]]),
     }
 
@@ -161,11 +203,13 @@ def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
         x, t, h, lambda state, time, stage: action(state, time, p, controls[stage]))])
 
     mx = {name: ca.MX.sym(name, *symbol.shape) for name, symbol in names.items()}
-    gradient = by_name["gradient"]
+    # the reference flow xdot = -gamma g: g = grad P, or the normalized flow's direction
+    descent = by_name["gradient"] if "descent" not in expressions else \
+        function("descent", "x t p", [expressions["descent"]])
     by_name["sampling"] = function("sampling", "x t p", [
-        by_name["F"](mx["x"], mx["t"], mx["p"]), gradient(mx["x"], mx["t"], mx["p"])], ca.MX)
+        by_name["F"](mx["x"], mx["t"], mx["p"]), descent(mx["x"], mx["t"], mx["p"])], ca.MX)
     by_name["step_gradient"] = function("step_gradient", "x t h p gamma", [_rk4(
         mx["x"], mx["t"], mx["h"],
-        lambda state, time, _: -mx["gamma"] * gradient(state, time, mx["p"]))], ca.MX)
+        lambda state, time, _: -mx["gamma"] * descent(state, time, mx["p"]))], ca.MX)
     return Functions(prefix=model.name, by_name={name: by_name[name]
                                                  for name in FUNCTION_NAMES})

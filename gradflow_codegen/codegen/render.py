@@ -83,6 +83,7 @@ def render_sources(derivation: Derivation, functions: Functions, key: str) -> di
         smooth=model.robot.smooth, actuators=values["actuator_names"],
         units={"states": dict(model.robot.units[0]), "controls": dict(model.robot.units[1])},
         angles=list(model.angles),
+        workspace=model.obstacles is not None and model.obstacles.workspace is not None,
         target=None if model.target is None else list(model.target_values),
         has_feedforward=values["has_feedforward"], angle_indices=tuple(values["angles"]))
     normalized = {"tool": f"gradflow-codegen {__version__}", "hash": model.hash,
@@ -150,6 +151,11 @@ def _loop_values(derivation: Derivation, functions: Functions) -> dict:
     return {
         "controls": list(model.controls), "actuator_names": [a.name for a in robot.actuators],
         "n_actuators": len(robot.actuators), "nr": len(rows),
+        "n_obstacles": 0 if model.obstacles is None else
+        len(model.obstacles.disks) + (model.obstacles.workspace is not None),
+        "n_positions": 0 if model.obstacles is None else len(model.obstacles.coordinates),
+        "positions": [] if model.obstacles is None else list(model.obstacles.coordinates),
+        "moving_obstacles": model.obstacles is not None and model.obstacles.moving,
         "limits": limits, "rate_limits": rate_limits,
         "default_limits": [_c_bound(limits.get(row)) for row in rows],
         "default_rate_limits": [_c_bound(rate_limits.get(row)) for row in rows],

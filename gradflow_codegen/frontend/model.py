@@ -72,6 +72,8 @@ class Model:
     normalized: str                                     # canonical JSON of the model
     obstacles: Obstacles | None = None                  # from the obstacles block
     robot: RobotSettings = RobotSettings()              # limits, rates, actuators, hold
+    flow: str = "gradient"                              # the reference flow: gradient|normalized
+    rho: float = 0.5                                    # the normalized flow slows within rho
     angles: tuple[str, ...] = ()                        # 2 pi-periodic states
     target: tuple[sympy.Expr, ...] | None = None        # x* (in t and parameters), if declared
     plot: tuple[tuple[int, ...], int | None] | None = None  # (position indices, heading)
@@ -214,6 +216,7 @@ class _Builder(BasisReader):
         gamma, epsilon, feedforward, robot = self.controller(
             data.get("controller", {}), controls, has_target=target is not None)
         robot = self.robot(data, robot, controls, states, time)
+        flow, rho = self.flow(data.get("controller", {}), target is not None)
         x0, t0, t_final, substeps = self.simulation(data.get("simulation", {}), len(states))
         self.check_clock(epsilon, t0, t_final, substeps)
         angles = self.angles(data.get("angles", []), states)
@@ -232,8 +235,23 @@ class _Builder(BasisReader):
             potential=potential, basis=basis, gamma=gamma, epsilon=epsilon,
             feedforward=feedforward, x0=x0, t0=t0, t_final=t_final, substeps=substeps,
             normalized=normalize_document(self.doc), obstacles=obstacles, robot=robot,
+            flow=flow, rho=rho,
             angles=angles, target=target, target_values=target_values, plot=plot,
             warnings=warnings)
+
+    def flow(self, data: dict, has_target: bool) -> tuple[str, float]:
+        """controller.flow (gradient or normalized) and controller.rho."""
+        flow = data.get("flow", "gradient")
+        if flow not in ("gradient", "normalized"):
+            raise self.fail(("controller", "flow"), f"expected gradient or normalized, got "
+                                                    f"{describe(flow)}")
+        if flow == "normalized" and not has_target:
+            raise self.fail(("controller", "flow"), "the normalized flow slows down near the "
+                                                    "target: declare target")
+        if "rho" in data and flow != "normalized":
+            raise self.fail(("controller", "rho"), "rho is the normalized flow's: give "
+                                                   "flow: normalized")
+        return flow, self.positive(data.get("rho", 0.5), ("controller", "rho"))
 
     def robot(self, data: dict, declared: RobotSettings, controls, states, time: str):
         """The controller's bounds with the actuators and the units."""

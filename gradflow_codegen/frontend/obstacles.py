@@ -172,10 +172,51 @@ def squared_distance(x, target) -> sympy.Expr:
     return sympy.Add(*[(xi - ti) ** 2 for xi, ti in zip(x, target)])
 
 
+#: Added to |x - x*|^2 under its logarithm: the value is unchanged wherever d2 > 1e-280,
+#: and the derivative at the target itself is 0 * 1e300 = 0, not 0 * inf = NaN.
+LOG_FLOOR = sympy.Float(1e-300)
+
+
 def navigation_function(obstacles: Obstacles, x, target, K: int) -> sympy.Expr:
-    """P = |x - x*|^2 / (|x - x*|^(2K) + phi)^(1/K), K a whole number."""
+    """P = |x - x*|^2 / (|x - x*|^(2K) + phi)^(1/K) (paper 3.5), K a whole number, evaluated
+    in log space: ``log P = log d2 - (1/K) logaddexp(K log d2, sum_i log beta_i)``, so that
+    no product of obstacle functions is formed (it overflows beyond about 150 disks)."""
+    return sympy.exp(log_navigation_function(obstacles, x, target, K), evaluate=False)
+
+
+def auto_k(obstacles: Obstacles) -> int:
+    """K for ``K: auto``: large enough that the navigation function has no local minima on
+    the map (Rimon and Koditschek: K grows with the number and crowding of the obstacles).
+    Measured on seeded narrow-gap maps (docs/method.md, obstacles): AUTO_K_PER_DISK per
+    disk, between AUTO_K_MIN and 100."""
+    return int(min(100, max(AUTO_K_MIN, round(AUTO_K_PER_DISK * len(obstacles.disks)))))
+
+
+#: ``K: auto``'s rule (see :func:`auto_k`).
+AUTO_K_MIN = 5
+AUTO_K_PER_DISK = 1.2
+
+
+def log_navigation_function(obstacles: Obstacles, x, target, K: int) -> sympy.Expr:
+    """log P of :func:`navigation_function`, finite for any number of disks (outside them).
+
+    ``log P = log d2 - (1/K) logaddexp(K log d2, log phi)`` is ``-(1/K) softplus(z)`` with
+    ``z = log phi - K log d2``: the same function without the difference of two nearly equal
+    terms, so that grad log P = -(1/K) sigmoid(z) grad z keeps its direction far from the
+    target, where sigmoid(z) is tiny (the normalized flow needs only that direction)."""
     distance2 = squared_distance(x, target)
-    return distance2 / (distance2 ** K + phi(obstacles, x)) ** sympy.Rational(1, K)
+    log_d2 = sympy.log(sympy.Add(distance2, LOG_FLOOR, evaluate=False), evaluate=False)
+    log_phi = sympy.Add(*[sympy.log(beta, evaluate=False)
+                          for beta in obstacle_functions(obstacles, x)], evaluate=False)
+    z = sympy.Add(log_phi, -K * log_d2, evaluate=False)
+    return -softplus(z) / K
+
+
+def softplus(z: sympy.Expr) -> sympy.Expr:
+    """log(1 + exp(z)) without overflow: max(z, 0) + log(1 + exp(-|z|))."""
+    return sympy.Add(sympy.Max(z, 0, evaluate=False),
+                     sympy.log(1 + sympy.exp(-sympy.Abs(z, evaluate=False), evaluate=False),
+                               evaluate=False), evaluate=False)
 
 
 def artificial_potential(obstacles: Obstacles, x, target, K) -> sympy.Expr:

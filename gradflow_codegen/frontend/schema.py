@@ -97,6 +97,11 @@ SECTIONS: dict[str, dict] = {
                                                      "(default: on when rates are limited)"},
         "hold": {**_POSITIVE, "description": "zero controls within this distance of the "
                                              "target (resume beyond twice it); needs target"},
+        "flow": {"enum": ["gradient", "normalized"],
+                 "description": "the reference flow: -gamma grad P (default), or the "
+                                "normalized -gamma min(1, d/rho) grad log P / |grad log P|"},
+        "rho": {**_POSITIVE, "description": "the normalized flow slows within rho of the "
+                                            "target (default 0.5)"},
     }),
     "actuator": _mapping({
         "value": {**_EXPRESSION, "description": "linear in the controls, coefficients "
@@ -135,7 +140,9 @@ SECTIONS: dict[str, dict] = {
                        "additionalProperties": False,
                        "properties": {kind: _ref(f"{kind}_parameters")
                                       for kind in ("navigation", "artificial", "barrier")}},
-    "navigation_parameters": _mapping({"target": _EXPRESSIONS, "K": _POSITIVE},
+    "navigation_parameters": _mapping({"target": _EXPRESSIONS,
+                                       "K": {"oneOf": [_POSITIVE, {"const": "auto"}],
+                                             "description": "a whole number, or auto"}},
                                       required=("target", "K"),
                                       description="the paper's navigation function"),
     "artificial_parameters": _mapping({"target": _EXPRESSIONS, "K": _POSITIVE},

@@ -21,7 +21,7 @@ import sympy
 from . import schema  # the field table: the keys each mapping may hold
 from .expressions import describe
 from .obstacles import (BARRIER_RANGE, BARRIER_WEIGHT, Disk, Obstacles, artificial_potential,
-                        barrier_potential, navigation_function)
+                        auto_k, barrier_potential, navigation_function)
 from .reader import Reader
 
 _OBSTACLE_KEYS = schema.keys("obstacles")
@@ -56,6 +56,9 @@ def expand_potential_sugar(reader: Reader, data: dict, states: tuple[str, ...]):
         weight = reader.positive(body.get("weight", BARRIER_WEIGHT), path + ("weight",))
         reach = reader.positive(body.get("range", BARRIER_RANGE), path + ("range",))
         return barrier_potential(obstacles, x, target, weight, reach), obstacles, target
+    if kind == "navigation" and body["K"] == "auto":
+        return (navigation_function(obstacles, x, target, auto_k(obstacles)), obstacles,
+                target)
     K = reader.positive(body["K"], path + ("K",))
     if kind == "artificial":
         return artificial_potential(obstacles, x, target, K), obstacles, target

@@ -34,6 +34,11 @@ MIN_EPSILON = 1e-9
 #: The smallest actuator limit U accepted: an interval's stretch c = bound / U must stay a
 #: number (5e-324 gives c = inf and a clock of NaN).
 MIN_LIMIT = 1e-12
+#: Safe sampling: each interval is scaled down until the bound of how far it can carry the
+#: position (the sampled step plus the dithers' excursion) is at most this share of the
+#: clearance at its sampling instant (docs/method.md, obstacles).
+SAFE_FRACTION = 0.5
+
 #: The ramps tried when an interval is warped for smooth controls (docs/method.md, smooth
 #: controls): the share of the interval over which s' rises from 0 to its plateau
 #: 1 / (1 - ramp) (and falls back at the end). 0.5 is the sine warp s(r) = r -
@@ -71,8 +76,9 @@ STATUS_CODES = (
     ("NONFINITE", "nonfinite", "a value became NaN or Inf"),
     ("NOMEM", "nomem", "out of memory"),
     ("BADARG", "badarg", "bad argument"),
+    ("COLLISION", "collision", "entered an obstacle"),
 )
-OK, SINGULAR, NONFINITE, NOMEM, BADARG = range(len(STATUS_CODES))
+OK, SINGULAR, NONFINITE, NOMEM, BADARG, COLLISION = range(len(STATUS_CODES))
 #: code -> what went wrong, for messages.
 STATUS = {code: message for code, (_, _, message) in enumerate(STATUS_CODES)}
 #: code -> one word, for tables (a study's ``status`` column).
@@ -91,6 +97,7 @@ def _c_constants() -> tuple[tuple[str, float], ...]:
         ("GRADFLOW_SAMPLE_TOLERANCE", SAMPLE_TOLERANCE),
         ("GRADFLOW_FEEDFORWARD_POINTS", FEEDFORWARD_POINTS),
         ("GRADFLOW_MAX_THREADS", MAX_THREADS),
+        ("GRADFLOW_SAFE_FRACTION", SAFE_FRACTION),
         ("GRADFLOW_CLASSICAL_RTOL", CLASSICAL_RTOL),
         ("GRADFLOW_CLASSICAL_ATOL", CLASSICAL_ATOL),
         ("GRADFLOW_SMALLEST_SUBSTEP", SMALLEST_SUBSTEP),

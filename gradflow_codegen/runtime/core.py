@@ -18,7 +18,7 @@ import numpy as np
 from . import simulation
 from .arguments import epsilon as checked_epsilon
 from .arguments import finite, positive
-from .constants import STATUS
+from .constants import COLLISION, STATUS
 from .errors import ArgumentError, NotCompiledError, SimulationError
 from .library import address, bind_library
 from .options import Options, checked_options, options_type
@@ -56,6 +56,7 @@ class Spec:
     hold: float | None = None                    # the model's hold distance
     smooth: bool | None = None                   # as declared (None: on when rates are bounded)
     has_target: bool = False                     # whether the model declares a target
+    workspace: bool = False                      # whether the obstacles have a workspace
 
 
 class Runtime:
@@ -170,11 +171,20 @@ class Runtime:
     def epsilon(self, epsilon) -> float:
         return checked_epsilon(epsilon, self.spec.epsilon)
 
-    def fault(self, status: int, time: float, state) -> SimulationError:
+    def fault(self, status: int, time: float, state, obstacle: int = -1) -> SimulationError:
         described = ", ".join(f"{name} = {value:.6g}"
                               for name, value in zip(self.spec.states, state))
-        return SimulationError(f"{STATUS[status]} at {self.spec.time} = {time:.6g} "
-                               f"(state {described})", time=time, state=state)
+        what = STATUS[status] if status != COLLISION else self.collision(obstacle)
+        return SimulationError(f"{what} at {self.spec.time} = {time:.6g} "
+                               f"(state {described})", time=time, state=state,
+                               obstacle=None if status != COLLISION else obstacle)
+
+    def collision(self, obstacle: int) -> str:
+        """What a collision with the C code's obstacle index means, for messages."""
+        if self.spec.workspace and obstacle == 0:
+            return "left the workspace (obstacles.workspace)"
+        disk = obstacle - self.spec.workspace
+        return f"entered obstacle {disk} (obstacles.disks[{disk}])"
 
     # -- the model's functions -------------------------------------------------------------
     #

@@ -6,17 +6,21 @@ import numpy as np
 
 
 class SimulationError(RuntimeError):
-    """The closed loop failed: F singular or ill-conditioned, or a state not finite.
+    """The closed loop failed: F singular or ill-conditioned, a state not finite, or the
+    robot entered an obstacle.
 
     ``time`` is when it happened, ``state`` the last good state there, ``members`` the
-    batch members that failed (``None`` for a single run).
+    batch members that failed (``None`` for a single run), ``obstacle`` the obstacle entered
+    (the compiled code's index: the workspace first when there is one; None otherwise).
     """
 
-    def __init__(self, message: str, time: float | None = None, state=None, members=None):
+    def __init__(self, message: str, time: float | None = None, state=None, members=None,
+                 obstacle: int | None = None):
         super().__init__(message)
         self.time = time
         self.state = None if state is None else np.asarray(state)
         self.members = members
+        self.obstacle = obstacle
 
 
 

@@ -166,14 +166,14 @@ def simulate(runtime: Runtime, x0=None, t0: float | None = None,
     t, x, u = np.empty(rows), np.empty((rows, n)), np.empty((rows, m))
     t_samples, stretch = np.empty(run.intervals + 1), np.empty(run.intervals + 1)
     u_end = np.full((run.intervals + 1, m), np.nan)
-    used, fault = np.zeros(1, dtype=np.int_), np.empty(n + 1)
+    used, fault = np.zeros(1, dtype=np.int_), np.empty(n + 2)
     status = library["simulate"](
         address(x0), run.t0, run.intervals, run.substeps, run.epsilon, run.gamma,
         address(run.p), run.address, MODES.index(mode), KEEP.index(keep),
         address(t), address(x), address(u), address(t_samples), address(stretch),
         address(u_end), address(used), address(fault))
     if status:
-        raise runtime.fault(status, float(fault[0]), fault[1:])
+        raise runtime.fault(status, float(fault[0]), fault[1:n + 1], int(fault[n + 1]))
     j = int(used[0])
     rows = run.rows(j)
     return runtime.named(Trajectory(t[:rows], x[:rows], u[:rows], mode, t_samples[:j + 1],
@@ -260,7 +260,7 @@ class _BatchOutputs:
     stretch: np.ndarray      # (B, intervals + 1)
     used: np.ndarray         # (B,) intervals run
     status: np.ndarray       # (B,) codes
-    fault: np.ndarray        # (B, 1 + n): time and last good state of a failure
+    fault: np.ndarray        # (B, n + 2): time, last good state, obstacle entered (or -1)
     effort: np.ndarray       # (B, m + 1): max |u_k| and the integral of |u|^2
 
     @classmethod
@@ -272,7 +272,7 @@ class _BatchOutputs:
                    u=np.empty((B, rows, m)) if controls else None,
                    t_samples=np.full((B, J + 1), np.nan), stretch=np.full((B, J + 1), np.nan),
                    used=np.zeros(B, dtype=np.int_), status=np.zeros(B, dtype=np.intc),
-                   fault=np.empty((B, n + 1)), effort=np.zeros((B, m + 1)))
+                   fault=np.empty((B, n + 2)), effort=np.zeros((B, m + 1)))
 
     def trajectory(self, run: Run, mode: str, longest: int) -> TrajectoryBatch:
         """The batch cut to the rows of its longest member."""
@@ -289,7 +289,7 @@ class _BatchOutputs:
 def _batch_failure(runtime: Runtime, out: _BatchOutputs, members: list) -> SimulationError:
     first = members[0]
     error = runtime.fault(int(out.status[first]), float(out.fault[first, 0]),
-                          out.fault[first, 1:])
+                          out.fault[first, 1:-1], int(out.fault[first, -1]))
     return SimulationError(
         f"{len(members)} of {len(out.status)} batch members failed (members {members[:10]}"
         f"{'...' if len(members) > 10 else ''}); member {first}: {error}",

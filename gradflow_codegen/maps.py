@@ -3,6 +3,7 @@
     disks = random_disks(seed=3, count=50, workspace_radius=10)
     starts = free_starts(seed=3, disks=disks, count=20, workspace_radius=10)
     text = unicycle_map_model("map50", disks, workspace_radius=10, potential="barrier")
+    scene = narrow_gap_map(seed=7)   # 50 disks, gaps down to 0.3, a target anywhere free
 
 The generator keeps every gap between two disks, and between a disk and the workspace's
 edge, at least ``gap`` wide (so that the barrier's ranges do not merge into pockets with
@@ -13,6 +14,7 @@ disks cover at most ``max_cover`` of the workspace.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -72,15 +74,18 @@ def map_parameters(disks: list[DiskValues]) -> dict[str, float]:
 def unicycle_map_model(name: str, disks: list[DiskValues], workspace_radius: float = 10.0,
                        potential: str = "barrier", target=(0, 0, 0), x0=None,
                        gamma: float = 0.1, epsilon: float = 0.05, t_final: float = 200,
-                       substeps: int = 10, K: int = 5, parameterized: bool = False) -> str:
+                       substeps: int = 10, K: int | str = 5, parameterized: bool = False,
+                       flow: str = "gradient") -> str:
     """A model file (YAML text) of the unicycle in this map. ``potential`` is ``barrier``
-    (the defaults in docs/method.md, obstacles) or ``navigation`` (with K). With
-    ``parameterized``, the disks' centres and radii are parameters (``cx3, cy3, r3``) with
-    this map as their defaults: one package then serves every map of as many disks
-    (``params=map_parameters(other)``)."""
+    (the defaults in docs/method.md, obstacles) or ``navigation`` (with K, a whole number or
+    ``"auto"``); ``flow`` is the controller's reference flow (``gradient`` or
+    ``normalized``). With ``parameterized``, the disks' centres and radii are parameters
+    (``cx3, cy3, r3``) with this map as their defaults: one package then serves every map of
+    as many disks (``params=map_parameters(other)``)."""
     x0 = list(free_starts(0, disks, 1, workspace_radius)[0]) if x0 is None else list(x0)
-    kind = "{barrier: {target: %s}}" % list(target) if potential == "barrier" \
-        else "{navigation: {target: %s, K: %d}}" % (list(target), K)
+    target = [float(value) for value in target]
+    kind = "{barrier: {target: %s}}" % target if potential == "barrier" \
+        else "{navigation: {target: %s, K: %s}}" % (target, K)
     lines = [f"name: {name}", "states: [x1, x2, x3]", "angles: [x3]"]
     if parameterized:
         lines += ["parameters:"] + [f"  {key}: {value!r}"
@@ -92,7 +97,30 @@ def unicycle_map_model(name: str, disks: list[DiskValues], workspace_radius: flo
               else f"    - {{center: [{c[0]!r}, {c[1]!r}], radius: {r!r}}}"
               for i, (c, r) in enumerate(disks)]
     lines += [f"potential: {kind}", "basis: {fields: [f1, f2], brackets: [[f1, f2]]}",
-              f"controller: {{gamma: {gamma!r}, epsilon: {epsilon!r}}}",
+              f"controller: {{gamma: {gamma!r}, epsilon: {epsilon!r}, flow: {flow}}}",
               f"simulation: {{x0: {[float(v) for v in x0]}, t0: 0, t_final: {t_final!r}, "
               f"substeps: {substeps}}}"]
     return "\n".join(lines) + "\n"
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A map with a target anywhere free and starts to drive from."""
+
+    disks: list
+    target: tuple[float, float, float]
+    starts: np.ndarray
+    workspace_radius: float
+
+
+def narrow_gap_map(seed: int, count: int = 50, workspace_radius: float = 10.0,
+                   gap: float = 0.3, max_cover: float = 0.15, starts: int = 20) -> Scene:
+    """The seeded narrow-gap family: ``count`` disks covering at most ``max_cover`` of the
+    workspace with gaps down to ``gap`` (the barrier's ranges overlap there: pockets with
+    local minima), a target anywhere free (at least 0.5 from every disk and the edge, any
+    heading) and ``starts`` free unicycle states."""
+    disks = random_disks(seed, count, workspace_radius, gap=gap, target_clearance=0.0,
+                         max_cover=max_cover)
+    target = free_starts(seed + 10_000, disks, 1, workspace_radius)[0]
+    return Scene(disks, tuple(float(v) for v in target),
+                 free_starts(seed + 20_000, disks, starts, workspace_radius), workspace_radius)
