@@ -9,7 +9,9 @@ in S1 as the paper does (m < n), then the n - m brackets whose F is nonsingular 
 sample point and best conditioned, scored by the worst ratio sigma_min / sigma_max of F over
 the samples (:func:`sample_points`): degree 2 first, degree-3 brackets only when no degree-2
 choice works, as few as possible. Fields are dropped from S1 only when no choice with all of
-them is nonsingular. "Singular" is the runtime's one test (:func:`.runtime.linalg.is_singular`), the
+them is nonsingular. When that search would score more than MAX_CANDIDATES bases, a greedy
+rank-increasing choice comes first (polynomial: fields, then degree-2, then degree-3
+brackets, one column at a time, each the best conditioned). "Singular" is the runtime's one test (:func:`.runtime.linalg.is_singular`), the
 same as the generated code's.
 """
 
@@ -296,6 +298,13 @@ def _chosen_basis(model: Model, evaluated, samples) -> tuple[Basis, dict]:
     pairs = [(i, j) for i in range(m) for j in range(i + 1, m)]
     triples = [(i, (i, j)) for i in range(m) for j in range(m) if i != j]
     brackets, values = evaluated(pairs)
+    if _exhaustive_size(model, pairs) > MAX_CANDIDATES:  # too many to score them all
+        basis = _greedy(model, pairs, [], _matrices_over(values))
+        if basis is None:
+            brackets, values = evaluated(pairs + triples)
+            basis = _greedy(model, pairs, triples, _matrices_over(values))
+        if basis is not None:
+            return basis, brackets
     basis, scored, capped = _choose(model, pairs, [], _matrices_over(values))
     if basis is None:
         brackets, values = evaluated(pairs + triples)
@@ -356,6 +365,66 @@ def _choose(model: Model, pairs, triples, matrices):
                 return (Basis(s1, s2, default_frequencies(s2), chosen=True, score=score),
                         scored, capped)
     return None, scored, capped
+
+
+def _exhaustive_size(model: Model, pairs) -> int:
+    """How many candidates the exhaustive search scores with every field in S1."""
+    import math
+
+    needed = model.n - min(model.m, model.n)
+    return math.comb(len(pairs), needed) if needed <= len(pairs) else 0
+
+
+#: The greedy choice adds a column only when it leaves the partial F at least this well
+#: conditioned at every sample point (the runtime's singularity test, on the partial matrix).
+GREEDY_TOL = SINGULAR_TOL
+
+
+def _greedy(model: Model, pairs, triples, matrices) -> Basis | None:
+    """A polynomial choice: fields, then degree-2 brackets, then degree-3 ones, each step
+    adding the column that leaves the partial F best conditioned (worst sigma_min /
+    sigma_max over the samples), and only columns that raise its rank at every sample
+    point. None when that does not reach n columns."""
+    n = model.n
+    s1: list = []
+    s2: list = []
+
+    def score(fields, entries) -> float:
+        worst = 1.0
+        for matrix in matrices(fields, entries):
+            if not np.all(np.isfinite(matrix)):
+                return 0.0
+            sigma = np.linalg.svd(matrix, compute_uv=False)
+            if not sigma[0] > 0:
+                return 0.0
+            worst = min(worst, sigma[-1] / sigma[0])
+        return worst
+
+    for pool, is_field in ((list(range(model.m)), True), (pairs, False), (triples, False)):
+        while len(s1) + len(s2) < n:
+            best, best_score = None, GREEDY_TOL
+            for column in pool:
+                if column in s1 or column in s2:
+                    continue
+                trial_fields = s1 + [column] if is_field else s1
+                trial_entries = s2 if is_field else s2 + [column]
+                if not is_field and entry_degree(column) == 3 and resonance(
+                        tuple(trial_entries), default_frequencies(tuple(trial_entries))):
+                    continue
+                value = score(tuple(trial_fields), tuple(trial_entries))
+                if value > best_score:
+                    best, best_score = column, value
+            if best is None:
+                break
+            (s1 if is_field else s2).append(best)
+    if len(s1) + len(s2) < n:
+        return None
+    order = list(pairs) + list(triples)
+    s1_sorted, s2_tuple = tuple(sorted(s1)), tuple(sorted(s2, key=order.index))
+    final = conditioning(matrices(s1_sorted, s2_tuple))
+    if final <= 0:
+        return None
+    return Basis(s1_sorted, s2_tuple, default_frequencies(s2_tuple), chosen=True, score=final)
 
 
 def _candidates(m: int, size: int, pairs, square: int, triples, cubic: int):
