@@ -42,6 +42,7 @@ bench: $(BENCH_STAMP) cross-compiler
 	$(BIN)/python benchmarks/robots.py
 	$(BIN)/python benchmarks/obstacles.py
 	$(BIN)/python benchmarks/sweep.py
+	$(BIN)/python benchmarks/narrow_gaps.py
 
 ## figures: regenerate docs/figures/ (the README's gallery)
 figures: $(STAMP)

@@ -169,6 +169,56 @@ def clutter_figure(outdir: Path, seed: int = 0, starts: int = 20) -> None:
           target.relative_to(ROOT))
 
 
+def narrow_gap_figure(outdir: Path, seed: int = 1) -> None:
+    """One narrow-gap map (gaps down to 0.3), both potentials: the barrier's gradient flow
+    and the navigation function in log space with the normalized flow, 20 pi_eps runs each."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.patches as patches
+    import matplotlib.pyplot as plt
+
+    from gradflow_codegen.maps import narrow_gap_map, unicycle_map_model
+    from gradflow_codegen.runtime.constants import COLLISION
+
+    scene = narrow_gap_map(seed)
+    settings = (("barrier", "gradient", 5, 0.1, "barrier potential, gradient flow"),
+                ("navigation", "normalized", "auto", 0.3,
+                 "navigation function (log space, K: auto), normalized flow"))
+    figure_, panels = plt.subplots(1, 2, figsize=(13, 6.5))
+    for axes, (potential, flow, K, gamma, label) in zip(panels, settings):
+        path = ROOT / "build" / "figures" / f"gaps_{potential}.yaml"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(unicycle_map_model(f"gaps_{potential}", scene.disks, 10.0,
+                                           potential=potential, target=scene.target,
+                                           x0=scene.starts[0], gamma=gamma, epsilon=0.05,
+                                           t_final=200, K=K, flow=flow))
+        package = import_package(generate(str(path), ROOT / "build" / "figures")[1].path)
+        batch = package.simulate_batch(scene.starts, keep="samples", failures="keep")
+        axes.add_patch(patches.Circle((0, 0), 10.0, fill=False, edgecolor="black"))
+        for center, radius in scene.disks:
+            axes.add_patch(patches.Circle(center, radius, facecolor="0.75", edgecolor="0.35"))
+        reached = 0
+        for x in batch.x:
+            x = x[np.all(np.isfinite(x), axis=1)]
+            axes.plot(x[:, 0], x[:, 1], color="tab:green", linewidth=0.7)
+            axes.plot(x[0, 0], x[0, 1], "o", color="black", markersize=3)
+            reached += np.hypot(*(x[-1, :2] - np.array(scene.target[:2]))) < 0.1
+        collisions = int(np.sum(batch.status == COLLISION))
+        axes.plot(*scene.target[:2], "*", color="tab:red", markersize=12)
+        axes.set_aspect("equal")
+        axes.set_xlim(-10.5, 10.5)
+        axes.set_ylim(-10.5, 10.5)
+        axes.set_title(f"{label}\n{reached} of {len(scene.starts)} pi_eps runs reach x*, "
+                       f"{collisions} collisions (gamma = {gamma:g})", fontsize=10)
+    figure_.suptitle("50 disks with gaps down to 0.3, safe sampling (eps = 0.05)")
+    figure_.tight_layout(rect=(0, 0, 1, 0.95))
+    target = outdir / "narrow_gaps.png"
+    figure_.savefig(target, dpi=90)
+    plt.close(figure_)
+    print("narrow_gaps ->", target.relative_to(ROOT))
+
+
 def mujoco_figures(folder: Path) -> None:
     """The two MuJoCo robots of examples/ (the car parking, the differential drive), each
     drawn by its own driver."""
@@ -194,6 +244,8 @@ def main(outdir: str, only: list[str] | None = None) -> None:
         clutter_figure(folder)
     if not only or "mujoco" in only:
         mujoco_figures(folder)
+    if not only or "narrow_gaps" in only:
+        narrow_gap_figure(folder)
     if only:
         return
     obstacles = next(example for example in EXAMPLES if example[0] == "unicycle_obstacles")

@@ -7,7 +7,7 @@ import pytest
 import yaml
 from scipy.integrate import solve_ivp
 
-from gradflow_codegen.derivation.basis import default_frequencies, resonance
+from gradflow_codegen.derivation.frequencies import default_frequencies, resonance
 from gradflow_codegen.errors import ModelError
 from gradflow_codegen.frontend.model import load_model
 
