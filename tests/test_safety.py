@@ -38,15 +38,51 @@ def test_safe_sampling_stops_short_of_an_obstacle_the_potential_ignores(generate
     assert distance.min() > 0 and distance[-1] < 0.05
 
 
+RUN_OVER = """name: run_over
+states: [x1, x2, x3]
+vector_fields:
+  f1: [cos(x3), sin(x3), 0]
+  f2: [0, 0, 1]
+obstacles:
+  coordinates: [x1, x2]
+  disks: [{center: [3 - t, 0], radius: 0.5}]
+potential: x1**2 + x2**2 + x3**2
+target: [0, 0, 0]
+basis: {fields: [f1, f2], brackets: [[f1, f2]]}
+controller: {gamma: 1.0, epsilon: 0.1}
+simulation: {x0: [0, 0, 0], t0: 0, t_final: 5, substeps: 20}
+"""
+
+
 def test_check_reports_the_nominal_runs_collision(tmp_path, capsys):
+    """A disk that sweeps over a robot resting at its target: the nominal run stops there,
+    and check says so (sampling cannot outrun a moving obstacle)."""
     from gradflow_codegen.cli import main
 
-    model = tmp_path / "through.yaml"
-    model.write_text(THROUGH.read_text().replace("epsilon: 0.1}", "epsilon: 0.1, flow: "
-                                                 "gradient}"))
-    assert main(["check", str(THROUGH), "-o", str(tmp_path / "out")]) == 0
+    model = tmp_path / "run_over.yaml"
+    model.write_text(RUN_OVER)
+    assert main(["check", str(model), "-o", str(tmp_path / "out")]) == 0
     out = capsys.readouterr().out
-    assert "feasibility along the nominal pi_eps run" in out
+    assert "the run fails: entered obstacle 0 (obstacles.disks[0]) at t = 2.5" in out, out
+
+
+def test_safe_sampling_on_a_narrow_gap_map_with_the_barrier(generated, tmp_path):
+    """The barrier potential on a narrow-gap map: no pi_eps run enters an obstacle, and
+    every target its gradient flow reaches, pi_eps reaches too."""
+    scene = narrow_gap_map(2, starts=20)
+    path = tmp_path / "gaps2.yaml"
+    path.write_text(unicycle_map_model("gaps2", scene.disks, scene.workspace_radius,
+                                       target=scene.target, x0=scene.starts[0]))
+    package = generated(path)
+    reached = {}
+    for mode in ("pi", "gradient"):
+        batch = package.simulate_batch(scene.starts, mode=mode, keep="final",
+                                       failures="keep", controls=False)
+        assert np.all(batch.status == OK), batch.status
+        final = np.linalg.norm(batch.x[:, -1, :2] - np.array(scene.target[:2]), axis=1)
+        reached[mode] = final < 0.1
+    assert not np.any(reached["gradient"] & ~reached["pi"])
+    assert reached["pi"].mean() >= 0.8
 
 
 def navigation_scene(seed: int, K, flow: str = "normalized", gamma: float = 0.3):
