@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 BENCH_STAMP := $(VENV)/.bench-installed
 
-.PHONY: demo test bench figures fuzz clean cross-compiler
+.PHONY: demo test bench figures fuzz clean cross-compiler firmware
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,14 +22,21 @@ demo: $(STAMP)
 	$(BIN)/gradflow-gen simulate models/unicycle_stabilize.yaml -o build --mode all \
 		--csv build/unicycle_stabilize.csv --plot build/unicycle_stabilize.png
 
-## cross-compiler: Debian's arm-none-eabi-gcc for the firmware tests, where root may install it
+## cross-compiler: Debian's arm-none-eabi-gcc and qemu-system-arm for the firmware tests,
+## where root may install them
 cross-compiler:
-	@command -v arm-none-eabi-gcc >/dev/null || { \
+	@{ command -v arm-none-eabi-gcc >/dev/null && command -v qemu-system-arm >/dev/null; } || { \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 	    apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q \
-	      gcc-arm-none-eabi libnewlib-arm-none-eabi; \
-	  else echo "arm-none-eabi-gcc is missing and this user cannot install it:" \
-	    "the cross-compile tests will be skipped"; fi; }
+	      gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm; \
+	  else echo "arm-none-eabi-gcc or qemu-system-arm is missing and this user cannot" \
+	    "install them: the cross-compile and emulated-target tests will be skipped"; fi; }
+
+## firmware: MODEL's controller and plant loop for QEMU's mps2-an386 (Cortex-M4F, float),
+## in build/firmware/<name>-m4f.elf, run under QEMU
+MODEL ?= models/unicycle_stabilize.yaml
+firmware: $(STAMP) cross-compiler
+	$(BIN)/python examples/firmware/build.py $(MODEL) --run
 
 ## test: set up if needed and run the whole suite
 test: $(STAMP) cross-compiler

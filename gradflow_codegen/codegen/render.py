@@ -161,6 +161,10 @@ def _loop_values(derivation: Derivation, functions: Functions) -> dict:
         "default_rate_limits": [_c_bound(rate_limits.get(row)) for row in rows],
         "default_hold": c_double(robot.hold or 0.0), "default_smooth": int(robot.smoothing),
         "ramps": constants.RAMPS,
+        "states": list(model.states),
+        "default_gamma": c_double(model.gamma), "default_epsilon": c_double(model.epsilon),
+        "default_parameters": [c_double(value) for _, value in model.parameters],
+        "api_functions": CONTROLLER_API,
         "prefix": model.name, "PREFIX": model.name.upper(),
         "n": model.n, "m": model.m, "nb": len(basis.brackets),
         "n_params": len(model.parameters),
@@ -183,6 +187,16 @@ def _loop_values(derivation: Derivation, functions: Functions) -> dict:
     }
 
 
+#: The controller's C functions (their symbols carry the real type: _float or _double).
+CONTROLLER_API = (
+    "options_default", "check_options", "controller_init", "controller_reset",
+    "controller_step", "controller_interval", "controller_size", "coefficients_checked",
+    "reference_flow", "solve_coefficients", "freeze", "actuator_matrix", "feedforward_bounds",
+    "schedule", "clearance", "sample_law", "holds", "time_law", "frozen_controls",
+    "feedforward_at", "dithers",
+)
+
+
 def _c_bound(value: float | None) -> str:
     """A bound as a C literal (INFINITY for none)."""
     return "INFINITY" if value is None else c_double(value)
@@ -195,12 +209,19 @@ def runtime_sources() -> dict[str, bytes]:
             for path in sorted(folder.glob("*.py"))}
 
 
+#: What CasADi's generated code trips in strict builds (and our code does not): parameters a
+#: function may not use, its exported functions without prototypes, double literals in
+#: float builds. Silenced only around CasADi's part.
+_CASADI_WARNINGS = ("-Wunused-parameter", "-Wmissing-prototypes", "-Wfloat-conversion",
+                    "-Wdouble-promotion", "-Wfloat-equal", "-Wshadow", "-Wcast-qual")
+
+
 def _quiet_unused_parameters(casadi_c: str) -> str:
-    """CasADi's function signatures have parameters that a given function may not use
-    (``iw``, ``w``, ``mem``): keep -Wextra -Werror builds of the whole file clean by silencing
-    only that warning, only around CasADi's part. The loop code after it is warning-free."""
-    return ("#if defined(__GNUC__)\n#pragma GCC diagnostic push\n"
-            "#pragma GCC diagnostic ignored \"-Wunused-parameter\"\n#endif\n"
+    """CasADi's code between pragmas that silence :data:`_CASADI_WARNINGS`, so that
+    -Wall -Wextra -Werror builds (and the stricter float checks) of the whole file stay
+    clean; the code after it is warning-free on its own."""
+    ignored = "".join(f'#pragma GCC diagnostic ignored "{flag}"\n' for flag in _CASADI_WARNINGS)
+    return ("#if defined(__GNUC__)\n#pragma GCC diagnostic push\n" + ignored + "#endif\n"
             + casadi_c + "\n#if defined(__GNUC__)\n#pragma GCC diagnostic pop\n#endif\n")
 
 

@@ -31,11 +31,17 @@ C_SIGNATURES = {
 }
 
 
+#: The controller's functions: their symbols carry the real type (the library's is double).
+CONTROLLER_SYMBOLS = frozenset({"coefficients_checked", "controller_size", "controller_init",
+                                "controller_step", "controller_reset", "controller_interval"})
+
+
 def bind_library(library: ctypes.CDLL, prefix: str) -> dict:
     """The C API of a loaded library by short name, with its declared signatures."""
     bound = {}
     for short, (restype, argtypes) in C_SIGNATURES.items():
-        function = getattr(library, f"{prefix}_{short}")
+        suffix = "_double" if short in CONTROLLER_SYMBOLS else ""
+        function = getattr(library, f"{prefix}_{short}{suffix}")
         function.restype, function.argtypes = restype, argtypes
         bound[short] = function
     return bound
