@@ -50,6 +50,7 @@ bench: $(BENCH_STAMP) cross-compiler
 	$(BIN)/python benchmarks/obstacles.py
 	$(BIN)/python benchmarks/sweep.py
 	$(BIN)/python benchmarks/narrow_gaps.py
+	$(BIN)/python benchmarks/firmware.py
 
 ## figures: regenerate docs/figures/ (the README's gallery)
 figures: $(STAMP)

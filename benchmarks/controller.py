@@ -7,7 +7,6 @@ its own: ``python benchmarks/controller.py`` (``make bench`` runs it after run.p
 
 from __future__ import annotations
 
-import re
 import shutil
 import statistics
 import subprocess
@@ -49,22 +48,6 @@ def _size(obj: Path) -> tuple[int, int, int]:
     return int(output[0]), int(output[1]), int(output[2])
 
 
-def instructions(package: Path, scratch: Path) -> dict[str, int]:
-    """Static instruction count of each function of the Cortex-M4 float object."""
-    obj = scratch / f"{package.name}.o"
-    listing = subprocess.run(["arm-none-eabi-objdump", "-d", str(obj)], capture_output=True,
-                             text=True, check=True).stdout
-    counts, current = {}, None
-    for line in listing.splitlines():
-        header = re.match(r"^[0-9a-f]+ <(.+)>:$", line)
-        if header:
-            current = header.group(1)
-            counts[current] = 0
-        elif current and re.match(r"^\s+[0-9a-f]+:\s", line):
-            counts[current] += 1
-    return counts
-
-
 def ns_per_call(package: Path, scratch: Path, tick: float, model) -> float:
     name = package.name
     binary = scratch / f"timing-{name}"
@@ -95,7 +78,6 @@ def section() -> str:
              "| model | M4F .text | M4F .bss | M4F struct | M7 .text | M7 .bss | M7 struct | "
              "ns/call (2 ms ticks) | ns/call (every call samples) |",
              "|---|---|---|---|---|---|---|---|---|"]
-    estimates = []
     with tempfile.TemporaryDirectory() as folder:
         scratch = Path(folder)
         for index, model in enumerate(sorted((ROOT / "models").glob("*.yaml"))):
@@ -104,29 +86,13 @@ def section() -> str:
             loaded, result = generate(str(model), out)
             package = result.path
             m4 = sizes(arm, M4, package, scratch)
-            counts = instructions(package, scratch)
             m7 = sizes(arm, M7, package, scratch)
             fast = ns_per_call(package, scratch, 0.002, loaded)
             slow = ns_per_call(package, scratch, 0.1, loaded)
             lines.append(f"| {package.name} | {m4[0]} | {m4[1]} | {m4[2]} | {m7[0]} | {m7[1]} | "
                          f"{m7[2]} | {fast:.0f} | {slow:.0f} |")
-            estimates.append((package.name, counts))
-    lines += ["", "Cycles on a Cortex-M4F, estimated from the float object's instruction "
-              "counts (static: every instruction of a function once, loops counted once, so a "
-              "lower bound for the code itself; libm's sinf/cosf/sqrtf and the clock's "
-              "double-precision helpers, some 50-150 cycles each in newlib, come on top; a model "
-              "with a feedforward also runs its feedforward code, counted in the second column, "
-              "in every call):", "",
-              "| model | instructions in a call between samples (dithers, frozen controls, step) "
-              "| in a sampling call (+ F, grad P, elimination) |", "|---|---|---|"]
-    for name, counts in estimates:
-        generated = rf"{name}_controller_f\d+(\.constprop\.\d+)?"  # CasADi's own functions
-        casadi = {k: v for k, v in counts.items() if re.fullmatch(generated, k)}
-        between = sum(counts.get(f"{name}_{f}", 0) for f in
-                      ("dithers", "frozen_controls", "controller_step", "feedforward"))
-        sampling = between + sum(casadi.values()) + sum(
-            counts.get(f"{name}_{f}", 0) for f in ("solve_coefficients", "freeze", "sampling"))
-        lines.append(f"| {name} | {between} | {sampling} |")
+    lines += ["", "Instructions per call measured on an emulated Cortex-M4F: section 12 "
+              "(`benchmarks/firmware.py`)."]
     return "\n".join(lines) + "\n"
 
 

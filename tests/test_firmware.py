@@ -190,3 +190,48 @@ def test_a_controller_step_uses_less_than_512_bytes_of_stack_on_the_m4f(generate
     graph = (tmp_path / "controller.ci").read_text()
     used = deepest_stack(graph, f"{package.NAME}_controller_step_float")
     assert 0 < used < STACK_LIMIT, used
+
+
+KITTY = ROOT / "models" / "unicycle_track_kitty_feasible.yaml"
+
+
+def uptime_controls(package, tmp_path: Path, real: str, uptime: float, tick0: int,
+                    ticks: int = 2000) -> np.ndarray:
+    """tests/c/uptime.c built for the host in this real type: the controls per tick."""
+    folder = folder_of(package)
+    x0 = "{" + ", ".join(repr(float(v)) for v in package.SIMULATION["x0"]) + "}"
+    program = tmp_path / f"uptime-{real}-{uptime:g}-{tick0}"
+    build = subprocess.run(
+        [GCC, "-O2", "-std=c99", f"-DGRADFLOW_REAL={real}", f"-DMODEL={package.NAME}",
+         f"-DUPPER={package.NAME.upper()}", f"-DHEADER=\"{package.NAME}_controller.h\"",
+         f"-DUPTIME={uptime!r}", f"-DTICK0={tick0}u", f"-DTICKS={ticks}u", f"-DX0={x0}",
+         f"-I{folder}", str(ROOT / "tests" / "c" / "uptime.c"),
+         str(folder / f"{package.NAME}_controller.c"), "-o", str(program), "-lm"],
+        capture_output=True, text=True)
+    assert build.returncode == 0, build.stderr
+    run = subprocess.run([str(program)], capture_output=True, text=True, check=True)
+    return np.array([line.split()[1:] for line in run.stdout.splitlines()], dtype=float)
+
+
+@pytest.mark.skipif(GCC is None, reason="needs gcc")
+def test_the_tick_clock_is_wrap_safe_and_matches_the_double_clock(generated, tmp_path):
+    """A 32-bit tick counter that wraps in the middle of the run changes nothing; the tick
+    path in double equals step() fed t = k ms."""
+    package = generated(UNICYCLE)
+    before = uptime_controls(package, tmp_path, "double", 0.0, 0)
+    wrapped = uptime_controls(package, tmp_path, "double", 0.0, 2 ** 32 - 700)
+    assert np.array_equal(before, wrapped)
+    controller = package.SampledController()
+    expected = np.array([controller(package.SIMULATION["x0"], k / 1000) for k in range(2000)])
+    assert np.max(np.abs(before - expected)) <= 1e-8 * np.max(np.abs(expected))  # %.9g
+
+
+@pytest.mark.skipif(GCC is None, reason="needs gcc")
+def test_a_time_varying_model_in_float_after_an_hour_of_uptime(generated, tmp_path):
+    """The float tick path against the double one on the time-varying tracking model, from
+    t0 = 1 h: the model time reaches the functions as the nearest float (the error grows like
+    t 6e-8; benchmarks/RESULTS.md has 1 day and 30 days)."""
+    package = generated(KITTY)
+    single = uptime_controls(package, tmp_path, "float", 3600.0, 0)
+    double = uptime_controls(package, tmp_path, "double", 3600.0, 0)
+    assert np.max(np.abs(single - double)) <= 1e-3 * np.max(np.abs(double))

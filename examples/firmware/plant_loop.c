@@ -1,6 +1,6 @@
-/* A closed loop on the target: the generated controller (float on a Cortex-M4F) steps a
- * kinematic plant that this program integrates in double (RK4, the control held over each
- * tick). examples/firmware/build.py writes the plant file (the model's fields, x0, the tick
+/* A closed loop on the target: the generated controller (float on a Cortex-M4F, on its
+ * tick clock: no double arithmetic per call) steps a kinematic plant that this program
+ * integrates in double (RK4, the control held over each tick). examples/firmware/build.py writes the plant file (the model's fields, x0, the tick
  * rate, the run's length) and builds it with -DMODEL=<name>, -DUPPER=<NAME>,
  * -DHEADER='"<name>_controller.h"' and -DPLANT='"<name>-plant.h"'.
  *
@@ -42,11 +42,12 @@ int main(void) {
   for (i = 0; i < PLANT_N; ++i) x[i] = PLANT_X0[i];
   if (API(_controller_init)(&controller, p, CONCAT(UPPER, _DEFAULT_GAMMA),
                             CONCAT(UPPER, _DEFAULT_EPSILON), 0.0, NULL)) return 3;
+  if (API(_controller_set_tick)(&controller, (REAL)(1.0 / PLANT_RATE))) return 4;
   for (k = 0; k < PLANT_TICKS; ++k) {
     const double t = (double)k / PLANT_RATE;
     REAL measured[PLANT_N], control[PLANT_M];
     for (i = 0; i < PLANT_N; ++i) measured[i] = (REAL)x[i];
-    status = API(_controller_step)(&controller, measured, t, control);
+    status = API(_controller_tick)(&controller, measured, (uint32_t)k, control);
     if (status) break;
     for (i = 0; i < PLANT_M; ++i) u[i] = (double)control[i];
     if (k < PLANT_PRINTED) {

@@ -193,7 +193,7 @@ CONTROLLER_API = (
     "controller_step", "controller_interval", "controller_size", "coefficients_checked",
     "reference_flow", "solve_coefficients", "freeze", "actuator_matrix", "feedforward_bounds",
     "schedule", "clearance", "sample_law", "holds", "time_law", "frozen_controls",
-    "feedforward_at", "dithers",
+    "feedforward_at", "dithers", "initial_phase", "controller_set_tick", "controller_tick",
 )
 
 
