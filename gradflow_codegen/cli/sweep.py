@@ -53,7 +53,7 @@ def run(args) -> int:
     """gradflow-gen sweep: a study over a grid of run-time inputs and initial states."""
     from ..studies.engines import engine
     from ..studies.grid import OPTION_NAMES, box_states, file_states, parse_assignments, plan
-    from ..studies.outputs import prepare_outdir, success, write_outputs
+    from ..studies.outputs import check_outdir, prepare_outdir, success, write_outputs
     from ..studies.sweep import execute
 
     model = load(args.model)
@@ -80,6 +80,7 @@ def run(args) -> int:
                      plant=plant, limits=robot.pop("limits"), chunk=args.chunk,
                      allow_huge=args.yes, names=OPTION_NAMES, robot=robot)
         outdir = Path(args.outdir or f"sweeps/{model.name}")
+        check_outdir(study, outdir)  # a foreign or damaged OUTDIR: before --build is written
         runner = engine(args.scheduler)  # before anything is written
     except UsageError as error:
         raise error.located(**located) from None

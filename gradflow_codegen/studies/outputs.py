@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -14,36 +15,98 @@ from ..errors import UsageError
 from .grid import Study
 
 
+#: The largest study.json read (it holds a few hashes and the grid's values).
+MAX_RECORD_BYTES = 4 * 2 ** 20
+#: What the study writes into OUTDIR besides chunks/ (each replaced atomically, never written
+#: through a link).
+OUTPUT_FILES = ("sweep.parquet", "sweep.csv", "summary.md")
+
+
+def check_outdir(study: Study, outdir: Path) -> None:
+    """Refuse, before anything is generated or written, an OUTDIR that is not this study's
+    folder: a file, a link, another study, a damaged record, a missing or linked chunks/, or an
+    output name that is a folder or a link. Every refusal names what is wrong (exit 2)."""
+    def fail(message: str):
+        return UsageError(message, field="-o")
+
+    if outdir.is_symlink() or (outdir.exists() and not outdir.is_dir()):
+        raise fail(f"{outdir} is not a folder (a file or a link); give a folder for the study")
+    if not outdir.exists():
+        return
+    record = outdir / "study.json"
+    if not record.exists():
+        if any(outdir.iterdir()):
+            raise fail(f"{outdir} exists and is not a study's folder; choose another -o")
+        return
+    stored = _read_record(record, fail)
+    identity = study.identity()
+    different = [key for key in identity if stored.get(key) != identity[key]]
+    if different:
+        raise fail(f"{outdir} holds chunks of another study (its {', '.join(different)} "
+                   "differ); choose another -o or remove it")
+    chunks = outdir / "chunks"
+    if chunks.is_symlink() or not chunks.is_dir():
+        raise fail(f"{chunks} is missing or not a folder (a link or a file): the study's "
+                   "folder is damaged; remove it or choose another -o")
+    names = OUTPUT_FILES + tuple(f"sweep_{name}.png" for name in study.grid) + tuple(
+        f"heatmap_{a}_{b}.png" for a, b in itertools.combinations(study.grid, 2))
+    for name in names:
+        target = outdir / name
+        if target.is_symlink() or (target.exists() and not target.is_file()):
+            raise fail(f"{target} is a link or not a file; remove it (nothing is written "
+                       "through a link)")
+
+
+def _read_record(record: Path, fail) -> dict:
+    """study.json as a dict, or the refusal that names it."""
+    if record.is_symlink() or not record.is_file():
+        raise fail(f"{record} is a link or not a file; remove it")
+    try:
+        with record.open("rb") as handle:
+            text = handle.read(MAX_RECORD_BYTES + 1)
+    except OSError as error:
+        raise fail(f"{record} cannot be read: {error.strerror}") from None
+    if len(text) > MAX_RECORD_BYTES:
+        raise fail(f"{record} is larger than {MAX_RECORD_BYTES // 2 ** 20} MB: not a study "
+                   "record")
+    try:
+        stored = json.loads(text)
+    except (ValueError, RecursionError):
+        raise fail(f"{record} is not a study record (not JSON, or nested too deeply); move "
+                   "the folder away") from None
+    if not isinstance(stored, dict):
+        raise fail(f"{record} is not a study record (a JSON {type(stored).__name__}, not an "
+                   "object); move the folder away")
+    return stored
+
+
 def prepare_outdir(study: Study, outdir: Path) -> None:
     """Create OUTDIR (or check that it holds this study): study.json names the study."""
-    identity = study.identity()
+    check_outdir(study, outdir)
     record = outdir / "study.json"
     if record.exists():
-        try:
-            stored = json.loads(record.read_text())
-        except (OSError, ValueError):
-            raise UsageError(f"{record} is unreadable; move {outdir} away", field="-o") from None
-        different = [key for key in identity if stored.get(key) != identity[key]]
-        if different:
-            raise UsageError(f"{outdir} holds chunks of another study (its {', '.join(different)} "
-                             "differ); choose another -o or remove it", field="-o")
         return
-    if outdir.exists() and any(outdir.iterdir()):
-        raise UsageError(f"{outdir} exists and is not a study's folder; choose another -o",
-                         field="-o")
     try:
         (outdir / "chunks").mkdir(parents=True, exist_ok=True)
-        record.write_text(json.dumps(identity, indent=1) + "\n")
+        _replace(record, (json.dumps(study.identity(), indent=1) + "\n").encode())
     except OSError as error:
         raise UsageError(f"cannot write into {outdir}: {error.strerror}", field="-o") from None
 
 
+def _replace(target: Path, data: bytes) -> None:
+    """Write a file by renaming a complete temporary one over it (a link is replaced, not
+    followed)."""
+    scratch = target.with_name(f".{target.name}.tmp-{os.getpid()}")
+    scratch.write_bytes(data)
+    os.replace(scratch, target)
+
+
 def write_outputs(study: Study, table, outdir: Path) -> list[Path]:
     """sweep.parquet, sweep.csv, summary.md and one heatmap per pair of swept inputs."""
-    written = [outdir / "sweep.parquet", outdir / "sweep.csv", outdir / "summary.md"]
-    table.to_parquet(written[0], index=False)
-    table.to_csv(written[1], index=False, float_format="%.17g")
-    written[2].write_text(summary(study, table))
+    written = [outdir / name for name in OUTPUT_FILES]
+    _replace(written[0], table.to_parquet(index=False))
+    _replace(written[1], table.to_csv(index=False, float_format="%.17g").encode())
+    _replace(written[2], summary(study, table).encode())
     names = list(study.grid)
     for first, second in itertools.combinations(names, 2):
         written.append(heatmap(table, first, second, outdir))
@@ -114,7 +177,7 @@ def heatmap(table, first: str, second: str, outdir: Path) -> Path:
         figure.colorbar(image, ax=ax)
     figure.tight_layout()
     path = outdir / f"heatmap_{first}_{second}.png"
-    figure.savefig(path, dpi=100)
+    _save(figure, path)
     plt.close(figure)
     return path
 
@@ -137,6 +200,15 @@ def line_plot(table, name: str, outdir: Path) -> Path:
         ax.grid(alpha=0.3)
     figure.tight_layout()
     path = outdir / f"sweep_{name}.png"
-    figure.savefig(path, dpi=100)
+    _save(figure, path)
     plt.close(figure)
     return path
+
+
+def _save(figure, path: Path) -> None:
+    """A PNG written beside its name and renamed over it (never through a link)."""
+    import io
+
+    buffer = io.BytesIO()
+    figure.savefig(buffer, dpi=100, format="png")
+    _replace(path, buffer.getvalue())

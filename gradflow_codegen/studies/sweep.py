@@ -23,6 +23,7 @@ Metrics are computed from each chunk's trajectories and the trajectories dropped
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -30,7 +31,38 @@ import numpy as np
 
 from .engines import engine, worker_spec
 from .grid import CHUNK_RUNS, Study, plan
-from .outputs import prepare_outdir, write_outputs
+from .outputs import check_outdir, prepare_outdir, write_outputs
+
+
+#: Every chunk file names the chunk it holds (its key: the study and the chunk's inputs and
+#: states), so that a file of another study or a damaged one is never merged.
+CHUNK_COLUMN = "_chunk"
+#: The largest chunk file read back (a chunk holds at most CHUNK_RUNS rows of metrics).
+MAX_CHUNK_BYTES = 256 * 2 ** 20
+
+
+def _kept_chunks(chunks, folder: Path) -> tuple[dict, list[str]]:
+    """The chunk tables already on disk that are this study's (key and runs match), and the
+    names of the files that are not (another study's, damaged, too large, links)."""
+    import pandas as pd
+
+    kept, ignored = {}, []
+    for chunk in chunks:
+        path = folder / f"{chunk.key}.parquet"
+        if not os.path.lexists(path):
+            continue
+        try:
+            if path.is_symlink() or not path.is_file() or path.stat().st_size > MAX_CHUNK_BYTES:
+                raise ValueError("not a chunk file")
+            table = pd.read_parquet(path)
+            keys = set(table[CHUNK_COLUMN]) if CHUNK_COLUMN in table else set()
+            if keys != {chunk.key} or sorted(table["run"]) != [int(r) for r in chunk.runs]:
+                raise ValueError("another chunk")
+        except Exception:  # noqa: BLE001 - pyarrow raises many kinds on a damaged file
+            ignored.append(path.name)
+            continue
+        kept[chunk.key] = table.drop(columns=[CHUNK_COLUMN])
+    return kept, ignored
 
 
 def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | None = None,
@@ -44,7 +76,12 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
 
     chunks = study.chunks
     folder = outdir / "chunks"
-    todo = [chunk for chunk in chunks if not (folder / f"{chunk.key}.parquet").exists()]
+    kept, ignored = _kept_chunks(chunks, folder)
+    if ignored:
+        print(f"gradflow-gen: ignored {len(ignored)} chunk file(s) in {folder} that are not "
+              f"this study's or are damaged (e.g. {ignored[0]}); they are computed again",
+              file=sys.stderr)
+    todo = [chunk for chunk in chunks if chunk.key not in kept]
     runner = engine_object or engine(scheduler)
     done_runs = sum(len(c.states) for c in chunks) - sum(len(c.states) for c in todo)
     bar = tqdm(total=study.runs, initial=done_runs, unit="run", disable=not progress,
@@ -53,7 +90,7 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
     try:
         for chunk, table in runner.run(package_path, worker_spec(study), todo):
             scratch = folder / f".{chunk.key}.tmp-{os.getpid()}"
-            table.to_parquet(scratch, index=False)
+            table.assign(**{CHUNK_COLUMN: chunk.key}).to_parquet(scratch, index=False)
             os.replace(scratch, folder / f"{chunk.key}.parquet")
             computed[chunk.key] = table
             bar.update(len(chunk.states))
@@ -62,8 +99,8 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
         if engine_object is None:
             runner.close()
     # the chunks of earlier runs from their files, this run's from memory
-    tables = [computed.get(chunk.key) if chunk.key in computed
-              else pd.read_parquet(folder / f"{chunk.key}.parquet") for chunk in chunks]
+    tables = [computed.get(chunk.key) if chunk.key in computed else kept[chunk.key]
+              for chunk in chunks]
     table = pd.concat(tables, ignore_index=True).sort_values("run", kind="stable")
     return table.reset_index(drop=True), len(todo)
 
@@ -94,6 +131,8 @@ def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
     study = plan(model, grid, x0, seed=seed, mode=mode, noise=noise, plant=plant,
                  limits=limits, chunk=chunk,
                  robot={"rate_limits": rate_limits, "hold": hold, "smooth": smooth})
+    if outdir is not None:
+        check_outdir(study, Path(outdir))  # a foreign or damaged folder: before generating
     package_path = str(generate_model(model, build or cached_outdir(model)).path)
     runner = engine(scheduler)  # an unreachable scheduler fails before anything is written
     try:

@@ -1,0 +1,102 @@
+"""The study folder is not trusted (issue 26, item 6): a chunk file names its study and
+chunk and is ignored otherwise; every malformed piece is refused with one line naming it
+(exit 2) before anything is generated; nothing is written through a link."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from gradflow_codegen.cli import main
+
+from .conftest import ROOT
+
+UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"
+
+
+def sweep_args(outdir, build, *extra):
+    return ["sweep", str(UNICYCLE), "--set", "gamma=1,2", "--x0-box=-0.5,0.5", "--samples",
+            "4", "--chunk", "2", "--quiet", "-o", str(outdir), "--build", str(build), *extra]
+
+
+@pytest.fixture
+def study(tmp_path, capsys):
+    outdir = tmp_path / "study"
+    assert main(sweep_args(outdir, tmp_path / "build")) == 0
+    capsys.readouterr()
+    return outdir
+
+
+def test_a_chunk_of_another_study_is_ignored_and_reported(study, tmp_path, capsys):
+    chunks = sorted((study / "chunks").glob("*.parquet"))
+    reference = pd.read_parquet(study / "sweep.parquet")
+    # plant another study's numbers under this study's chunk name
+    other = pd.read_parquet(chunks[1])
+    other["final_distance"] = 1e9
+    other["_chunk"] = "0" * 32
+    other.to_parquet(chunks[0], index=False)
+    chunks[1].write_bytes(b"not parquet at all")
+    assert main(sweep_args(study, tmp_path / "build")) == 0
+    captured = capsys.readouterr()
+    assert "ignored 2 chunk file(s)" in captured.err and "2 chunks run now" in captured.out
+    again = pd.read_parquet(study / "sweep.parquet")
+    assert np.array_equal(again["final_distance"], reference["final_distance"])
+
+
+@pytest.mark.parametrize("record", ["[]", '"text"', "42", "null", "[" * 100_000,
+                                    "{broken"])
+def test_a_malformed_study_record_is_refused(study, tmp_path, capsys, record):
+    (study / "study.json").write_text(record)
+    build = tmp_path / "build2"
+    assert main(sweep_args(study, build)) == 2
+    err = capsys.readouterr().err
+    assert "study.json is not a study record" in err and len(err.strip().splitlines()) == 1
+    assert not build.exists()  # refused before generating
+
+
+def test_damaged_folders_and_links_are_refused_before_generating(study, tmp_path, capsys):
+    build = tmp_path / "build2"
+    shutil.rmtree(study / "chunks")
+    assert main(sweep_args(study, build)) == 2
+    (study / "chunks").mkdir()
+    (study / "sweep.csv").unlink()
+    (study / "sweep.csv").mkdir()
+    assert main(sweep_args(study, build)) == 2
+    (study / "sweep.csv").rmdir()
+    victim = tmp_path / "victim.csv"
+    victim.write_text("keep me")
+    os.symlink(victim, study / "sweep.csv")
+    assert main(sweep_args(study, build)) == 2
+    assert victim.read_text() == "keep me"
+    errors = capsys.readouterr().err.strip().splitlines()
+    assert "chunks is missing or not a folder" in errors[0]
+    assert "sweep.csv is a link or not a file" in errors[1]
+    assert "sweep.csv is a link or not a file" in errors[2]
+    a_file = tmp_path / "a-file"
+    a_file.write_text("x")
+    assert main(sweep_args(a_file, build)) == 2
+    assert "is not a folder" in capsys.readouterr().err
+    assert not build.exists()
+
+
+def test_a_foreign_folder_is_refused_before_the_package_is_generated(tmp_path, capsys):
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    build = tmp_path / "build"
+    assert main(sweep_args(foreign, build)) == 2
+    assert "is not a study's folder" in capsys.readouterr().err
+    assert not build.exists() and sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]
+
+
+def test_a_study_of_other_inputs_is_refused(study, tmp_path, capsys):
+    record = json.loads((study / "study.json").read_text())
+    record["seed"] = 99
+    (study / "study.json").write_text(json.dumps(record))
+    assert main(sweep_args(study, tmp_path / "build2")) == 2
+    assert "holds chunks of another study (its seed differ" in capsys.readouterr().err
