@@ -116,3 +116,16 @@ def test_an_epsilon_too_small_for_doubles_is_refused(generated, epsilon):
         package.SampledController(epsilon=epsilon)
     with pytest.raises(package.ArgumentError, match="epsilon must be at least"):
         package.simulate(epsilon=epsilon, t_final=1e-9)
+
+
+def test_large_stacks_are_evaluated_in_slices(generated):
+    """A stack larger than one CasADi map's slice (8,192 points) is evaluated slice by slice,
+    with the same values as point by point (a single map over 2 million points asked for
+    7 GB of work arrays)."""
+    package = generated(ROOT / "models" / "unicycle_stabilize.yaml")
+    states = np.random.default_rng(3).standard_normal((20_000, 3))
+    times = np.linspace(0.0, 1.0, 20_000)
+    values = package.potential(states, times)
+    assert values.shape == (20_000,)
+    for k in (0, 8191, 8192, 19_999):
+        assert values[k] == package.potential(states[k], times[k])

@@ -26,6 +26,9 @@ from .trajectory import Trajectory, TrajectoryBatch
 
 #: The most CasADi maps (one per function and stack size) a package keeps.
 _MAPS_KEPT = 64
+#: The most points one CasADi map evaluates: larger stacks go in slices of this size (a map
+#: over 2 million points asked for 7 GB of work arrays).
+_MAP_POINTS = 8192
 
 
 @dataclass(frozen=True)
@@ -231,6 +234,10 @@ class Runtime:
         x, t, stacked = self.points(x, t, name)
         if not stacked:
             return self.call(short, x, t, p, *extra).reshape(shape)
+        if len(x) > _MAP_POINTS:  # CasADi's map allocates work for every point at once
+            return np.concatenate([self.evaluate(short, x[i:i + _MAP_POINTS],
+                                                 t[i:i + _MAP_POINTS], p, shape, name, *extra)
+                                   for i in range(0, len(x), _MAP_POINTS)])
         count = len(x)
         out = np.asarray(self._mapped(short, count)(x.T, t[None, :], p, *extra),
                          dtype=np.float64)

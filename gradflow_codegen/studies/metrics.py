@@ -9,7 +9,7 @@ import numpy as np
 
 from ..analysis.feasibility import REACH_TOLERANCE, distance_to_target
 from ..runtime.constants import STATUS_NAMES
-from ..runtime.simulation import interval_count
+from ..runtime.simulation import check_output, interval_count
 from .grid import Chunk
 
 
@@ -45,6 +45,7 @@ def run_chunk(package_path: str, study: dict, chunk: Chunk, threads: int | None 
     noise = None
     intervals = interval_count(study["t0"], settings["t_final"], settings["epsilon"])
     if study["noise"] > 0:
+        check_output(intervals, len(chunk.runs), len(package.STATES), "all")  # before allocating
         noise = np.stack([np.random.default_rng([study["seed"], int(run)]).standard_normal(
             (intervals, len(package.STATES))) for run in chunk.runs]) * study["noise"]
     batch = package.simulate_batch(
