@@ -396,3 +396,16 @@ def test_simulate_refuses_a_run_before_generating_anything(tmp_path, capsys, opt
     line = capsys.readouterr().err.strip()
     assert status == 2 and f": {field}: " in line and message in line, line
     assert not (tmp_path / "build").exists()
+
+
+def test_check_refuses_a_nominal_run_simulate_would_refuse_before_writing(tmp_path, capsys):
+    """A horizon of more RK4 steps than a run may take: check says so (exit 2, naming the
+    simulation block) before it derives or writes anything, as simulate does."""
+    model = tmp_path / "long.yaml"
+    model.write_text((ROOT / "models" / "unicycle_stabilize.yaml").read_text().replace(
+        "t_final: 6, substeps: 50", "t_final: 100000, substeps: 10000"))
+    out = tmp_path / "out"
+    assert main(["check", str(model), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "simulation: the nominal run is refused" in err[0]
+    assert not out.exists()

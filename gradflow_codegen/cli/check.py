@@ -21,6 +21,7 @@ def run(args) -> int:
     from ..derivation.derive import derive
 
     model = load(args.model)
+    _check_nominal_run(args, model)  # refused before anything is derived or written
     print_warnings(model)
     # one budget for all of it, and one derivation: the report's and the package's
     with derivation_budget(model.file):
@@ -59,6 +60,20 @@ def run(args) -> int:
             return 0
         _print_run(package, model, limited, arrived, bounds, nominal)
     return 0
+
+
+def _check_nominal_run(args, model) -> None:
+    """The runtime's own checks of the nominal run (the model's horizon, steps and output
+    size), asked before generating: a run that simulate would refuse leaves -o as it was."""
+    from ..runtime.errors import ArgumentError
+    from ..runtime.simulation import check_horizon, check_output
+
+    try:
+        intervals = check_horizon(model.t0, model.t_final, model.epsilon, model.substeps)
+        check_output(intervals * model.substeps + 1, 1, 1 + model.n + model.m, "all")
+    except ArgumentError as error:
+        raise UsageError(f"the nominal run is refused: {error}", file=args.model,
+                         field="simulation") from None
 
 
 def _print_run(package, model, run, arrived: bool, settings: dict, unlimited=None) -> None:

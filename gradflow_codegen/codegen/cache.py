@@ -64,8 +64,8 @@ def package_is_current(outdir: str | os.PathLike, name: str, model_hash: str,
     if not target.is_dir() or untrusted(target) is not None:
         return False
     try:
-        stored = (target / BUILD_KEY_FILE).read_text().strip()
-    except OSError:
+        stored = read_capped(target / BUILD_KEY_FILE, 1024).decode().strip()
+    except (OSError, ValueError):
         return False
     key = build_key(model_hash) if key is None else key
     return stored == key and manifest_holds(target) \
@@ -82,7 +82,7 @@ def manifest_holds(folder: Path) -> bool:
     """Every file in the manifest has its digest, and no other file is there (bytecode
     caches aside: packages are imported from source)."""
     try:
-        lines = (folder / MANIFEST_FILE).read_text().splitlines()
+        lines = read_capped(folder / MANIFEST_FILE, MAX_MANIFEST_BYTES).decode().splitlines()
         listed = dict(reversed(line.split("  ", 1)) for line in lines)
     except (OSError, ValueError):
         return False
@@ -98,5 +98,26 @@ def manifest_holds(folder: Path) -> bool:
         return False
 
 
+#: The largest manifest read (a package lists a few dozen files).
+MAX_MANIFEST_BYTES = 2 ** 20
+
+
+def read_capped(path: Path, limit: int) -> bytes:
+    """A regular file's bytes, at most ``limit`` of them (ValueError beyond: a planted
+    /dev/zero or a huge file is never read whole; OSError for anything but a file)."""
+    if path.is_symlink() or not path.is_file():
+        raise OSError(f"{path} is not a regular file")
+    with path.open("rb") as handle:
+        data = handle.read(limit + 1)
+    if len(data) > limit:
+        raise ValueError(f"{path} is larger than {limit} bytes")
+    return data
+
+
 def _file_digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    """SHA-256 of a file, read in blocks (a package's library or C file may be large)."""
+    digest = hashlib.sha256()
+    with path.open("rb") as handle:
+        for block in iter(lambda: handle.read(2 ** 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
