@@ -167,7 +167,7 @@ class Chunk:
     inputs: dict            # the swept inputs' values (the table's first columns)
     first: int              # index of the first initial state
     states: np.ndarray      # (B, n)
-    runs: np.ndarray        # (B,) global run indices (the noise seeds)
+    runs: range             # (B,) global run indices (the noise seeds), kept lazy
     key: str = ""
 
 
@@ -205,6 +205,7 @@ class Study:
                     "substeps": model.substeps, "t_final": model.t_final}
         parameters = dict(model.parameters)
         per_state = 8 * (model.n + model.m + 1)
+        base = {**self.identity(), "grid": None, "x0": None}  # once: it holds the grid
         chunks = []
         for point_index, point in enumerate(itertools.product(*self.grid.values())):
             inputs = dict(zip(names, point))
@@ -218,14 +219,14 @@ class Study:
             size = max(1, min(self.chunk, CHUNK_BYTES // max(per_state * rows, 1)))
             for first in range(0, len(self.x0), size):
                 states = self.x0[first:first + size]
-                runs = point_index * len(self.x0) + first + np.arange(len(states))
-                chunk = Chunk(settings, params, inputs, first, states, runs)
-                chunks.append(Chunk(**{**chunk.__dict__, "key": self._key(chunk)}))
+                start = point_index * len(self.x0) + first
+                chunk = Chunk(settings, params, inputs, first, states,
+                              range(start, start + len(states)))
+                chunks.append(Chunk(**{**chunk.__dict__, "key": self._key(chunk, base)}))
         return chunks
 
-    def _key(self, chunk: Chunk) -> str:
-        text = json.dumps({**self.identity(), "grid": None, "x0": None,
-                           "settings": chunk.settings, "params": chunk.params,
+    def _key(self, chunk: Chunk, base: dict) -> str:
+        text = json.dumps({**base, "settings": chunk.settings, "params": chunk.params,
                            "inputs": chunk.inputs, "first": chunk.first}, sort_keys=True)
         digest = hashlib.sha256(text.encode())
         digest.update(np.ascontiguousarray(chunk.states).tobytes())

@@ -60,7 +60,7 @@ def run_chunk(package_path: str, study: dict, chunk: Chunk, threads: int | None 
     for k, state in enumerate(package.STATES):
         table[f"x0_{state}"] = chunk.states[:, k]
     table["seed"] = np.full(len(chunk.states), study["seed"], dtype=np.int64)
-    table["run"] = chunk.runs.astype(np.int64)  # its noise comes from (seed, run)
+    table["run"] = np.asarray(chunk.runs, dtype=np.int64)  # its noise comes from (seed, run)
     for name, values in metrics(package, batch, chunk, settings, obstacles).items():
         table[name] = values
     return table
