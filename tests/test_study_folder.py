@@ -100,3 +100,21 @@ def test_a_study_of_other_inputs_is_refused(study, tmp_path, capsys):
     (study / "study.json").write_text(json.dumps(record))
     assert main(sweep_args(study, tmp_path / "build2")) == 2
     assert "holds chunks of another study (its seed differ" in capsys.readouterr().err
+
+
+def test_a_large_grid_plans_without_materializing_its_runs():
+    """10^7 runs: the chunk descriptors keep their run indices as ranges (an array per chunk
+    made a 10^8-run grid grow by 20 MB/s before its first chunk)."""
+    import time
+
+    from gradflow_codegen.frontend.model import load_model
+    from gradflow_codegen.studies.grid import plan
+
+    model = load_model(str(UNICYCLE))
+    x0 = np.random.default_rng(0).standard_normal((10_000, 3))
+    start = time.process_time()
+    study = plan(model, {"gamma": list(np.linspace(0.5, 2.0, 1000))}, x0)
+    chunks = study.chunks
+    assert study.runs == 10_000_000 and len(chunks) == 10_000
+    assert isinstance(chunks[-1].runs, range) and chunks[-1].runs[-1] == 9_999_999
+    assert time.process_time() - start < 10.0
