@@ -409,3 +409,19 @@ def test_check_refuses_a_nominal_run_simulate_would_refuse_before_writing(tmp_pa
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "simulation: the nominal run is refused" in err[0]
     assert not out.exists()
+
+
+def test_a_failed_simulation_leaves_the_output_folder_as_it_was(tmp_path, capsys):
+    """F turns singular at t = 1: exit 2 naming the simulation, and the package generated for
+    the run is gone again (the folder did not exist before)."""
+    model = tmp_path / "singular_cli.yaml"  # its own name: the suite imports the original
+    model.write_text((ROOT / "tests" / "models" / "singular_at_t1.yaml").read_text().replace(
+        "name: singular_at_t1", "name: singular_cli"))
+    out = tmp_path / "out"
+    assert main(["simulate", str(model), "-o", str(out)]) == 2
+    assert "simulation failed (pi): F is singular" in capsys.readouterr().err
+    assert not out.exists()
+    out.mkdir()
+    (out / "mine.txt").write_text("kept")
+    assert main(["simulate", str(model), "-o", str(out)]) == 2
+    assert sorted(p.name for p in out.iterdir()) == ["mine.txt"]

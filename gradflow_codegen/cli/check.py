@@ -4,7 +4,7 @@ feasibility, without writing anything but the package the run needs."""
 from __future__ import annotations
 
 from ..errors import UsageError
-from .common import feasibility_lines, load, print_warnings
+from .common import feasibility_lines, load, print_warnings, removed_on_failure
 
 
 def add_arguments(parser) -> None:
@@ -23,12 +23,17 @@ def run(args) -> int:
     model = load(args.model)
     _check_nominal_run(args, model)  # refused before anything is derived or written
     print_warnings(model)
-    # one budget for all of it, and one derivation: the report's and the package's
-    with derivation_budget(model.file):
-        derivation = derive(model)
-        print(check_text(derivation))
-        result = generate_model(model, args.outdir, derivation)
-    package = import_package(result.path)
+    with removed_on_failure(args.outdir, model.name):
+        # one budget for all of it, and one derivation: the report's and the package's
+        with derivation_budget(model.file):
+            derivation = derive(model)
+            print(check_text(derivation))
+            result = generate_model(model, args.outdir, derivation)
+        return _feasibility(args, model, import_package(result.path))
+
+
+def _feasibility(args, model, package) -> int:
+    """The nominal runs' feasibility lines (and warnings) of a generated package."""
     from ..analysis.feasibility import flat_potential_warning, jump_warning, manoeuvre
 
     flat = flat_potential_warning(package, model)

@@ -3,8 +3,10 @@ under the derivation budget, the feasibility lines, and checks of output paths."
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -51,6 +53,28 @@ def generated(model, outdir, derivation=None):
     print_warnings(model)
     with derivation_budget(model.file):
         return generate_model(model, outdir, derivation)
+
+
+@contextlib.contextmanager
+def removed_on_failure(outdir, name: str):
+    """A package generated for a run that then fails (a refusal, a failed simulation: exit 2)
+    is removed again when it was not there before, with OUTDIR when the run created it: a
+    failed run leaves the output folder as it was. (A package that replaced another build
+    stays: the old one is gone by then.)"""
+    folder, target = Path(outdir), Path(outdir) / name
+    lock = folder / f".{name}.lock"  # the generation's lock file
+    existed, package_existed = folder.exists(), os.path.lexists(target)
+    lock_existed = os.path.lexists(lock)
+    try:
+        yield
+    except (UsageError, ModelError):
+        if not existed and folder.is_dir() and not folder.is_symlink():
+            shutil.rmtree(folder, ignore_errors=True)  # the run made it: only its files
+        elif not package_existed and target.is_dir() and not target.is_symlink():
+            shutil.rmtree(target, ignore_errors=True)
+            if not lock_existed and lock.is_file():
+                lock.unlink()
+        raise
 
 
 def feasibility_lines(package, model, trajectory, settings: dict, unlimited=None):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..errors import ModelError, UsageError
 from .common import (add_robot_arguments, check_output_path, feasibility_lines, generated, load,
-                     position_states, robot_options, scratch_path)
+                     position_states, removed_on_failure, robot_options, scratch_path)
 
 
 def add_arguments(parser) -> None:
@@ -39,8 +39,9 @@ def run(args) -> int:
     model = load(args.model)
     settings = _run_settings(args, model)  # checked before anything is written
     _check_simulate_outputs(args, model)
-    package = import_package(generated(model, args.outdir).path)
-    trajectories, unlimited = _run_modes(package, args, settings)
+    with removed_on_failure(args.outdir, model.name):
+        package = import_package(generated(model, args.outdir).path)
+        trajectories, unlimited = _run_modes(package, args, settings)
     potentials = {mode: package.potential(tr.x, tr.t) for mode, tr in trajectories.items()}
     for mode, trajectory in trajectories.items():
         final = ", ".join(f"{s} = {v:.6g}" for s, v in zip(model.states, trajectory.x[-1]))
