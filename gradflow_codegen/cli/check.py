@@ -55,9 +55,8 @@ def _feasibility(args, model, package) -> int:
             print(warning)
     if package.LIMITS or package.RATE_LIMITS:
         bounds = {"limits": package.LIMITS, "rate_limits": package.RATE_LIMITS}
-        smooth = package.SMOOTH if package.SMOOTH is not None else bool(package.RATE_LIMITS)
         print(f"with the model's limits {package.LIMITS}, rate limits {package.RATE_LIMITS}"
-              f"{', smooth controls' if smooth else ''}:")
+              f"{', smooth controls' if model.robot.smoothing else ''}:")
         try:
             limited, arrived = manoeuvre(package, model)
         except package.SimulationError as error:

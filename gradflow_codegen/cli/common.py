@@ -181,12 +181,7 @@ def robot_options(args, model) -> dict:
     """The run's limits, rate limits, hold and smoothing: the model's (limits and rate
     limits dropped by --no-limits), each option over them; exit 2 naming the option."""
     rows = list(model.controls) + [a.name for a in model.robot.actuators]
-    declared = {**dict(model.limits), **{a.name: a.limit for a in model.robot.actuators}}
-    declared_rates = {**dict(model.robot.rate_limits),
-                      **{a.name: a.rate_limit for a in model.robot.actuators}}
-    limits = {} if args.no_limits else {k: v for k, v in declared.items() if v != float("inf")}
-    rates = {} if args.no_limits else \
-        {k: v for k, v in declared_rates.items() if v != float("inf")}
+    limits, rates = ({}, {}) if args.no_limits else model.robot.bounds
     limits.update(_named_bounds(args, "--limit", args.limit, rows))
     rates.update(_named_bounds(args, "--rate-limit", args.rate_limit, rows))
     options = {"limits": limits, "rate_limits": rates}

@@ -143,10 +143,7 @@ def _loop_values(derivation: Derivation, functions: Functions) -> dict:
     simulation = [functions[short] for short in FUNCTION_NAMES
                   if short not in CONTROLLER_FUNCTIONS]
     robot = model.robot
-    limits = {**dict(robot.limits), **{a.name: a.limit for a in robot.actuators
-                                       if a.limit != float("inf")}}
-    rate_limits = {**dict(robot.rate_limits), **{a.name: a.rate_limit for a in robot.actuators
-                                                 if a.rate_limit != float("inf")}}
+    limits, rate_limits = robot.bounds
     rows = list(model.controls) + [a.name for a in robot.actuators]
     return {
         "controls": list(model.controls), "actuator_names": [a.name for a in robot.actuators],

@@ -49,6 +49,16 @@ class RobotSettings:
     units: tuple[tuple, tuple] = ((), ())            # ((state, unit), ...), ((control, unit), ...)
 
     @property
+    def bounds(self) -> tuple[dict, dict]:
+        """(limits, rate limits) by control and actuator name, only the finite ones: the
+        defaults every run and controller starts from (the package's LIMITS, RATE_LIMITS)."""
+        limits = {**dict(self.limits), **{a.name: a.limit for a in self.actuators
+                                          if a.limit != float("inf")}}
+        rates = {**dict(self.rate_limits), **{a.name: a.rate_limit for a in self.actuators
+                                              if a.rate_limit != float("inf")}}
+        return limits, rates
+
+    @property
     def smoothing(self) -> bool:
         """Whether intervals are warped by default: as declared, else when any rate is bounded."""
         if self.smooth is not None:
