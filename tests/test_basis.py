@@ -55,7 +55,7 @@ def test_fields_are_dropped_only_when_all_of_them_cannot_make_f_nonsingular():
 
 
 def test_a_system_that_is_not_bracket_generating_is_refused_honestly():
-    with pytest.raises(BasisError, match=r"not bracket-generating of degree 2 or 3 at the "
+    with pytest.raises(BasisError, match=r"not bracket-generating of degree 2, 3 or 4 at the "
                                          r"sample points: none of the \d+ choices .* nonsingular at "
                                          rf"all {SAMPLES} sample points .* give 'basis'"):
         chosen({"f1": ["1", "0", "0"], "f2": ["0", "1", "0"]}, states=("x1", "x2", "x3"))

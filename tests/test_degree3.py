@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import numpy as np
 import pytest
 import yaml
@@ -91,19 +93,19 @@ def test_the_package_keeps_the_nested_basis(generated):
     package = generated(CAR)
     assert package.BASIS == {"fields": ["drive", "steer"],
                              "brackets": [["drive", "steer"], ["drive", ["drive", "steer"]]],
-                             "kappa": [1, 2]}
+                             "kappa": [1, 3]}
     assert package.brackets([0.1, 0.2, 0.3, 0.4]).shape == (4, 2)
 
 
 def test_the_c_loop_runs_the_symbolic_degree_3_law_and_the_controller_matches_it(generated):
     package = generated(CAR)
-    settings = dict(t_final=0.6, substeps=40)
+    settings = dict(t_final=0.6, substeps=60)
     run = package.simulate(limits={}, **settings)
     # the loop's controls are the law derived by sympy (control_law), a frozen at each t_j
     for j, t_j in enumerate(run.t_samples[:-1]):
-        rows = slice(j * 40, (j + 1) * 40)
-        a = package.coefficients(run.x[j * 40], t_j)
-        law = package.control_law(np.tile(a, (40, 1)), run.t[rows], np.full(40, t_j))
+        rows = slice(j * 60, (j + 1) * 60)
+        a = package.coefficients(run.x[j * 60], t_j)
+        law = package.control_law(np.tile(a, (60, 1)), run.t[rows], np.full(60, t_j))
         assert_close(run.u[rows], law, 1e-11, f"controls of interval {j}")
     limited = package.simulate(limits={"drive": 5.0, "steer": 5.0}, **settings)
     controller = package.SampledController(limits={"drive": 5.0, "steer": 5.0})
@@ -114,15 +116,18 @@ def test_the_c_loop_runs_the_symbolic_degree_3_law_and_the_controller_matches_it
 
 # -- the basis rules --------------------------------------------------------------------
 
-def test_frequencies_follow_design_1b():
+def test_the_screen_rederives_the_degree_3_defaults():
     pair, first, second = (0, 1), (0, (0, 1)), (1, (0, 1))
-    # the car: kappa 1 and k = 2; the (2,3,5) system: k = 2 and 5 (3 would resonate)
-    assert default_frequencies((pair, first)) == (1, 2)
-    assert default_frequencies((pair, first, second)) == (1, 2, 5)
-    clash = resonance((pair, first, second), (1, 2, 3))
-    assert clash is not None and clash[:2] == (1, 2) and "2 + 4 = 6" in clash[2]
+    # the car and the chained form: (1, 2) resonates (kappa + kappa = k3 on [[f_i,f_j],f_j])
+    assert default_frequencies((pair, first)) == (1, 3)
+    clash = resonance((pair, first), (1, 2))
+    assert clash is not None and clash.size == Fraction(4, 3) and len(clash.letters) == 3
+    # the (2,3,5) system: (1, 2, 5) resonates by 1 + 4 = 5, (1, 2, 3) by 2 + 4 = 6
+    assert default_frequencies((pair, first, second)) == (1, 5, 3)
+    assert resonance((pair, first, second), (1, 2, 5)).size == Fraction(7, 6)
+    assert resonance((pair, first, second), (1, 2, 3)).size == 1
     assert resonance((pair, first), (1, 1)) is not None  # an S2 kappa equal to an S3 k
-    assert resonance((pair, first, second), (1, 2, 5)) is None
+    assert resonance((pair, first, second), (1, 5, 3)) is None
 
 
 def write(tmp_path, basis) -> str:
@@ -137,7 +142,9 @@ def write(tmp_path, basis) -> str:
     ([["drive", ["steer"]]], "basis.brackets[0][1]", "inner pair"),
     ([[["drive", "steer"], "steer"]], "basis.brackets[0][0]", "control name first"),
     ([["steer", ["drive", "drive"]]], "basis.brackets[0][1]", "identically zero"),
-    ([["drive", ["drive", ["drive", "steer"]]]], "basis.brackets[0][1]", "degree 4"),
+    ([["drive", ["drive", ["drive", ["drive", "steer"]]]]], "basis.brackets[0][1][1]",
+     "degree 5"),
+    ([["drive", ["steer", ["drive", "steer"]]]], "basis.brackets[0]", "changes the outer field"),
     ([["drive", ["steer", "wheel"]]], "basis.brackets[0][1][1]", "one of the controls"),
     ([["drive", "steer"], ["drive", ["steer", "drive"]], ["drive", ["drive", "steer"]]],
      "basis.brackets[2]", "listed twice"),
@@ -157,8 +164,8 @@ def test_three_distinct_fields_are_refused_with_what_would_be_needed(tmp_path):
                      "brackets": [["drive", ["steer", "extra"]]]}
     path = tmp_path / "three.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
-    with pytest.raises(ModelError, match=r"basis\.brackets\[0\]: \[drive, \[steer, extra\]\] "
-                                         r"brackets three different fields"):
+    with pytest.raises(ModelError, match=r"basis\.brackets\[0\]: the bracket of drive with "
+                                         r"\[steer, extra\] brackets three different fields"):
         load_model(str(path))
 
 
@@ -172,8 +179,10 @@ FIVE = {"name": "system_235", "states": ["x1", "x2", "x3", "x4", "x5"],
 
 @pytest.mark.parametrize("kappa, field, message", [
     ([1, 2], "basis.kappa", "expected 3 naturals"),
-    ([1, 2, 3], "basis.brackets[2]", "2 + 4 = 6 resonate"),
-    ([10, 2, 5], "basis.brackets[2]", "Levy area"),
+    ([1, 2, 3], "basis.kappa[2]", "the word (f1 f2 f1) of [f1, [f1, f2]]'s cos(2w), "
+                                  "[f1, [f1, f2]]'s cos(4w) and [f2, [f1, f2]]'s cos(6w)"),
+    ([10, 2, 5], "basis.kappa[2]", "[f1, f2]'s sin(10w) and [f2, [f1, f2]]'s cos(10w)"),
+    ([1, 2, 5], "basis.kappa[2]", "eps^(7/6)"),
 ])
 def test_bad_or_resonant_frequencies_exit_2(kappa, field, message, tmp_path, capsys):
     from gradflow_codegen.cli import main
@@ -187,10 +196,10 @@ def test_bad_or_resonant_frequencies_exit_2(kappa, field, message, tmp_path, cap
     assert not (tmp_path / "out").exists()
 
 
-def test_the_235_system_runs_with_the_design_frequencies(tmp_path, generated):
+def test_the_235_system_runs_with_the_screened_frequencies(tmp_path, generated):
     path = tmp_path / "system_235.yaml"
     path.write_text(yaml.safe_dump(FIVE, sort_keys=False))
     package = generated(path)
-    assert package.BASIS["kappa"] == [1, 2, 5]
+    assert package.BASIS["kappa"] == [1, 5, 3]
     trajectory = package.simulate(t_final=12, keep="samples")
     assert np.linalg.norm(trajectory.x[-1]) < 1e-2 * np.linalg.norm(trajectory.x[0])

@@ -56,7 +56,7 @@ def nominal_limits(package, fraction, t_final=None):
 #: Where a coefficient of a crosses zero (the car from rest, the car among obstacles), the
 #: law's sqrt|a| and cbrt|a| turn the rounding of a (1e-16) into 1e-8 ... 1e-6 of the
 #: dithers: the two runs agree to that floor there, and to 1e-15 elsewhere.
-SAMPLED_TOLERANCE = {"car_parallel_park": 1e-7, "car_obstacles": 1e-6}
+SAMPLED_TOLERANCE = {"car_parallel_park": 1e-7, "car_obstacles": 1e-6, "car_mujoco": 1e-8}
 
 
 @pytest.mark.parametrize("path", INVARIANT, ids=[path.stem for path in INVARIANT])

@@ -217,7 +217,8 @@ def test_defaults_and_constant_expressions(tmp_path):
     path = tmp_path / "ok.yaml"
     path.write_text(text)
     model = load_model(str(path))
-    assert model.gamma == 1.0 and model.epsilon == 0.1 and model.substeps == 50
+    assert model.gamma == 1.0 and model.epsilon == 0.1 and model.substeps is None
+    assert model.planned_substeps == 50
     assert model.x0[2] == pytest.approx(1.5707963267948966)
     assert dict(model.parameters)["xs3"] == pytest.approx(3.141592653589793)
     assert model.t_final == 10.0 and model.time == "t"

@@ -73,8 +73,8 @@ def _check_nominal_run(args, model) -> None:
     from ..runtime.simulation import check_horizon, check_output
 
     try:
-        intervals = check_horizon(model.t0, model.t_final, model.epsilon, model.substeps)
-        check_output(intervals * model.substeps + 1, 1, 1 + model.n + model.m, "all")
+        intervals = check_horizon(model.t0, model.t_final, model.epsilon, model.planned_substeps)
+        check_output(intervals * model.planned_substeps + 1, 1, 1 + model.n + model.m, "all")
     except ArgumentError as error:
         raise UsageError(f"the nominal run is refused: {error}", file=args.model,
                          field="simulation") from None

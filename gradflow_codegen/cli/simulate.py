@@ -155,7 +155,9 @@ def _check_run(args, model, settings: dict) -> None:
     from ..runtime.simulation import check_horizon, check_output
 
     def value(name):
-        return getattr(model, name) if settings[name] is None else settings[name]
+        if settings[name] is not None:
+            return settings[name]
+        return model.planned_substeps if name == "substeps" else getattr(model, name)
 
     slowed = args.slow_down is not None
     steps = [("--slow-down" if slowed else "--epsilon",

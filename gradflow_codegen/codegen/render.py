@@ -73,7 +73,7 @@ def render_sources(derivation: Derivation, functions: Functions, key: str) -> di
         parameters=dict(model.parameters), basis=basis.names(model.controls),
         gamma=model.gamma, epsilon=model.epsilon,
         simulation={"x0": list(model.x0), "t0": model.t0, "t_final": model.t_final,
-                    "substeps": model.substeps},
+                    "substeps": derivation.substeps},
         s1=tuple(basis.fields), kappa=tuple(basis.kappa),
         brackets=tuple(entry_inputs(entry)[:2] for entry in basis.brackets),
         degrees=tuple(values["degrees"]), signs=tuple(values["signs"]),
@@ -171,6 +171,7 @@ def _loop_values(derivation: Derivation, functions: Functions) -> dict:
         "second": [entry_inputs(entry)[1] for entry in basis.brackets],
         "signs": [entry_inputs(entry)[2] for entry in basis.brackets],
         "degrees": [entry_degree(entry) for entry in basis.brackets],
+        **_second_waveforms([entry_degree(entry) for entry in basis.brackets]),
         "has_feedforward": any(expr != 0 for expr in model.feedforward),
         "angles": [model.states.index(name) for name in model.angles],
         "angle_names": list(model.angles),
@@ -192,6 +193,31 @@ CONTROLLER_API = (
     "schedule", "clearance", "sample_law", "holds", "time_law", "frozen_controls",
     "feedforward_at", "dithers", "initial_phase", "controller_set_tick", "controller_tick",
 )
+
+
+def _second_waveforms(degrees) -> dict:
+    """The C of each degree's second dither waveform (constants.SECOND_WAVEFORMS) in
+    ``turns``, and per entry its bounds: peak, rate (units of W), swing of its integral
+    (units of 1 / W)."""
+    expressions = []
+    for degree, (kind, harmonics) in constants.SECOND_WAVEFORMS.items():
+        terms = []
+        for harmonic, coefficient in harmonics:
+            angle = "(real_t)TWO_PI" if harmonic == 1 else f"(real_t)({harmonic} * TWO_PI)"
+            term = f"{kind}({angle} * turns)"
+            scale = "" if abs(coefficient) == 1 else f"{abs(coefficient)} * "
+            sign = ("-" if coefficient < 0 else "") if not terms else \
+                (" - " if coefficient < 0 else " + ")
+            terms.append(f"{sign}{scale}{term}")
+        expressions.append((degree, "".join(terms)))
+
+    def bound(degree, weight):
+        return c_double(sum(abs(c) * weight(h) for h, c in constants.SECOND_WAVEFORMS[degree][1]))
+
+    return {"second_waveforms": expressions,
+            "second_peak": [bound(d, lambda h: 1) for d in degrees],
+            "second_rate": [bound(d, lambda h: h) for d in degrees],
+            "second_reach": [bound(d, lambda h: 1 / h) for d in degrees]}
 
 
 def _c_bound(value: float | None) -> str:

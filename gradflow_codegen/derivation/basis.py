@@ -1,17 +1,19 @@
-"""The basis of F: S1 (fields), S2 (ordered bracket pairs, paper Assumption 2, eq. (4)) and
-S3 (degree-3 brackets [f_i, [f_i, f_j]], docs/method.md).
+"""The basis of F: S1 (fields), S2 (ordered bracket pairs, paper Assumption 2, eq. (4)),
+S3 (degree-3 brackets [f_i, [f_i, f_j]]) and S4 (degree-4 brackets [f_i, [f_i, [f_i, f_j]]],
+docs/method.md).
 
-A bracket entry is ``(j1, j2)`` for [f_j1, f_j2] or ``(i, (a, b))`` for [f_i, [f_a, f_b]]
-with i one of a, b (indices into the controls). A given basis is checked: sizes, that F is
-not singular at x0 nor at every sample point (with the column that is zero or dependent
-named), and that its frequencies do not resonate. Without one, the tool chooses: all fields
-in S1 as the paper does (m < n), then the n - m brackets whose F is nonsingular at every
-sample point and best conditioned, scored by the worst ratio sigma_min / sigma_max of F over
-the samples (:func:`sample_points`): degree 2 first, degree-3 brackets only when no degree-2
-choice works, as few as possible. Fields are dropped from S1 only when no choice with all of
+A bracket entry is ``(j1, j2)`` for [f_j1, f_j2], ``(i, (a, b))`` for [f_i, [f_a, f_b]] and
+``(i, (i, (a, b)))`` for [f_i, [f_i, [f_a, f_b]]], with i one of a, b (indices into the
+controls). A given basis is checked: sizes, that F is not singular at x0 nor at every sample
+point (with the column that is zero or dependent named), and that its frequencies pass the
+screen (:mod:`.screen`). Without one, the tool chooses: all fields in S1 as the paper does
+(m < n), then the n - m brackets whose F is nonsingular at every sample point and best
+conditioned, scored by the worst ratio sigma_min / sigma_max of F over the samples
+(:func:`sample_points`): degree 2 first, degree-3 brackets only when no degree-2 choice
+works, degree 4 only when degree 3 does not either, as few as possible. Fields are dropped from S1 only when no choice with all of
 them is nonsingular. When that search would score more than MAX_CANDIDATES bases, a greedy
 rank-increasing choice comes first (polynomial: fields, then degree-2, then degree-3
-brackets, one column at a time, each the best conditioned). "Singular" is the runtime's one test (:func:`.runtime.linalg.is_singular`), the
+and degree-4 brackets, one column at a time, each the best conditioned). "Singular" is the runtime's one test (:func:`.runtime.linalg.is_singular`), the
 same as the generated code's.
 """
 
@@ -27,7 +29,7 @@ from ..errors import BasisError
 from ..frontend.basis_entries import bracket_label
 from ..frontend.model import Model
 from ..runtime.constants import SINGULAR_TOL
-from .frequencies import default_frequencies, entry_degree, entry_inputs, resonance
+from .frequencies import MAX_DEFAULT_TONE, default_frequencies, entry_degree, entry_inputs, resonance
 from .numeric import matrix_evaluator
 from ..runtime.linalg import is_singular
 
@@ -40,7 +42,7 @@ SAMPLE_SEED = 20240607
 
 @dataclass(frozen=True)
 class Basis:
-    """Indices into the model's controls: S1, the bracket entries (S2 pairs and S3 triples,
+    """Indices into the model's controls: S1, the bracket entries (S2, S3 and S4 entries,
     in F's column order), one frequency number each, and how it was made."""
 
     fields: tuple[int, ...]
@@ -56,7 +58,7 @@ class Basis:
                 "kappa": list(self.kappa)}
 
     def summary(self, controls: tuple[str, ...]) -> str:
-        """``S1 = [...], S2 = [...], kappa = [...]`` (and ``S3``, the degree, when used)."""
+        """``S1 = [...], S2 = [...], kappa = [...]`` (``S3``, ``S4`` and the degree when used)."""
         return names_summary(self.names(controls))
 
     @property
@@ -67,28 +69,31 @@ class Basis:
 
 def names_summary(names: dict) -> str:
     """A basis by control names (``Basis.names``, a package's ``BASIS``) as one line:
-    ``S1 = [...], S2 = [...], kappa = [...]``, with ``S3`` and the degree when used."""
-    square = [entry for entry in names["brackets"] if not isinstance(entry[1], list)]
-    cubic = [entry for entry in names["brackets"] if isinstance(entry[1], list)]
-    text = f"S1 = {names['fields']}, S2 = {square}"
-    if cubic:
-        text += f", S3 = {cubic}"
-    return text + f", kappa = {names['kappa']}" + (" (degree 3)" if cubic else "")
+    ``S1 = [...], S2 = [...], kappa = [...]``, with ``S3``, ``S4`` and the degree when used."""
+    def degree(entry) -> int:
+        return 1 + (degree(entry[1]) if isinstance(entry[1], list) else 1)
+
+    text = f"S1 = {names['fields']}"
+    highest = max((degree(entry) for entry in names["brackets"]), default=2)
+    for level in range(2, max(highest, 2) + 1):
+        text += f", S{level} = {[e for e in names['brackets'] if degree(e) == level]}"
+    return text + f", kappa = {names['kappa']}" + (f" (degree {highest})" if highest > 2 else "")
 
 
 def entry_label(entry, controls) -> str:
-    """``[a, b]`` or ``[i, [a, b]]`` of an entry of control indices, as the model file writes it."""
-    first, second = entry
-    if isinstance(second, tuple):
-        return bracket_label((controls[first], (controls[second[0]], controls[second[1]])))
-    return bracket_label((controls[first], controls[second]))
+    """``[a, b]``, ``[i, [a, b]]`` or ``[i, [i, [a, b]]]`` of an entry of control indices, as
+    the model file writes it."""
+    return bracket_label(_named(entry, controls))
+
+
+def _named(entry, controls):
+    return tuple(_named(item, controls) if isinstance(item, tuple) else controls[item]
+                 for item in entry)
 
 
 def entry_names(entry, controls) -> list:
-    first, second = entry
-    if isinstance(second, tuple):
-        return [controls[first], [controls[second[0]], controls[second[1]]]]
-    return [controls[first], controls[second]]
+    return [entry_names(item, controls) if isinstance(item, tuple) else controls[item]
+            for item in entry]
 
 
 def lie_bracket(f: sympy.Matrix, g: sympy.Matrix, x: sympy.Matrix) -> sympy.Matrix:
@@ -187,19 +192,24 @@ def _given_basis(model: Model, evaluated, samples) -> tuple[Basis, dict]:
     index = {name: k for k, name in enumerate(model.controls)}
     s1 = tuple(index[name] for name in model.basis.fields)
     s2 = tuple(_indexed(entry, index) for entry in model.basis.brackets)
-    kappa = model.basis.kappa or default_frequencies(s2)
     if len(s1) + len(s2) != model.n:
-        cubic = sum(entry_degree(entry) == 3 for entry in s2)
-        raise BasisError(f"|S1| + |S2| + |S3| = {len(s1)} + {len(s2) - cubic} + {cubic} = "
-                         f"{len(s1) + len(s2)}, expected n = {model.n}", file=model.file,
+        sizes = [sum(entry_degree(entry) == degree for entry in s2) for degree in (2, 3, 4)]
+        raise BasisError(f"|S1| + |S2| + |S3| + |S4| = {len(s1)} + {' + '.join(map(str, sizes))}"
+                         f" = {len(s1) + len(s2)}, expected n = {model.n}", file=model.file,
                          field="basis")
+    kappa = model.basis.kappa or default_frequencies(s2)
+    if kappa is None:
+        raise BasisError("no frequencies pass the screen for these brackets (tones up to "
+                         f"{MAX_DEFAULT_TONE} periods per interval tried): give kappa",
+                         file=model.file, field="basis.brackets")
     clash = resonance(s2, kappa)
     if clash is not None:
-        i, j, why = clash
-        raise BasisError(f"the frequencies of {entry_label(s2[i], model.controls)} and "
-                         f"{entry_label(s2[j], model.controls)} resonate: {why}; choose "
-                         "other kappa (or leave kappa out for the tool's choice)",
-                         file=model.file, field=f"basis.brackets[{j}]")
+        labels = [entry_label(entry, model.controls) for entry in s2]
+        culprit = max(letter.entry for letter in clash.letters)
+        raise BasisError(f"these frequencies resonate: {clash.describe(labels, kappa, model.controls)}"
+                         f"; choose another kappa (the screen's own choice is "
+                         f"{list(default_frequencies(s2) or ())}: leave kappa out to use it)",
+                         file=model.file, field=f"basis.kappa[{culprit}]")
     brackets, values = evaluated(s2)
     matrices = _matrices_over(values)
     singular = singular_samples(matrices(s1, s2))
@@ -211,72 +221,78 @@ def _given_basis(model: Model, evaluated, samples) -> tuple[Basis, dict]:
 
 
 def _chosen_basis(model: Model, evaluated, samples) -> tuple[Basis, dict]:
-    """The best-conditioned basis of degree 2, else with as few degree-3 brackets as needed."""
+    """The best-conditioned basis of degree 2, else with as few degree-3 brackets as needed,
+    else with degree-4 ones."""
     m = model.m
     pairs = [(i, j) for i in range(m) for j in range(i + 1, m)]
     triples = [(i, (i, j)) for i in range(m) for j in range(m) if i != j]
-    brackets, values = evaluated(pairs)
-    if _exhaustive_size(model, pairs) > MAX_CANDIDATES:  # too many to score them all
-        basis = _greedy(model, pairs, [], _matrices_over(values))
-        if basis is None:
-            brackets, values = evaluated(pairs + triples)
-            basis = _greedy(model, pairs, triples, _matrices_over(values))
+    quads = [(i, (i, (i, j))) for i in range(m) for j in range(m) if i != j]
+    stages = ([], triples, triples + quads)
+    greedy = _exhaustive_size(model, pairs) > MAX_CANDIDATES  # too many to score them all
+    scored, capped = 0, False
+    for higher in stages:
+        brackets, values = evaluated(pairs + higher)
+        if greedy:
+            basis = _greedy(model, pairs, higher, _matrices_over(values))
+        else:
+            basis, more, cut = _choose(model, pairs, higher, _matrices_over(values))
+            scored, capped = scored + more, capped or cut
         if basis is not None:
             return basis, brackets
-    basis, scored, capped = _choose(model, pairs, [], _matrices_over(values))
-    if basis is None:
-        brackets, values = evaluated(pairs + triples)
-        basis, more, capped_too = _choose(model, pairs, triples, _matrices_over(values))
-        scored, capped = scored + more, capped or capped_too
-    if basis is not None:
-        return basis, brackets
-    diagnosis = _why_no_basis(model, pairs, triples, values, samples)
+    if greedy:  # the greedy choice found nothing: score what the cap allows
+        for higher in stages:
+            basis, more, cut = _choose(model, pairs, higher, _matrices_over(values))
+            scored, capped = scored + more, capped or cut
+            if basis is not None:
+                return basis, brackets
+    diagnosis = _why_no_basis(model, pairs, triples + quads, values, samples)
     if diagnosis is not None:
         raise BasisError(diagnosis, file=model.file, field="simulation.x0"
                          if diagnosis.startswith("F is singular at x0") else "vector_fields")
     searched = (f"the search was capped at {MAX_CANDIDATES} candidates per size, "
                 f"{scored} scored" if capped else f"none of the {scored} choices")
     raise BasisError(
-        f"the system is not bracket-generating of degree 2 or 3 at the sample points: "
-        f"{searched} of fields, of the {len(pairs)} brackets [f_i, f_j] and of the "
-        f"{len(triples)} brackets [f_i, [f_i, f_j]] gives an F that is nonsingular at "
-        f"all {SAMPLES} sample points (the method needs them to span R^n along the "
-        "path; brackets [f_i, [f_j, f_l]] of three fields and degree 4 have no law "
-        "here; give 'basis' to choose one yourself)", file=model.file,
-        field="vector_fields")
+        f"the system is not bracket-generating of degree 2, 3 or 4 at the sample points: "
+        f"{searched} of fields, of the {len(pairs)} brackets [f_i, f_j], the "
+        f"{len(triples)} brackets [f_i, [f_i, f_j]] and the {len(quads)} brackets "
+        f"[f_i, [f_i, [f_i, f_j]]] gives an F that is nonsingular at all {SAMPLES} sample "
+        "points (the method needs them to span R^n along the path; words of three fields "
+        "and degree 5 have no law here; give 'basis' to choose one yourself)",
+        file=model.file, field="vector_fields")
 
 
 def _indexed(entry, index: dict):
-    first, second = entry
-    if isinstance(second, tuple):
-        return (index[first], (index[second[0]], index[second[1]]))
-    return (index[first], index[second])
+    return tuple(_indexed(item, index) if isinstance(item, tuple) else index[item]
+                 for item in entry)
 
 
-def _choose(model: Model, pairs, triples, matrices):
+def _choose(model: Model, pairs, higher, matrices):
     """(basis, how many candidates were scored, whether a cap cut the search): the best
-    conditioned candidate that is nonsingular at every sample point, with the most fields,
-    then the fewest degree-3 entries; None when there is none."""
+    conditioned candidate that is nonsingular at every sample point and has resonance-free
+    frequencies, with the most fields, then the fewest entries from ``higher`` (degree 3 or
+    4), at least one of its highest degree (the lower ones were tried first); None when
+    there is none."""
     m, n = model.m, model.n
+    top = max((entry_degree(entry) for entry in higher), default=2)
     scored, capped = 0, False
     for size in range(min(m, n), -1, -1):
         needed = n - size
-        for cubic in range(0, min(needed, len(triples)) + 1 if triples else 1):
-            if (triples and cubic == 0) or needed - cubic > len(pairs):
+        for count in range(0, min(needed, len(higher)) + 1):
+            if (higher and count == 0) or needed - count > len(pairs):
                 continue  # the degree-2 choices were tried on their own first
             best, seen = None, 0
-            for s1, square, cube in _candidates(m, size, pairs, needed - cubic, triples,
-                                                cubic):
+            for s1, square, cube in _candidates(m, size, pairs, needed - count, higher, count):
+                if higher and all(entry_degree(entry) < top for entry in cube):
+                    continue
                 seen += 1
                 if seen > MAX_CANDIDATES:
                     capped = True
                     break
                 scored += 1
                 s2 = square + cube
-                if cube and resonance(s2, default_frequencies(s2)) is not None:
-                    continue
                 score = conditioning(matrices(s1, s2))
-                if score > 0 and (best is None or score > best[0]):
+                if score > 0 and (best is None or score > best[0]) and \
+                        default_frequencies(s2) is not None:
                     best = (score, s1, s2)
             if best is not None:
                 score, s1, s2 = best
@@ -298,8 +314,8 @@ def _exhaustive_size(model: Model, pairs) -> int:
 GREEDY_TOL = SINGULAR_TOL
 
 
-def _greedy(model: Model, pairs, triples, matrices) -> Basis | None:
-    """A polynomial choice: fields, then degree-2 brackets, then degree-3 ones, each step
+def _greedy(model: Model, pairs, higher, matrices) -> Basis | None:
+    """A polynomial choice: fields, then degree-2 brackets, then the ``higher`` ones, each step
     adding the column that leaves the partial F best conditioned (worst sigma_min /
     sigma_max over the samples), and only columns that raise its rank at every sample
     point. None when that does not reach n columns."""
@@ -318,7 +334,7 @@ def _greedy(model: Model, pairs, triples, matrices) -> Basis | None:
             worst = min(worst, sigma[-1] / sigma[0])
         return worst
 
-    for pool, is_field in ((list(range(model.m)), True), (pairs, False), (triples, False)):
+    for pool, is_field in ((list(range(model.m)), True), (pairs, False), (higher, False)):
         while len(s1) + len(s2) < n:
             best, best_score = None, GREEDY_TOL
             for column in pool:
@@ -326,8 +342,8 @@ def _greedy(model: Model, pairs, triples, matrices) -> Basis | None:
                     continue
                 trial_fields = s1 + [column] if is_field else s1
                 trial_entries = s2 if is_field else s2 + [column]
-                if not is_field and entry_degree(column) == 3 and resonance(
-                        tuple(trial_entries), default_frequencies(tuple(trial_entries))):
+                if not is_field and entry_degree(column) > 2 and \
+                        default_frequencies(tuple(trial_entries)) is None:
                     continue
                 value = score(tuple(trial_fields), tuple(trial_entries))
                 if value > best_score:
@@ -337,7 +353,7 @@ def _greedy(model: Model, pairs, triples, matrices) -> Basis | None:
             (s1 if is_field else s2).append(best)
     if len(s1) + len(s2) < n:
         return None
-    order = list(pairs) + list(triples)
+    order = list(pairs) + list(higher)
     s1_sorted, s2_tuple = tuple(sorted(s1)), tuple(sorted(s2, key=order.index))
     final = conditioning(matrices(s1_sorted, s2_tuple))
     if final <= 0:
@@ -345,16 +361,16 @@ def _greedy(model: Model, pairs, triples, matrices) -> Basis | None:
     return Basis(s1_sorted, s2_tuple, default_frequencies(s2_tuple), chosen=True, score=final)
 
 
-def _candidates(m: int, size: int, pairs, square: int, triples, cubic: int):
-    """Every (S1, degree-2 entries, degree-3 entries) of these sizes, generated lazily
+def _candidates(m: int, size: int, pairs, square: int, higher, count: int):
+    """Every (S1, degree-2 entries, higher-degree entries) of these sizes, generated lazily
     (itertools.product would first materialize each combination list)."""
     for s1 in itertools.combinations(range(m), size):
         for chosen_pairs in itertools.combinations(pairs, square):
-            for chosen_triples in itertools.combinations(triples, cubic):
-                yield s1, chosen_pairs, chosen_triples
+            for chosen_higher in itertools.combinations(higher, count):
+                yield s1, chosen_pairs, chosen_higher
 
 
-def _why_no_basis(model: Model, pairs, triples, values, samples) -> str | None:
+def _why_no_basis(model: Model, pairs, higher, values, samples) -> str | None:
     """When no basis works at all the sample points, whether that is because the fields are
     not finite at some of them (outside their domain: sqrt(x1), log(x1)) or because F is
     singular only at x0; None when the system really is not bracket-generating there."""
@@ -373,7 +389,9 @@ def _why_no_basis(model: Model, pairs, triples, values, samples) -> str | None:
         def matrices(s1, s2):
             return [np.column_stack([f[:, i] for i in s1] + [b[entry] for entry in s2])
                     for f, b in values[1:]]
-        found, _, _ = _choose(model, pairs, triples, matrices)
+        found = next((basis for basis in (_choose(model, pairs, pool, matrices)[0] for pool in
+                      ([], [e for e in higher if entry_degree(e) == 3], higher))
+                      if basis is not None), None)
         if found is not None:
             return ("F is singular at x0 for every choice of basis (it is nonsingular at the "
                     f"other {len(values) - 1} sample points with {found.summary(model.controls)}):"

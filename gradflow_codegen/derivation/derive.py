@@ -14,6 +14,7 @@ import sympy
 
 from ..budget import stage
 from ..frontend.model import Model
+from ..runtime.constants import SECOND_WAVEFORMS, default_substeps
 from .basis import Basis, entry_degree, entry_inputs, resolve_basis
 
 #: Largest n for which a symbolic inverse (and determinant) is attempted.
@@ -58,6 +59,12 @@ class Derivation:
     def fully_actuated(self) -> bool:
         return not self.basis.brackets
 
+    @property
+    def substeps(self) -> int:
+        """RK4 steps per interval: the model's, else enough for the fastest dither tone."""
+        degrees = [entry_degree(entry) for entry in self.basis.brackets]
+        return self.model.substeps or default_substeps(degrees, self.basis.kappa)
+
     def controls(self) -> sympy.Matrix | None:
         """The classical feedback u^eps(a(x, t), t) (dithers on absolute time), when a is
         kept symbolically."""
@@ -93,9 +100,12 @@ def derive(model: Model) -> Derivation:
 def control_law(model: Model, basis: Basis, a: sympy.Matrix) -> sympy.Matrix:
     """u^eps_k(a, t) of eq. (4) with the dithers (6), plus the feedforward (a function of t).
 
-    ``a`` holds one entry per column of F, in F's order (S1 then S2). The dithers run on
-    the clock :data:`PHASE`: the time since the sampling instant t_j in a pi_eps-solution
-    (docs/method.md, actuator limits), absolute time in the classical feedback.
+    ``a`` holds one entry per column of F, in F's order (S1 then S2). With brackets of
+    degree 2 only the dithers run on the model's time t, as in the paper (absolute-time
+    phase); with brackets of degree 3 or 4 all of them run on the clock :data:`PHASE`: the
+    time since the sampling instant t_j in a pi_eps-solution (the frequency screen's
+    averaging holds for the family started together at phase 0), absolute time in the
+    classical feedback (docs/method.md, the nominal clock).
     """
     u = [sympy.Integer(0)] * model.m
     for position, field in enumerate(basis.fields):
@@ -104,18 +114,32 @@ def control_law(model: Model, basis: Basis, a: sympy.Matrix) -> sympy.Matrix:
     for position, (entry, kappa) in enumerate(zip(basis.brackets, basis.kappa)):
         coefficient = a[offset + position]
         first, second, sign = entry_inputs(entry)
-        phase = 2 * sympy.pi * kappa * PHASE / EPSILON
-        if entry_degree(entry) == 2:
+        clock = model.time_symbol if basis.degree == 2 else PHASE
+        phase = 2 * sympy.pi * kappa * clock / EPSILON
+        degree = entry_degree(entry)
+        second_wave = waveform(SECOND_WAVEFORMS[degree], phase)
+        if degree == 2:
             amplitude = sympy.sqrt(sympy.Abs(coefficient)) / sympy.sqrt(EPSILON) \
                 * 2 * sympy.sqrt(sympy.pi * kappa)
             u[first] += amplitude * sympy.sign(coefficient) * sympy.cos(phase)
-            u[second] += amplitude * sympy.sin(phase)
-        else:  # degree 3 (docs/method.md): c = (32 pi^2 k^2 |a|)^(1/3), amplitudes c eps^(-2/3) at W and 2 W
+            u[second] += amplitude * second_wave
+            continue
+        if degree == 3:  # c = (32 pi^2 k^2 |a|)^(1/3), amplitudes c eps^(-2/3)
             amplitude = sympy.cbrt(32 * sympy.pi**2 * kappa**2 * sympy.Abs(coefficient)) \
                 / EPSILON ** sympy.Rational(2, 3)
-            u[first] += amplitude * sympy.cos(phase)
-            u[second] += -sympy.sign(sign * coefficient) * amplitude * sympy.cos(2 * phase)
+        else:  # degree 4: c = (384 pi^3 k^3 |a|)^(1/4), amplitudes c eps^(-3/4)
+            amplitude = (384 * sympy.pi**3 * kappa**3 * sympy.Abs(coefficient)) \
+                ** sympy.Rational(1, 4) / EPSILON ** sympy.Rational(3, 4)
+        u[first] += amplitude * sympy.cos(phase)
+        u[second] += -sympy.sign(sign * coefficient) * amplitude * second_wave
     return sympy.Matrix(u) + sympy.Matrix(model.feedforward)
+
+
+def waveform(shape: tuple, phase: sympy.Expr) -> sympy.Expr:
+    """A dither waveform of :data:`~gradflow_codegen.runtime.constants.SECOND_WAVEFORMS`."""
+    kind, harmonics = shape
+    function = sympy.sin if kind == "sin" else sympy.cos
+    return sum((c * function(h * phase) for h, c in harmonics), sympy.Integer(0))
 
 
 def symbolic_gradient(potential: sympy.Expr, x: sympy.Matrix) -> sympy.Matrix | None:

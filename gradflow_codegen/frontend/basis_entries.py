@@ -1,5 +1,6 @@
-"""The model file's ``basis`` section: S1 field names, the bracket entries (S2 pairs and S3
-triples ``[f_i, [f_i, f_j]]``) and their frequencies, read and checked with field paths."""
+"""The model file's ``basis`` section: S1 field names, the bracket entries (pairs, degree-3
+``[f_i, [f_i, f_j]]`` and degree-4 ``[f_i, [f_i, [f_i, f_j]]]``) and their frequencies, read
+and checked with field paths."""
 
 from __future__ import annotations
 
@@ -15,8 +16,9 @@ _BASIS_KEYS = schema.keys("basis")
 
 @dataclass(frozen=True)
 class BasisSpec:
-    """The basis as the model file gives it: S1 field names, the bracket entries (S2 pairs
-    ``(a, b)`` and S3 triples ``(i, (a, b))`` with i one of a, b), one frequency each."""
+    """The basis as the model file gives it: S1 field names, the bracket entries (pairs
+    ``(a, b)``, ``(i, (a, b))`` and ``(i, (i, (a, b)))`` with i one of a, b), one frequency
+    each."""
 
     fields: tuple[str, ...]
     brackets: tuple[tuple, ...]
@@ -24,18 +26,18 @@ class BasisSpec:
 
 
 def bracket_label(bracket) -> str:
-    """``[a, b]`` or ``[i, [a, b]]`` for a bracket of control names."""
+    """``[a, b]``, ``[i, [a, b]]`` or ``[i, [i, [a, b]]]`` for a bracket of control names."""
     first, second = bracket
-    if isinstance(second, tuple):
-        return f"[{first}, [{second[0]}, {second[1]}]]"
-    return f"[{first}, {second}]"
+    inner = bracket_label(second) if isinstance(second, tuple) else second
+    return f"[{first}, {inner}]"
 
 
 def negated(bracket):
-    """The same bracket with its sign flipped, as an entry: [b, a] for [a, b]."""
+    """The same bracket with its sign flipped, as an entry: [b, a] for [a, b] (the innermost
+    pair swapped)."""
     first, second = bracket
     if isinstance(second, tuple):
-        return (first, (second[1], second[0]))
+        return (first, negated(second))
     return (second, first)
 
 
@@ -61,8 +63,9 @@ class BasisReader(Reader):
             raise self.fail(("basis", "fields"), f"a field is listed twice: {list(fields)}")
         brackets = []
         for index, entry in enumerate(self.sequence(data["brackets"], ("basis", "brackets"),
-                                                    what="brackets [f_j1, f_j2] or "
-                                                         "[f_i, [f_i, f_j]]")):
+                                                    what="brackets [f_j1, f_j2], "
+                                                         "[f_i, [f_i, f_j]] or "
+                                                         "[f_i, [f_i, [f_i, f_j]]]")):
             path = ("basis", "brackets", index)
             bracket = self.bracket(entry, path, controls)
             if bracket in brackets or negated(bracket) in brackets:
@@ -87,9 +90,10 @@ class BasisReader(Reader):
         return BasisSpec(fields, tuple(brackets), kappa)
 
     def bracket(self, entry: object, path: FieldPath, controls: tuple[str, ...]):
-        """An S2 pair ``[a, b]`` -> (a, b), or an S3 triple ``[i, [a, b]]`` -> (i, (a, b))."""
-        shape = ("a pair [f_j1, f_j2] of control names or a triple [f_i, [f_i, f_j]] "
-                 "(degree 3)")
+        """An S2 pair ``[a, b]`` -> (a, b), a degree-3 entry ``[i, [a, b]]`` -> (i, (a, b)) or a
+        degree-4 entry ``[i, [i, [a, b]]]`` -> (i, (i, (a, b))), with i one of a, b."""
+        shape = ("a pair [f_j1, f_j2] of control names, [f_i, [f_i, f_j]] (degree 3) or "
+                 "[f_i, [f_i, [f_i, f_j]]] (degree 4)")
         if not isinstance(entry, list) or len(entry) != 2:
             raise self.fail(path, f"expected {shape}, got {describe(entry)}")
         outer, inner = entry
@@ -103,17 +107,26 @@ class BasisReader(Reader):
                 raise self.fail(path, f"[{outer}, {inner}] is identically zero: a bracket "
                                       "needs two different fields")
             return (outer, inner)
-        if len(inner) != 2 or any(isinstance(item, list) for item in inner):
-            raise self.fail(path + (1,), "expected the inner pair [f_i, f_j] of a degree-3 "
-                                         "bracket [f_i, [f_i, f_j]] (degree 4 and more are "
-                                         f"not supported), got {describe(inner)}")
-        a, b = (self.control_name(item, path + (1, k), controls) for k, item in enumerate(inner))
+        depth, pair, pair_path = 3, inner, path + (1,)
+        if (len(inner) == 2 and not isinstance(inner[0], list) and isinstance(inner[1], list)):
+            middle = self.control_name(inner[0], path + (1, 0), controls)
+            if middle != outer:
+                raise self.fail(path, f"[{outer}, [{middle}, ...]] changes the outer field: "
+                                      "only [f_i, [f_i, [f_i, f_j]]] has a known averaging law "
+                                      "at degree 4")
+            depth, pair, pair_path = 4, inner[1], path + (1, 1)
+        if len(pair) != 2 or any(isinstance(item, list) for item in pair):
+            raise self.fail(pair_path, f"expected the inner pair [f_i, f_j] of {shape}; degree "
+                                       f"{depth + 1} and more have no averaging law here, got "
+                                       f"{describe(pair)}")
+        a, b = (self.control_name(item, pair_path + (k,), controls) for k, item in enumerate(pair))
         if a == b:
-            raise self.fail(path + (1,), f"[{a}, {b}] is identically zero: a bracket needs "
-                                         "two different fields")
+            raise self.fail(pair_path, f"[{a}, {b}] is identically zero: a bracket needs "
+                                       "two different fields")
         if outer not in (a, b):
-            raise self.fail(path, f"[{outer}, [{a}, {b}]] brackets three different fields: "
-                                  "only [f_i, [f_i, f_j]] (the outer field one of the inner "
-                                  "pair) has a known averaging law (degree 3); [f_i, [f_j, f_l]] "
-                                  "would need dithers of three inputs at once")
-        return (outer, (a, b))
+            raise self.fail(path, f"the bracket of {outer} with [{a}, {b}] brackets three "
+                                  "different fields: only [f_i, [f_i, f_j]] and [f_i, [f_i, "
+                                  "[f_i, f_j]]] (the outer field one of the inner pair) have a "
+                                  "known averaging law; words of three fields would need "
+                                  "dithers of three inputs at once")
+        return (outer, (a, b)) if depth == 3 else (outer, (outer, (a, b)))

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import sympy
 
-from ..runtime.constants import MAX_SUBSTEPS
+from ..runtime.constants import DEFAULT_SUBSTEPS, MAX_SUBSTEPS
 from ..version import __version__
 from . import schema
 from .basis_entries import BasisReader, BasisSpec
@@ -68,7 +68,7 @@ class Model:
     x0: tuple[float, ...]
     t0: float
     t_final: float
-    substeps: int
+    substeps: int | None                                # None: chosen from the dithers
     normalized: str                                     # canonical JSON of the model
     obstacles: Obstacles | None = None                  # from the obstacles block
     robot: RobotSettings = RobotSettings()              # limits, rates, actuators, hold
@@ -92,6 +92,12 @@ class Model:
     @property
     def m(self) -> int:
         return len(self.controls)
+
+    @property
+    def planned_substeps(self) -> int:
+        """The substeps the checks before generation assume: the given ones, else
+        DEFAULT_SUBSTEPS (the package may choose more for fast dithers)."""
+        return self.substeps or DEFAULT_SUBSTEPS
 
     @property
     def state_symbols(self) -> tuple[sympy.Symbol, ...]:
@@ -393,14 +399,14 @@ class _Builder(BasisReader):
             heading = self.state_name(data["heading"], ("plot", "heading"), states)
         return position, heading
 
-    def check_clock(self, epsilon: float, t0: float, t_final: float, substeps: int) -> None:
+    def check_clock(self, epsilon: float, t0: float, t_final: float, substeps: int | None) -> None:
         """The sampling schedule must have at least one interval, and time must advance by
         every RK4 step at t0 and t_final (at |t| = 1e17 a double cannot tell t + 0.1 from t)."""
         if t_final - t0 < epsilon / 2:
             raise self.fail(("controller", "epsilon"),
                             f"epsilon = {epsilon:g} is longer than the horizon t_final - t0 = "
                             f"{t_final - t0:g}: the run would have no sampling interval")
-        step = epsilon / substeps
+        step = epsilon / (substeps or DEFAULT_SUBSTEPS)
         for name, value in (("t0", t0), ("t_final", t_final)):
             if abs(value) * 2.0 ** -40 > step:
                 raise self.fail(("simulation", name),
@@ -421,7 +427,9 @@ class _Builder(BasisReader):
         if t_final <= t0:
             raise self.fail(("simulation", "t_final"), f"expected t_final > t0 = {t0:g}, got "
                                                        f"{t_final:g}")
-        substeps = data.get("substeps", 50)
+        substeps = data.get("substeps")  # None: chosen from the dithers (default_substeps)
+        if substeps is None:
+            return x0, t0, t_final, None
         if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
             raise self.fail(("simulation", "substeps"), f"expected a whole number >= 1, got "
                                                         f"{describe(substeps)}")

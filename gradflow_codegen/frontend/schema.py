@@ -29,9 +29,11 @@ _EXPRESSIONS = {"type": "array", "items": _EXPRESSION}
 MAX_DISKS = 1000
 _NUMBERS = {"type": "array", "items": _NUMBER}
 _PAIR = {"type": "array", "prefixItems": [_NAME, _NAME], "items": False, "minItems": 2}
-_BRACKET = {"oneOf": [_PAIR, {"type": "array", "prefixItems": [_NAME, _PAIR], "items": False,
-                               "minItems": 2}],
-            "description": "[f_j1, f_j2] (degree 2) or [f_i, [f_i, f_j]] (degree 3)"}
+_TRIPLE = {"type": "array", "prefixItems": [_NAME, _PAIR], "items": False, "minItems": 2}
+_BRACKET = {"oneOf": [_PAIR, _TRIPLE, {"type": "array", "prefixItems": [_NAME, _TRIPLE],
+                                       "items": False, "minItems": 2}],
+            "description": "[f_j1, f_j2] (degree 2), [f_i, [f_i, f_j]] (degree 3) or "
+                           "[f_i, [f_i, [f_i, f_j]]] (degree 4)"}
 
 
 def _mapping(properties: dict, required: tuple = (), description: str = "") -> dict:

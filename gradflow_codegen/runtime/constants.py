@@ -47,6 +47,31 @@ SAFE_FRACTION = 0.5
 #: dithers' rates dominate).
 RAMPS = (0.5, 0.4, 0.3, 0.25, 0.2, 0.15, 0.1, 0.05)
 
+#: The second dither waveform of a bracket entry of each degree, as (kind, ((harmonic,
+#: coefficient), ...)) in W tau, W = 2 pi k / eps: sin(W tau) at degree 2, cos(2 W tau) at
+#: degree 3, sin(3 W tau) - 3 sin(9 W tau) at degree 4 (the first is cos(W tau) at every
+#: degree; docs/method.md). The symbolic law, the C controller and the screen read it here.
+SECOND_WAVEFORMS = {2: ("sin", ((1, 1),)), 3: ("cos", ((2, 1),)), 4: ("sin", ((3, 1), (9, -3)))}
+#: RK4 steps per period of the fastest dither tone: the default substeps give at least this
+#: many, and a run with fewer than half as many is warned about.
+STEPS_PER_TONE = 16
+#: The substeps of a model that gives none: this, or STEPS_PER_TONE per period of the
+#: fastest tone when that is more (:func:`default_substeps`).
+DEFAULT_SUBSTEPS = 50
+
+
+def fastest_tone(degrees, kappa) -> int:
+    """The fastest dither tone of bracket entries of these degrees and frequency numbers, in
+    periods per sampling interval (0 without brackets)."""
+    return max((max(1, *(h for h, _ in SECOND_WAVEFORMS[d][1])) * k
+                for d, k in zip(degrees, kappa)), default=0)
+
+
+def default_substeps(degrees, kappa) -> int:
+    """The RK4 steps per interval of a model that does not give ``simulation.substeps``."""
+    return max(DEFAULT_SUBSTEPS, STEPS_PER_TONE * fastest_tone(degrees, kappa))
+
+
 #: The classical solution's error control: Dormand-Prince 5(4) sub-steps within each grid
 #: step, accepted when the error estimate is at most ATOL + RTOL |y| (every component), or
 #: when a sub-step is down to SMALLEST_SUBSTEP of the grid step. The next sub-step is the

@@ -51,7 +51,7 @@ class Spec:
     limits: dict = field(default_factory=dict)   # control name -> U
     build_key: str = ""                          # what build.key must say (torn imports)
     angles: tuple = ()                           # the 2 pi-periodic states, as indices
-    degrees: tuple = ()                          # per bracket entry: 2 or 3
+    degrees: tuple = ()                          # per bracket entry: 2, 3 or 4
     signs: tuple = ()                            # per entry: -1 for [f_i, [f_j, f_i]]
     feedforward: bool = False                    # whether the model has a feedforward
     rate_limits: dict = field(default_factory=dict)  # control or actuator name -> A
@@ -71,7 +71,7 @@ class Runtime:
         self._check_build(folder)
         self.n, self.m, self.nb = len(spec.states), len(spec.controls), len(spec.brackets)
         self.kappa = np.asarray(spec.kappa, dtype=np.float64)
-        self.cubic = np.asarray(spec.degrees or (2,) * self.nb) == 3
+        self.degrees = tuple(spec.degrees or (2,) * self.nb)
         self._library_path = folder / spec.library
         self._c = self._load_library()
         self.compiled = self._c is not None
@@ -314,11 +314,12 @@ class Runtime:
     def control_law(self, a, t: float, t_sample: float, epsilon: float | None = None,
                     params: dict | None = None) -> np.ndarray:
         """u^eps(a, t) with a frozen at the sampling instant ``t_sample``, an array (m,): the
-        law a user integrating pi_eps in their own solver needs. The dithers run in absolute
-        time, as in the paper (``cos(2 pi kappa t / eps)``; under limits t is the nominal
-        clock theta), so the value depends on t alone; ``t_sample`` (at most t) says where a
-        was frozen. ``a`` has one entry per column of F, as :func:`coefficients` returns it;
-        a stack (N, n) with times (N,) gives (N, m)."""
+        law a user integrating pi_eps in their own solver needs. With brackets of degree 2
+        only the dithers run in absolute time, as in the paper (``cos(2 pi kappa t / eps)``;
+        under limits t is the nominal clock theta); with degree 3 or 4 in the time since
+        ``t_sample`` (``cos(2 pi k (t - t_sample) / eps)``: the frequency screen's averaging
+        holds from phase 0 at each sampling instant). ``t_sample`` is at most t. ``a`` has one entry per column of F,
+        as :func:`coefficients` returns it; a stack (N, n) with times (N,) gives (N, m)."""
         a, t, stacked = self.points(a, t, "a")
         epsilon = self.epsilon(epsilon)
         if stacked:
@@ -330,7 +331,7 @@ class Runtime:
         if np.any(t_sample > t):
             raise ArgumentError("t_sample must not be after t: a is frozen at t_sample and "
                                 "used after it")
-        return self._law(a, t, t, self.params(params), epsilon)
+        return self._law(a, t, t - t_sample, self.params(params), epsilon)
 
     def _law(self, a, t, tau, p: np.ndarray, epsilon: float) -> np.ndarray:
         """control_law at checked arguments (one point, or a stack with times (N,))."""

@@ -19,7 +19,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .arguments import finite, whole
-from .constants import KEEP, MAX_OUTPUT_BYTES, MAX_STEPS, MAX_SUBSTEPS, MAX_THREADS, MODES, OK
+from .constants import (KEEP, MAX_OUTPUT_BYTES, MAX_STEPS, MAX_SUBSTEPS, MAX_THREADS, MODES, OK,
+                        STEPS_PER_TONE, fastest_tone)
 from .errors import ArgumentError, SimulationError
 from .library import address
 from .options import Options, slowed
@@ -27,9 +28,6 @@ from .trajectory import Trajectory, TrajectoryBatch
 
 if TYPE_CHECKING:
     from .core import Runtime
-
-#: The finest dither the default step must resolve: substeps >= this times its frequency.
-_STEPS_PER_DITHER = 8
 
 
 @dataclass(frozen=True)
@@ -87,12 +85,11 @@ def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=Non
     gamma = runtime.gamma(slowed(gamma, runtime.spec.gamma, slow_down, True))
     substeps = simulation["substeps"] if substeps is None else substeps
     intervals = check_horizon(t0, t_final, epsilon, substeps)
-    fastest = max((k * (2 if cubic else 1) for k, cubic in zip(runtime.spec.kappa,
-                                                               runtime.cubic)), default=0)
-    if mode != "gradient" and runtime.nb and substeps < _STEPS_PER_DITHER * fastest:
+    fastest = fastest_tone(runtime.degrees, runtime.spec.kappa)
+    if mode != "gradient" and runtime.nb and 2 * substeps < STEPS_PER_TONE * fastest:
         warnings.warn(f"{runtime.spec.name}: the step eps/{substeps} is coarse for the fastest "
-                      f"dither (kappa = {fastest}); use substeps >= "
-                      f"{_STEPS_PER_DITHER * fastest}", RuntimeWarning, stacklevel=4)
+                      f"dither tone ({fastest} periods per interval); use substeps >= "
+                      f"{STEPS_PER_TONE * fastest}", RuntimeWarning, stacklevel=4)
     options = runtime.options(limits, rate_limits, hold, smooth)
     return Run(t0, intervals, int(substeps), epsilon, gamma, runtime.params(params), mode,
                keep, options, options.structure(runtime.options_type))

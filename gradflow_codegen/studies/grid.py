@@ -210,11 +210,13 @@ class Study:
         for point_index, point in enumerate(itertools.product(*self.grid.values())):
             inputs = dict(zip(names, point))
             settings = {**defaults, **{k: v for k, v in inputs.items() if k in SETTINGS}}
-            settings["substeps"] = int(settings["substeps"])
+            if settings["substeps"] is not None:  # None: the package's own choice
+                settings["substeps"] = int(settings["substeps"])
             params = {**parameters, **{k: v for k, v in inputs.items() if k not in SETTINGS}}
             intervals = interval_count(model.t0, settings["t_final"], settings["epsilon"])
             # what a chunk keeps while its metrics are computed (see run_chunk)
-            rows = intervals * settings["substeps"] + 1 if model.obstacles is not None \
+            rows = intervals * (settings["substeps"] or model.planned_substeps) + 1 \
+                if model.obstacles is not None \
                 else intervals + 1
             size = max(1, min(self.chunk, CHUNK_BYTES // max(per_state * rows, 1)))
             for first in range(0, len(self.x0), size):
@@ -297,7 +299,7 @@ def _check_horizons(model, grid: dict, field: str) -> None:
     shortest = extreme("t_final", min, model.t_final) - model.t0
     finest, coarsest = extreme("epsilon", min, model.epsilon), extreme("epsilon", max,
                                                                        model.epsilon)
-    substeps = extreme("substeps", max, model.substeps)
+    substeps = extreme("substeps", max, model.planned_substeps)
     if substeps > MAX_SUBSTEPS:
         raise UsageError(f"{substeps:g} substeps is more than {MAX_SUBSTEPS}",
                          field=where("substeps"))
