@@ -51,6 +51,7 @@ bench: $(BENCH_STAMP) cross-compiler
 	$(BIN)/python benchmarks/sweep.py
 	$(BIN)/python benchmarks/narrow_gaps.py
 	$(BIN)/python benchmarks/firmware.py
+	$(BIN)/python benchmarks/degree4.py
 
 ## figures: regenerate docs/figures/ (the README's gallery)
 figures: $(STAMP)

@@ -24,7 +24,7 @@ from sections import replace_section  # noqa: E402
 
 from gradflow_codegen.codegen.pipeline import generate  # noqa: E402
 
-MODELS = ("unicycle_stabilize", "car_stabilize", "car_mujoco", "diffdrive")
+MODELS = ("unicycle_stabilize", "car_stabilize", "car_mujoco", "diffdrive", "car_trailer_park")
 M4F = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard",
        "-DGRADFLOW_REAL=float"]
 #: The issue's goals on the M4F: (between samples, at a sample).

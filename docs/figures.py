@@ -71,6 +71,10 @@ EXAMPLES = [
      "Parallel parking, degree 3: 0.5 L sideways, same heading"),
     ("chained_form_4", ("classical", "pi", "gradient"), None, None, None, None,
      "Chained form, n = 4, degree 3"),
+    ("car_trailer_park", ("pi", "gradient"), None, None, None, None,
+     "Car with a trailer parked 0.5 sideways, degree 4: [drive, [drive, [drive, steer]]]"),
+    ("chained_form_5", ("classical", "pi", "gradient"), None, None, None, None,
+     "Chained form, n = 5, degree 4, kappa = (1, 16, 3)"),
     ("car_obstacles", ("classical", "pi", "gradient"), None, None, None, None,
      "Car among the paper's seven disks, degree 3, steering kept in |phi| < 1"),
     ("unicycle_moving_obstacles", ("classical", "pi", "gradient"), None, None, None, None,
@@ -88,7 +92,7 @@ def figure(outdir: Path, name, modes, reference, target, bound, bound_label, tit
     curves = Curves(title=title, states=model.states, trajectories=trajectories,
                     obstacles=model.obstacles)
     if model.plot is not None:
-        curves.plane, curves.heading = model.plot
+        curves.plane, curves.heading, curves.trailers = model.plot
     line = f"{name}{suffix}:"
     if reference is not None:
         t = trajectories["pi"].t
@@ -119,7 +123,7 @@ def figure(outdir: Path, name, modes, reference, target, bound, bound_label, tit
                                                    tr.t)
             line += f" {mode}: min phi_i {clearance.min():.3g}, final |x - x*| " \
                     f"{np.linalg.norm(tr.x[-1] - target):.2g};"
-    elif package.TARGET is not None or name == "chained_form_4":
+    elif package.TARGET is not None or name.startswith("chained_form"):
         target = np.asarray(package.TARGET or np.zeros(len(model.states)))
         for mode, tr in trajectories.items():
             line += f" {mode}: final |x - x*| {np.linalg.norm(tr.x[-1] - target):.2g};"

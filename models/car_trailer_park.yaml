@@ -16,6 +16,6 @@ potential: >
   (x - xs)**2 + (y - ys)**2 + 2 - 2*cos(theta0) + phi**2 + 2 - 2*cos(theta1)
 angles: [theta0, theta1]
 target: [xs, ys, 0, 0, 0]
-plot: {position: [x, y], heading: theta0}
+plot: {position: [x, y], heading: theta0, trailers: [{heading: theta1, hitch: 1.0}]}
 controller: {gamma: 1.0, epsilon: 0.1}
 simulation: {x0: [0, 0, 0, 0, 0], t0: 0, t_final: 20}

@@ -86,6 +86,11 @@ def test_simulation_faults_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err
     assert status == 2 and "singular_at_t1.yaml" in err and "at t = 1" in err
     assert err.count("\n") == 1
+    # the failed run removed the package it imported: its name is still the model's own
+    from gradflow_codegen.frontend.model import load_model
+
+    assert load_model(str(ROOT / "tests" / "models" / "singular_at_t1.yaml")).name == \
+        "singular_at_t1"
 
 
 def test_simulate_options_override_the_model(tmp_path, capsys):

@@ -88,9 +88,9 @@ def test_without_the_9w_tone_the_dithers_integral_has_a_mean():
     screen reports the eps^(5/4) term (order 1/4)."""
     waveforms = {**screen_module.SECOND_WAVEFORMS, 4: ("sin", ((3, 1),))}
     with mock.patch.object(screen_module, "SECOND_WAVEFORMS", waveforms):
-        clash = screen([QUAD], [5])
+        clash = screen([QUAD], [5], cached=False)
     assert clash is not None and clash.mean and clash.size == Fraction(5, 4)
-    assert screen([QUAD], [5]) is None
+    assert screen([QUAD], [5], cached=False) is None
 
 
 # -- the models ---------------------------------------------------------------------------
@@ -206,3 +206,38 @@ def test_a_generic_degree_3_system_converges_with_the_new_default_and_not_with_1
                                       "generic_12"), epsilons)
     assert min(orders(good)) >= 0.5, good
     assert orders(resonant)[-1] < 0.45 and resonant[-1] > 2 * good[-1], (resonant, good)
+
+
+def test_check_shows_the_screen_and_the_steps_the_fastest_tone_needs(tmp_path, capsys):
+    from gradflow_codegen.cli import main
+
+    data = yaml.safe_load(TRAILER.read_text())
+    data["simulation"]["substeps"] = 200
+    path = tmp_path / "trailer.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    assert main(["check", str(path), "-o", str(tmp_path / "out")]) == 0
+    out = capsys.readouterr().out
+    assert "frequency screen: kappa = [1, 16, 3] passes" in out
+    assert ("the fastest tone makes 32 periods per interval; RK4 needs about 16 steps per "
+            "period, substeps >= 512: the model gives 200 (too few") in out
+
+
+@pytest.mark.parametrize("plot, field, message", [
+    ({"position": ["x", "y"], "trailers": [{"heading": "theta1", "hitch": 1}]},
+     "plot.trailers", "give plot.heading"),
+    ({"position": ["x", "y"], "heading": "theta0", "trailers": [{"heading": "theta1",
+                                                                 "hitch": -1}]},
+     "plot.trailers[0].hitch", "positive"),
+    ({"position": ["x", "y"], "heading": "theta0", "trailers": [{"heading": "beta"}]},
+     "plot.trailers[0]", "hitch"),
+])
+def test_bad_trailer_drawings_are_refused_naming_the_field(plot, field, message, tmp_path):
+    from gradflow_codegen.errors import ModelError
+    from gradflow_codegen.frontend.model import load_model
+
+    data = {**yaml.safe_load(TRAILER.read_text()), "plot": plot}
+    path = tmp_path / "trailer.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    with pytest.raises(ModelError) as error:
+        load_model(str(path))
+    assert f": {field}:" in str(error.value) and message in str(error.value), str(error.value)

@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 import sympy
 
-from ..derivation.basis import entry_label, sample_points
+from ..derivation.basis import entry_degree, entry_label, sample_points
 from ..derivation.derive import Derivation
 from ..derivation.numeric import matrix_evaluator, potential_and_gradient
 from ..errors import printable
-from ..runtime.constants import SINGULAR_TOL
+from ..derivation.screen import summary
+from ..runtime.constants import SINGULAR_TOL, STEPS_PER_TONE, fastest_tone
 from ..runtime.linalg import is_singular
 
 
@@ -26,6 +27,8 @@ def check_text(derivation: Derivation) -> str:
         f"{basis.summary(model.controls)}",
         f"F = ({' | '.join(columns)})",
     ]
+    if not derivation.fully_actuated:
+        lines += dither_lines(derivation)
     determinant = derivation.determinant
     if determinant is None:
         lines.append(f"det F: not formed symbolically (n = {model.n} or F too large); "
@@ -51,6 +54,22 @@ def check_text(derivation: Derivation) -> str:
                                             "sample points"))
     lines += angle_warnings(derivation)
     return "\n".join(lines)
+
+
+def dither_lines(derivation: Derivation) -> list[str]:
+    """The frequency screen's verdict, and the steps the fastest dither tone needs."""
+    model, basis = derivation.model, derivation.basis
+    labels = [entry_label(entry, model.controls) for entry in basis.brackets]
+    degrees = [entry_degree(entry) for entry in basis.brackets]
+    fastest = fastest_tone(degrees, basis.kappa)
+    wanted = STEPS_PER_TONE * fastest
+    substeps = derivation.substeps
+    steps = (f"dithers: the fastest tone makes {fastest} period{'s' * (fastest != 1)} per "
+             f"interval; RK4 needs about {STEPS_PER_TONE} steps per period, substeps >= "
+             f"{wanted}: " + (f"{substeps} (the default)" if model.substeps is None else
+                f"the model gives {substeps}" + ("" if substeps >= wanted else
+                                                 " (too few: the dithers are under-resolved)")))
+    return [summary(basis.brackets, basis.kappa, model.controls, labels), steps]
 
 
 def angle_warnings(derivation: Derivation) -> list[str]:

@@ -95,10 +95,15 @@ MANOEUVRE_STEPS = 20_000_000
 def manoeuvre(package, model, **settings):
     """The pi_eps run from the model's x0 until it comes within REACH_TOLERANCE of the target
     (the whole manoeuvre, so that its peak demands are the manoeuvre's), or over the model's
-    horizon when it declares no target. Returns the run and whether it arrived."""
+    horizon when it declares no target. Returns the run and whether it arrived. (A step
+    too coarse for the dithers is not warned about here: ``check`` says so in its own line.)"""
+    import warnings
+
     span, factor = model.t_final - model.t0, 1
     while True:
-        run = package.simulate(t_final=model.t0 + factor * span, **settings)
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", ".*: the step eps/", RuntimeWarning)
+            run = package.simulate(t_final=model.t0 + factor * span, **settings)
         arrived = reach_time(package, run) == reach_time(package, run)  # not NaN
         steps = 2 * factor * span / (run.epsilon or model.epsilon) * (run.substeps or 1)
         if package.TARGET is None or arrived or 2 * factor > MANOEUVRE_HORIZONS \

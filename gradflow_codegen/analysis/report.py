@@ -6,6 +6,7 @@ import sympy
 
 from ..derivation.basis import entry_label
 from ..derivation.derive import EPSILON, GAMMA, PHASE, Derivation
+from .check import dither_lines
 
 
 def _latex(expr: sympy.Basic) -> str:
@@ -48,6 +49,9 @@ def report_markdown(derivation: Derivation) -> str:
             f"brackets $\\{{{', '.join(labels)}\\}}$ (degree {basis.degree}), "
             f"$\\kappa = ({', '.join(map(str, basis.kappa))})$.", "",
             f"$$ \\mathcal F(x, {model.time}) = {_latex(derivation.F)} $$", ""]
+    if basis.brackets:
+        for line in dither_lines(derivation):
+            out += [_markdown_text(line[0].upper() + line[1:] + "."), ""]
     if derivation.determinant is not None:
         out.append(f"$$ \\det \\mathcal F = {_latex(derivation.determinant)} $$")
     if derivation.F_inverse is not None:

@@ -119,7 +119,7 @@ def time_varying(model) -> bool:
 def position_states(model):
     """(x index, y index, heading index or None) for drawing the robot, or None."""
     if model.plot is not None:
-        (first, second), heading = model.plot
+        (first, second), heading, _ = model.plot
         return first, second, heading
     if model.obstacles is not None and len(model.obstacles.coordinates) == 2:
         first, second = model.obstacles.coordinates

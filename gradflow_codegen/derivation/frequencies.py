@@ -94,3 +94,4 @@ def _default_frequencies(entries) -> tuple[int, ...] | None:
         if resonance(entries, kappa) is None:
             return tuple(kappa)
     return None
+

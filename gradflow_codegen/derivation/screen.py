@@ -206,9 +206,16 @@ class Resonance:
                 "eps^(3/2)")
 
 
-def screen(entries, kappa) -> Resonance | None:
+@lru_cache(maxsize=1024)
+def _screen(entries: tuple, kappa: tuple) -> Resonance | None:
+    return screen(entries, kappa, cached=False)
+
+
+def screen(entries, kappa, cached: bool = True) -> Resonance | None:
     """The smallest term below eps^(3/2) that is not an intended bracket's and does not
     vanish, or None when the family is resonance-free."""
+    if cached:
+        return _screen(tuple(entries), tuple(kappa))
     alphabet = letters(entries, kappa)
     if not alphabet:
         return None
@@ -231,6 +238,22 @@ def screen(entries, kappa) -> Resonance | None:
                 return Resonance(tuple(alphabet[i] for i in monomial), inputs,
                                  _size(alphabet, monomial))
     return None
+
+
+def summary(entries, kappa, controls, labels) -> str:
+    """One line for ``check`` and ``report``: the screen's verdict and what it covered."""
+    alphabet = letters(entries, kappa)
+    if not alphabet:
+        return "frequency screen: no dithers (fully actuated)"
+    clash = screen(entries, kappa)
+    monomials = _monomials(alphabet)
+    covered = (f"{len(monomials)} products of the {len(alphabet)} dither components up to "
+               f"level {max(len(monomial) for monomial in monomials)}, integrated exactly")
+    if clash is not None:
+        return f"frequency screen: FAILS ({covered}): {clash.describe(labels, kappa, controls)}"
+    return (f"frequency screen: kappa = {list(kappa)} passes: every term of one interval "
+            f"larger than eps^(3/2), the method's own error, is an intended bracket's "
+            f"({covered})")
 
 
 def _integral_mean(letter: Letter) -> bool:

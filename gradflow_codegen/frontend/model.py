@@ -76,7 +76,7 @@ class Model:
     rho: float = 0.5                                    # the normalized flow slows within rho
     angles: tuple[str, ...] = ()                        # 2 pi-periodic states
     target: tuple[sympy.Expr, ...] | None = None        # x* (in t and parameters), if declared
-    plot: tuple[tuple[int, ...], int | None] | None = None  # (position indices, heading)
+    plot: tuple | None = None                           # (position indices, heading, trailers)
     target_values: tuple[float, ...] | None = None      # x* at t0, default parameters
     warnings: tuple[str, ...] = ()                      # rendered, for the command line
 
@@ -136,6 +136,10 @@ def _importable(name: str) -> bool:
 
     if name in ("sitecustomize", "usercustomize"):
         return True
+    loaded = sys.modules.get(name)
+    if loaded is not None and isinstance(getattr(loaded, "MODEL_HASH", None), str) \
+            and getattr(loaded, "NAME", None) == name:
+        return False  # a package gradflow-codegen generated, already imported (its folder may be gone)
     try:
         spec = importlib.util.find_spec(name)
     except (ImportError, ValueError):
@@ -397,7 +401,18 @@ class _Builder(BasisReader):
         heading = None
         if "heading" in data:
             heading = self.state_name(data["heading"], ("plot", "heading"), states)
-        return position, heading
+        trailers = []
+        path = ("plot", "trailers")
+        for k, item in enumerate(self.sequence(data.get("trailers", []), path,
+                                               what="trailers {heading, hitch}")):
+            if heading is None:
+                raise self.fail(path, "trailers are drawn behind the robot: give plot.heading")
+            entry = self.mapping(item, path + (k,), ("heading", "hitch"))
+            self.require(entry, path + (k,), ("heading", "hitch"),
+                         " (the trailer's heading state and its hitch length)")
+            trailers.append((self.state_name(entry["heading"], path + (k, "heading"), states),
+                             self.positive(entry["hitch"], path + (k, "hitch"))))
+        return position, heading, tuple(trailers)
 
     def check_clock(self, epsilon: float, t0: float, t_final: float, substeps: int | None) -> None:
         """The sampling schedule must have at least one interval, and time must advance by

@@ -127,6 +127,9 @@ SECTIONS: dict[str, dict] = {
     "plot": _mapping({
         "position": {**_NAMES, "minItems": 2, "maxItems": 2},
         "heading": _NAME,
+        "trailers": {"type": "array", "items": _mapping({"heading": _NAME,
+                                                          "hitch": _POSITIVE},
+                                                         required=("heading", "hitch"))},
     }, required=("position",)),
     "obstacles": _mapping({
         "coordinates": {**_NAMES, "minItems": 1},

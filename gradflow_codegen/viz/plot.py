@@ -28,6 +28,7 @@ class Curves:
     obstacles: object = None                      # .sugar.Obstacles
     plane: tuple[int, int] = (0, 1)
     heading: int | None = None                    # draw the robot along the pi_eps path
+    trailers: tuple = ()                          # (heading index, hitch length) behind it
     units: Mapping[str, str] = field(default_factory=dict)  # state -> unit, for the axes
     time_unit: str = ""                           # the time's unit (s when states have units)
 
@@ -90,7 +91,7 @@ def _plane_panel(plane, curves: Curves) -> None:
         plane.plot(curves.reference[1][:, i], curves.reference[1][:, j], "--",
                    color=REFERENCE_COLOUR, label=r"reference $x^*(t)$", linewidth=1.2)
     if curves.heading is not None and "pi" in curves.trajectories:
-        _draw_robots(plane, curves.trajectories["pi"], i, j, curves.heading)
+        _draw_robots(plane, curves.trajectories["pi"], i, j, curves.heading, curves.trailers)
     plane.set_xlabel(curves.label(i))
     plane.set_ylabel(curves.label(j))
     plane.set_aspect("equal", adjustable="datalim")
@@ -122,8 +123,10 @@ def _progress_panel(lower, curves: Curves) -> None:
     lower.legend(fontsize=8, loc="best")
 
 
-def _draw_robots(axes, trajectory, i: int, j: int, heading: int, count: int = 12) -> None:
-    """The robot as a triangle at ``count`` instants along the path."""
+def _draw_robots(axes, trajectory, i: int, j: int, heading: int, trailers=(),
+                 count: int = 12) -> None:
+    """The robot as a triangle at ``count`` instants along the path, each trailer as a
+    smaller one on its axle, hitch lengths behind the one before it, with the drawbar."""
     import matplotlib.patches as patches
 
     from .animate import frame_rows, robot_outline
@@ -134,6 +137,14 @@ def _draw_robots(axes, trajectory, i: int, j: int, heading: int, count: int = 12
         axes.add_patch(patches.Polygon(robot_outline(*xy[row], trajectory.x[row, heading],
                                                      size), facecolor="none",
                                        edgecolor="0.2", linewidth=0.8))
+        hitch = xy[row]
+        for angle_index, length in trailers:
+            angle = trajectory.x[row, angle_index]
+            axle = hitch - length * np.array([np.cos(angle), np.sin(angle)])
+            axes.plot(*np.stack([hitch, axle]).T, color="0.45", linewidth=0.7)
+            axes.add_patch(patches.Polygon(robot_outline(*axle, angle, 0.7 * size),
+                                           facecolor="0.85", edgecolor="0.35", linewidth=0.7))
+            hitch = axle
 
 
 #: How many instants a moving obstacle is drawn at (faint early, dark late).
