@@ -241,3 +241,45 @@ def test_bad_trailer_drawings_are_refused_naming_the_field(plot, field, message,
     with pytest.raises(ModelError) as error:
         load_model(str(path))
     assert f": {field}:" in str(error.value) and message in str(error.value), str(error.value)
+
+
+def test_safe_sampling_bounds_the_degree_4_dithers_reach(generated, tmp_path):
+    """A disk above the parking spot that the potential ignores: every interval's reach,
+    the degree-4 dithers' lambda^(1/4) swing included, is kept within half the clearance,
+    so the intervals are scaled down (the run is slower than without the disk) and the path
+    keeps off it."""
+    data = yaml.safe_load(TRAILER.read_text())
+    data["obstacles"] = {"coordinates": ["x", "y"],
+                         "disks": [{"center": [0, 1.5], "radius": 0.5}]}
+    path = tmp_path / "trailer_disk.yaml"
+    path.write_text(yaml.safe_dump({**data, "name": "trailer_disk"}, sort_keys=False))
+    package = generated(path)
+    run = package.simulate(t_final=20)
+    free = generated(TRAILER).simulate(t_final=20)
+    clearance = np.hypot(run.x[:, 0], run.x[:, 1] - 1.5) - 0.5
+    target = np.asarray(package.TARGET)
+    assert clearance.min() > 0.25 and np.linalg.norm(run.x[-1] - target) < 0.02
+    assert np.linalg.norm(run.x[-1] - target) > 1e3 * np.linalg.norm(free.x[-1] - target)
+
+
+@pytest.mark.parametrize("smooth", [False, True])
+def test_degree_4_under_limits_rate_limits_and_smoothing(generated, smooth):
+    """The stretch and the warp bound the degree-4 waveform's peak (4) and rate (30 W): the
+    limits hold at every RK4 step and the sampled path is the unlimited one."""
+    package = generated(TRAILER)
+    substeps, limits, rates = 1024, {"drive": 60.0, "steer": 90.0}, {"drive": 6e3, "steer": 1.2e4}
+    run = package.simulate(t_final=6, substeps=substeps, limits=limits, rate_limits=rates,
+                           smooth=smooth)
+    free = package.simulate(t_final=6, substeps=substeps, limits={})
+    assert np.all(np.abs(run.u) <= np.array([60.0, 90.0]) * (1 + 1e-9))
+    steps = np.abs(np.diff(run.u, axis=0)) / np.diff(run.t)[:, None]
+    inside = steps if smooth else steps[(np.arange(1, len(run.t)) % substeps) != 0]
+    assert np.all(inside <= np.array([6e3, 1.2e4]) * (1 + 1e-2))
+    intervals = len(run.stretch)
+    assert run.stretch.max() > 3
+    # the warp runs the nominal clock up to 1 / (1 - ramp) times faster in the middle of the
+    # interval: fewer RK4 steps per period of the fastest tone, the RK4 error grows
+    assert_close(run.x[::substeps][:intervals + 1], free.x[::substeps][:intervals + 1],
+                 1e-4 if smooth else 1e-9, "sampled path")
+    if smooth:
+        assert np.all(run.u[::substeps] == 0)
