@@ -283,3 +283,20 @@ def test_degree_4_under_limits_rate_limits_and_smoothing(generated, smooth):
                  1e-4 if smooth else 1e-9, "sampled path")
     if smooth:
         assert np.all(run.u[::substeps] == 0)
+
+
+def test_a_default_search_that_finds_nothing_stops_and_says_so(tmp_path, capsys):
+    """Four degree-4 entries on a ring of four inputs: no family among the first
+    MAX_DEFAULT_CANDIDATES passes; the search stops there (exit 2 naming basis.brackets)
+    instead of running out of the derivation budget."""
+    import resource
+
+    from gradflow_codegen.cli import main
+
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_utime
+    assert main([str(ROOT / "tests" / "models" / "many_quads.yaml"), "-o",
+                 str(tmp_path / "out")]) == 2
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_utime - before < 60  # budget: 120 s
+    err = capsys.readouterr().err
+    assert "basis.brackets: none of the first 400 frequency families" in err and "give kappa" in err
+    assert not (tmp_path / "out").exists()

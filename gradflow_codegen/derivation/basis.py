@@ -29,7 +29,7 @@ from ..errors import BasisError
 from ..frontend.basis_entries import bracket_label
 from ..frontend.model import Model
 from ..runtime.constants import SINGULAR_TOL
-from .frequencies import MAX_DEFAULT_TONE, default_frequencies, entry_degree, entry_inputs, resonance
+from .frequencies import MAX_DEFAULT_CANDIDATES, default_frequencies, entry_degree, entry_inputs, resonance
 from .numeric import matrix_evaluator
 from ..runtime.linalg import is_singular
 
@@ -199,17 +199,18 @@ def _given_basis(model: Model, evaluated, samples) -> tuple[Basis, dict]:
                          field="basis")
     kappa = model.basis.kappa or default_frequencies(s2)
     if kappa is None:
-        raise BasisError("no frequencies pass the screen for these brackets (tones up to "
-                         f"{MAX_DEFAULT_TONE} periods per interval tried): give kappa",
+        raise BasisError("none of the first "
+                         f"{MAX_DEFAULT_CANDIDATES} frequency families the default search "
+                         "tries passes the screen for these brackets: give kappa (the screen "
+                         "checks it and names the term that resonates)",
                          file=model.file, field="basis.brackets")
     clash = resonance(s2, kappa)
     if clash is not None:
         labels = [entry_label(entry, model.controls) for entry in s2]
         culprit = max(letter.entry for letter in clash.letters)
         raise BasisError(f"these frequencies resonate: {clash.describe(labels, kappa, model.controls)}"
-                         f"; choose another kappa (the screen's own choice is "
-                         f"{list(default_frequencies(s2) or ())}: leave kappa out to use it)",
-                         file=model.file, field=f"basis.kappa[{culprit}]")
+                         "; choose another kappa, or leave kappa out for the screen's own "
+                         "choice", file=model.file, field=f"basis.kappa[{culprit}]")
     brackets, values = evaluated(s2)
     matrices = _matrices_over(values)
     singular = singular_samples(matrices(s1, s2))

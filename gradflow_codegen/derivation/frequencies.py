@@ -37,8 +37,10 @@ def entry_inputs(entry) -> tuple[int, int, int]:
     return (first, b, 1) if a == first else (first, a, -1)
 
 
-#: The default search tries frequency numbers whose fastest tone is at most this.
+#: The default search tries frequency numbers whose fastest tone is at most this, and at
+#: most MAX_DEFAULT_CANDIDATES families (the car with a trailer passes at the 48th).
 MAX_DEFAULT_TONE = 200
+MAX_DEFAULT_CANDIDATES = 400
 
 
 def resonance(entries, kappa):
@@ -52,8 +54,8 @@ def resonance(entries, kappa):
 def default_frequencies(entries) -> tuple[int, ...] | None:
     """The smallest resonance-free frequencies the screen finds: degree-2 entries 1, 2, 3, ...
     in order, the others the choice with the slowest fastest tone (then the smallest sum,
-    then the first in order) that passes; None when none does up to
-    :data:`MAX_DEFAULT_TONE`."""
+    then the first in order) that passes; None when none of the first
+    :data:`MAX_DEFAULT_CANDIDATES` does."""
     canonical, _ = _canonical(entries)
     return _default_frequencies(canonical)
 
@@ -88,7 +90,7 @@ def _default_frequencies(entries) -> tuple[int, ...] | None:
     ranges = [range(1, MAX_DEFAULT_TONE // fastest_tone([d], [1]) + 1) for d in degrees]
     candidates = sorted(itertools.product(*ranges), key=lambda ks: (
         fastest_tone(degrees, ks), sum(ks), ks))
-    for ks in candidates:
+    for ks in candidates[:MAX_DEFAULT_CANDIDATES]:
         for index, k in zip(higher, ks):
             kappa[index] = k
         if resonance(entries, kappa) is None:

@@ -262,14 +262,20 @@ def _integral_mean(letter: Letter) -> bool:
     return bool(_value(_integrate(_integrate({(0, 0): _ONE}, letter), constant)))
 
 
-def _monomials(alphabet: list[Letter]):
+def _monomials(alphabet: list[Letter]) -> list[tuple[int, ...]]:
     """Every multiset of letters of size below eps^(3/2), smallest size first."""
-    smallest = min(letter.size for letter in alphabet)
-    longest = int((ERROR_SIZE - Fraction(1, 10**9)) / smallest)
+    return _monomials_of(tuple(letter.size for letter in alphabet))
+
+
+@lru_cache(maxsize=64)
+def _monomials_of(sizes: tuple[Fraction, ...]) -> list[tuple[int, ...]]:
+    """(The multisets depend only on the letters' sizes: shared by every kappa.)"""
+    longest = int((ERROR_SIZE - Fraction(1, 10**9)) / min(sizes))
     found = [monomial for length in range(1, longest + 1)
-             for monomial in itertools.combinations_with_replacement(range(len(alphabet)), length)
-             if _size(alphabet, monomial) < ERROR_SIZE]
-    return sorted(found, key=lambda monomial: (_size(alphabet, monomial), monomial))
+             for monomial in itertools.combinations_with_replacement(range(len(sizes)), length)
+             if sum((sizes[i] for i in monomial), Fraction(0)) < ERROR_SIZE]
+    return sorted(found, key=lambda monomial: (sum((sizes[i] for i in monomial), Fraction(0)),
+                                               monomial))
 
 
 def _intended(alphabet: list[Letter], entry: int) -> tuple[int, ...]:

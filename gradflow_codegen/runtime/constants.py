@@ -68,8 +68,9 @@ def fastest_tone(degrees, kappa) -> int:
 
 
 def default_substeps(degrees, kappa) -> int:
-    """The RK4 steps per interval of a model that does not give ``simulation.substeps``."""
-    return max(DEFAULT_SUBSTEPS, STEPS_PER_TONE * fastest_tone(degrees, kappa))
+    """The RK4 steps per interval of a model that does not give ``simulation.substeps``
+    (at most MAX_SUBSTEPS)."""
+    return min(MAX_SUBSTEPS, max(DEFAULT_SUBSTEPS, STEPS_PER_TONE * fastest_tone(degrees, kappa)))
 
 
 #: The classical solution's error control: Dormand-Prince 5(4) sub-steps within each grid

@@ -1,0 +1,11 @@
+# expect-field: basis\.brackets\[2\]
+# expect: changes the outer field
+name: hostile
+states: [x1, x2, x3, x4, x5]
+vector_fields:
+  f1: [1, 0, x2, x3, x4]
+  f2: [0, 1, 0, 0, 0]
+potential: (x1**2 + x2**2 + x3**2 + x4**2 + x5**2) / 2
+controller: {gamma: 1.0, epsilon: 0.1}
+simulation: {x0: [1, -1, 0.5, 0.8, -0.4], t0: 0, t_final: 1}
+basis: {fields: [f1, f2], brackets: [[f1, f2], [f1, [f1, f2]], [f1, [f2, [f1, f2]]]]}

@@ -1,0 +1,12 @@
+# expect-field: basis\.brackets\[2\]
+# expect: three different fields
+name: hostile
+states: [x1, x2, x3, x4, x5, x6]
+vector_fields:
+  f1: [1, 0, x2, x3, x4, 0]
+  f2: [0, 1, 0, 0, 0, 0]
+  f3: [0, 0, 1, 0, 0, 0]
+potential: (x1**2 + x2**2 + x3**2 + x4**2 + x5**2) / 2
+controller: {gamma: 1.0, epsilon: 0.1}
+simulation: {x0: [1, -1, 0.5, 0.8, -0.4, 0], t0: 0, t_final: 1}
+basis: {fields: [f1, f2, f3], brackets: [[f1, f2], [f1, [f1, f2]], [f1, [f1, [f2, f3]]]]}
