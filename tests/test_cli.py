@@ -430,3 +430,27 @@ def test_a_failed_simulation_leaves_the_output_folder_as_it_was(tmp_path, capsys
     (out / "mine.txt").write_text("kept")
     assert main(["simulate", str(model), "-o", str(out)]) == 2
     assert sorted(p.name for p in out.iterdir()) == ["mine.txt"]
+
+
+def test_a_failed_run_puts_back_the_package_it_replaced(tmp_path, capsys):
+    """A working build of the model, then the same model edited so that F turns singular
+    at t = 1: the failed run's package is replaced by the one that was there, file for file."""
+    import hashlib
+
+    model = tmp_path / "singular_back.yaml"
+    text = (ROOT / "tests" / "models" / "singular_at_t1.yaml").read_text().replace(
+        "name: singular_at_t1", "name: singular_back")
+    model.write_text(text.replace("(t - 1)*cos(x3), (t - 1)*sin(x3)", "cos(x3), sin(x3)"))
+    out = tmp_path / "out"
+    assert main(["simulate", str(model), "-o", str(out)]) == 0
+
+    def digests():
+        return {path.relative_to(out): hashlib.sha256(path.read_bytes()).hexdigest()
+                for path in sorted(out.rglob("*")) if path.is_file()}
+
+    before = digests()
+    model.write_text(text)  # now F is singular at t = 1: another build, a failed run
+    assert main(["simulate", str(model), "-o", str(out)]) == 2
+    assert "F is singular" in capsys.readouterr().err
+    assert digests() == before
+    assert not [p.name for p in out.iterdir() if ".kept-" in p.name]

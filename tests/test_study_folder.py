@@ -118,3 +118,47 @@ def test_a_large_grid_plans_without_materializing_its_runs():
     assert study.runs == 10_000_000 and len(chunks) == 10_000
     assert isinstance(chunks[-1].runs, range) and chunks[-1].runs[-1] == 9_999_999
     assert time.process_time() - start < 10.0
+
+
+def test_the_outputs_stream_one_chunk_at_a_time(tmp_path):
+    """write_outputs pulls the chunk tables one by one and lets each go: at most the one it
+    works on and the one before stay alive, whatever the study's size, and the files and
+    the per-grid-point summary are those of the whole table."""
+    import gc
+    import weakref
+
+    import pandas as pd
+
+    from gradflow_codegen.frontend.model import load_model
+    from gradflow_codegen.studies.grid import plan
+    from gradflow_codegen.studies.outputs import write_outputs
+
+    model = load_model(str(ROOT / "models" / "unicycle_stabilize.yaml"))
+    x0 = np.zeros((4, 3))
+    study = plan(model, {"gamma": [0.5, 1.0, 2.0, 4.0, 8.0]}, x0)
+    alive: list = []
+    peak = 0
+
+    def tables():
+        nonlocal peak
+        for point in range(5):
+            for half in range(2):  # two chunks per grid point
+                runs = np.arange(point * 4 + 2 * half, point * 4 + 2 * half + 2)
+                table = pd.DataFrame({"gamma": study.grid["gamma"][point], "run": runs,
+                                      "status": "ok", "final_distance": 1e-3 * (point + 1),
+                                      "time_to_tolerance": 1.0, "min_clearance": np.nan,
+                                      "control_energy": float(point)})
+                gc.collect()
+                peak = max(peak, sum(ref() is not None for ref in alive))
+                alive.append(weakref.ref(table))
+                yield table
+
+    written, totals = write_outputs(study, tmp_path, tables())
+    assert peak <= 2, peak
+    assert totals.runs == 20 and totals.reached == 20 and dict(totals.statuses) == {"ok": 20}
+    whole = pd.read_csv(tmp_path / "sweep.csv")
+    assert len(whole) == 20 and whole["run"].tolist() == list(range(20))
+    assert pd.read_parquet(tmp_path / "sweep.parquet")["run"].tolist() == list(range(20))
+    assert [round(p["control_energy"]) for p in totals.points] == [0, 1, 2, 3, 4]
+    assert {path.name for path in written} >= {"sweep.parquet", "sweep.csv", "summary.md",
+                                                "sweep_gamma.png"}

@@ -57,14 +57,16 @@ def generated(model, outdir, derivation=None):
 
 @contextlib.contextmanager
 def removed_on_failure(outdir, name: str):
-    """A package generated for a run that then fails (a refusal, a failed simulation: exit 2)
-    is removed again when it was not there before, with OUTDIR when the run created it: a
-    failed run leaves the output folder as it was. (A package that replaced another build
-    stays: the old one is gone by then.)"""
+    """A failed run (a refusal, a failed simulation: exit 2) leaves the output folder as it
+    was: the package generated for it is removed again when it was not there before (with
+    OUTDIR when the run created it), and a package it replaced is put back. The old package
+    is kept aside as hard links for the run (generation never edits a package's files in
+    place: it swaps whole folders), so that costs no copy."""
     folder, target = Path(outdir), Path(outdir) / name
     lock = folder / f".{name}.lock"  # the generation's lock file
     existed, package_existed = folder.exists(), os.path.lexists(target)
     lock_existed = os.path.lexists(lock)
+    kept = _kept_aside(target) if package_existed else None
     try:
         yield
     except (UsageError, ModelError):
@@ -74,7 +76,48 @@ def removed_on_failure(outdir, name: str):
             shutil.rmtree(target, ignore_errors=True)
             if not lock_existed and lock.is_file():
                 lock.unlink()
+        elif kept is not None:
+            _put_back(kept, target)
+            kept = None
         raise
+    finally:
+        if kept is not None:
+            shutil.rmtree(kept, ignore_errors=True)
+
+
+def _kept_aside(target: Path) -> Path | None:
+    """A hard-linked copy of an existing package beside it, or None when it is not a plain
+    package folder of ours (a symlink, a foreign folder: generation refuses those anyway)."""
+    from ..codegen.files import HASH_FILE
+
+    if target.is_symlink() or not (target / HASH_FILE).is_file():
+        return None
+    aside = target.parent / f".{target.name}.kept-{os.getpid()}"
+    shutil.rmtree(aside, ignore_errors=True)
+    try:
+        shutil.copytree(target, aside, symlinks=True, copy_function=os.link)
+    except OSError:
+        shutil.rmtree(aside, ignore_errors=True)
+        return None
+    return aside
+
+
+def _put_back(kept: Path, target: Path) -> None:
+    """The kept package in place of the one the failed run installed, under the
+    generation's lock (never through a planted symlink)."""
+    import fcntl
+
+    try:
+        descriptor = os.open(target.parent / f".{target.name}.lock",
+                             os.O_WRONLY | os.O_CREAT | os.O_APPEND | os.O_NOFOLLOW, 0o666)
+    except OSError:
+        return  # the kept copy is removed; the new package stays
+    with os.fdopen(descriptor, "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if target.is_dir() and not target.is_symlink():
+            shutil.rmtree(target, ignore_errors=True)
+        if not os.path.lexists(target):
+            os.rename(kept, target)
 
 
 def feasibility_lines(package, model, trajectory, settings: dict, unlimited=None):

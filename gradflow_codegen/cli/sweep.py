@@ -53,8 +53,8 @@ def run(args) -> int:
     """gradflow-gen sweep: a study over a grid of run-time inputs and initial states."""
     from ..studies.engines import engine
     from ..studies.grid import OPTION_NAMES, box_states, file_states, parse_assignments, plan
-    from ..studies.outputs import check_outdir, prepare_outdir, success, write_outputs
-    from ..studies.sweep import execute
+    from ..studies.outputs import check_outdir, prepare_outdir, write_outputs
+    from ..studies.sweep import chunk_tables, execute
 
     model = load(args.model)
     located = {"file": args.model}
@@ -89,8 +89,8 @@ def run(args) -> int:
         prepare_outdir(study, outdir)
         start = time.perf_counter()
         try:
-            table, computed = execute(study, package_path, outdir,
-                                                 progress=not args.quiet, engine_object=runner)
+            _, computed = execute(study, package_path, outdir, progress=not args.quiet,
+                                  engine_object=runner, collect=False)
         except KeyboardInterrupt:
             done = len(list((outdir / "chunks").glob("*.parquet")))
             print(f"gradflow-gen: interrupted; {done} of {len(study.chunks)} chunks are kept "
@@ -100,12 +100,18 @@ def run(args) -> int:
         raise error.located(**located) from None
     finally:
         runner.close()
-    written = write_outputs(study, table, outdir)
-    seconds = time.perf_counter() - start
-    counts = table["status"].value_counts().to_dict()
-    print(f"{model.name}: {len(table):,} runs ({computed} chunks run now, "
-          f"{len(study.chunks) - computed} reused) in {seconds:.2f} s on {runner.name}; "
-          f"status {counts}")
-    print(f"  reached the target: {success(table).mean():.1%} of the runs")
-    print(f"  wrote {', '.join(str(path) for path in written)}")
+    try:
+        written, totals = write_outputs(study, outdir, chunk_tables(study, outdir))
+    except UsageError as error:
+        raise error.located(**located) from None
+    _report(model, study, totals, computed, time.perf_counter() - start, runner.name, written)
     return 0
+
+
+def _report(model, study, totals, computed: int, seconds: float, engine_name: str,
+            written) -> None:
+    print(f"{model.name}: {totals.runs:,} runs ({computed} chunks run now, "
+          f"{len(study.chunks) - computed} reused) in {seconds:.2f} s on {engine_name}; "
+          f"status {dict(totals.statuses.most_common())}")
+    print(f"  reached the target: {totals.share:.1%} of the runs")
+    print(f"  wrote {', '.join(str(path) for path in written)}")

@@ -6,6 +6,8 @@ from __future__ import annotations
 import itertools
 import json
 import os
+from collections import Counter
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -101,18 +103,107 @@ def _replace(target: Path, data: bytes) -> None:
     os.replace(scratch, target)
 
 
-def write_outputs(study: Study, table, outdir: Path) -> list[Path]:
-    """sweep.parquet, sweep.csv, summary.md and one heatmap per pair of swept inputs."""
-    written = [outdir / name for name in OUTPUT_FILES]
-    _replace(written[0], table.to_parquet(index=False))
-    _replace(written[1], table.to_csv(index=False, float_format="%.17g").encode())
-    _replace(written[2], summary(study, table).encode())
-    names = list(study.grid)
+#: The metrics whose medians per grid point the summary shows.
+SHOWN_METRICS = ("final_distance", "time_to_tolerance", "min_clearance", "control_energy")
+
+
+@dataclass
+class Totals:
+    """What the outputs learn while they stream: runs by status, runs that reached the
+    target, and one row per grid point (its inputs, runs, share reached, medians)."""
+
+    statuses: Counter = field(default_factory=Counter)
+    runs: int = 0
+    reached: int = 0
+    points: list = field(default_factory=list)
+
+    @property
+    def share(self) -> float:
+        return self.reached / self.runs if self.runs else float("nan")
+
+
+def write_outputs(study: Study, outdir: Path, tables) -> tuple[list[Path], Totals]:
+    """sweep.parquet, sweep.csv, summary.md and the figures, from ``tables`` (DataFrames in
+    run order, e.g. :func:`.sweep.chunk_tables`): streamed, so that memory holds one grid
+    point's rows at a time whatever the study's size."""
+    import pandas as pd
+
+    names, per_point = list(study.grid), len(study.x0)
+    parquet, csv = outdir / OUTPUT_FILES[0], outdir / OUTPUT_FILES[1]
+    totals, pending = Totals(), None
+    with _StreamedFile(parquet) as parquet_file, _StreamedFile(csv) as csv_file:
+        writer = None
+        for table in tables:
+            if writer is None:
+                writer = _parquet_writer(parquet_file, table)
+            writer.write_table(_arrow(table, writer.schema))
+            table.to_csv(csv_file, index=False, header=csv_file.tell() == 0,
+                         float_format="%.17g")
+            for point, rows in table.groupby(table["run"] // per_point, sort=True):
+                if pending is not None and pending[0] != point:
+                    _close_point(totals, names, pending[1])
+                    pending = None
+                pending = (point, rows if pending is None else pd.concat([pending[1], rows]))
+        if pending is not None:
+            _close_point(totals, names, pending[1])
+        if writer is not None:
+            writer.close()
+    points = pd.DataFrame(totals.points)
+    written = [parquet, csv, outdir / OUTPUT_FILES[2]]
+    _replace(written[2], summary(study, totals, points).encode())
     for first, second in itertools.combinations(names, 2):
-        written.append(heatmap(table, first, second, outdir))
+        written.append(heatmap(points, first, second, outdir, exact=len(names) == 2))
     if len(names) == 1:
-        written.append(line_plot(table, names[0], outdir))
-    return written
+        written.append(line_plot(points, names[0], outdir))
+    return written, totals
+
+
+def _close_point(totals: Totals, names: list[str], rows) -> None:
+    reached = success(rows)
+    totals.statuses.update(rows["status"].tolist())
+    totals.runs += len(rows)
+    totals.reached += int(reached.sum())
+    totals.points.append({**{name: rows[name].iloc[0] for name in names}, "runs": len(rows),
+                          "reached": float(reached.mean()),
+                          **{name: float(rows[name].median()) for name in SHOWN_METRICS}})
+
+
+class _StreamedFile:
+    """A file written in pieces into a private temporary beside it and renamed over the
+    target when complete (never written through a link; removed on failure)."""
+
+    def __init__(self, target: Path):
+        self.target = target
+        self.scratch = target.with_name(f".{target.name}.tmp-{os.getpid()}")
+
+    def __enter__(self):
+        self.scratch.unlink(missing_ok=True)
+        descriptor = os.open(self.scratch, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW,
+                             0o666)
+        self.file = os.fdopen(descriptor, "w+b" if self.target.suffix == ".parquet" else "w+",
+                              newline="" if self.target.suffix != ".parquet" else None)
+        return self.file
+
+    def __exit__(self, kind, value, traceback):
+        self.file.close()
+        if kind is None:
+            os.replace(self.scratch, self.target)
+        else:
+            self.scratch.unlink(missing_ok=True)
+        return False
+
+
+def _parquet_writer(file, table):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    return pq.ParquetWriter(file, pa.Table.from_pandas(table, preserve_index=False).schema)
+
+
+def _arrow(table, schema):
+    import pyarrow as pa
+
+    return pa.Table.from_pandas(table, schema=schema, preserve_index=False)
 
 
 def success(table):
@@ -120,60 +211,73 @@ def success(table):
     return (table["status"] == "ok") & (table["final_distance"] <= REACH_TOLERANCE)
 
 
-def summary(study: Study, table) -> str:
+def summary(study: Study, totals: Totals, points) -> str:
     """The study in Markdown: inputs, counts by status, and per grid point the success rate
     and the medians of the metrics."""
     names = list(study.grid)
     lines = [f"# Sweep of {study.model.name}", "",
-             f"{len(table):,} runs: {', '.join(f'{k} ({len(v)} values)' for k, v in study.grid.items())}"
+             f"{totals.runs:,} runs: {', '.join(f'{k} ({len(v)} values)' for k, v in study.grid.items())}"
              f" x {len(study.x0)} initial states; mode {study.mode}, seed {study.seed}"
              + (f", noise {study.noise:g}" if study.noise else "")
              + (f", plant {study.plant}" if study.plant else "") + ".", "",
              "| status | runs |", "|---|---|"]
-    for status, count in table["status"].value_counts().items():
+    for status, count in totals.statuses.most_common():
         lines.append(f"| {status} | {count} |")
-    metrics_shown = ["final_distance", "time_to_tolerance", "min_clearance", "control_energy"]
     lines += ["", f"Per grid point: share of runs within {REACH_TOLERANCE} of the target, and medians.",
-              "", "| " + " | ".join(names + ["reached"] + metrics_shown) + " |",
-              "|" + "---|" * (len(names) + 1 + len(metrics_shown))]
-    data = table.assign(reached=success(table))
-    # no swept input (initial states only): the whole study is one grid point
-    grouped = data.groupby(names, sort=True) if names else [((), data)]
-    for key, group in grouped:
-        key = key if isinstance(key, tuple) else (key,)
-        cells = [f"{value:.4g}" for value in key] + [f"{group['reached'].mean():.0%}"]
-        cells += [f"{group[name].median():.4g}" for name in metrics_shown]
+              "", "| " + " | ".join(names + ["reached"] + list(SHOWN_METRICS)) + " |",
+              "|" + "---|" * (len(names) + 1 + len(SHOWN_METRICS))]
+    for _, point in points.iterrows():
+        cells = [f"{point[name]:.4g}" for name in names] + [f"{point['reached']:.0%}"]
+        cells += [f"{point[name]:.4g}" for name in SHOWN_METRICS]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
-def heatmap(table, first: str, second: str, outdir: Path) -> Path:
-    """Success rate and median final distance over a pair of swept inputs."""
+def heatmap(points, first: str, second: str, outdir: Path, exact: bool = True) -> Path:
+    """Share reaching the target (a fixed 0-1 scale) and median final distance (a log
+    scale) over a pair of swept inputs, each cell annotated with its value. With more than
+    two swept inputs a cell pools the grid points that share its pair: their mean share
+    and the median of their medians (said in the title)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm, Normalize
 
-    data = table.assign(reached=success(table))
-    rate = data.pivot_table(index=second, columns=first, values="reached", aggfunc="mean")
-    distance = data.pivot_table(index=second, columns=first, values="final_distance",
-                                aggfunc="median")
-    figure, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, values, title, cmap in ((axes[0], rate, "share reaching the target", "viridis"),
-                                    (axes[1], distance, "median final distance", "magma")):
-        if values.empty or not np.isfinite(values.to_numpy(dtype=float)).any():
+    rate = points.pivot_table(index=second, columns=first, values="reached", aggfunc="mean")
+    distance = points.pivot_table(index=second, columns=first, values="final_distance",
+                                  aggfunc="median")
+    pooled = "" if exact else " (median of the grid points' medians)"
+    figure, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    panels = ((axes[0], rate, "share reaching the target", "viridis", "{:.0%}"),
+              (axes[1], distance, "median final distance" + pooled, "magma", "{:.2g}"))
+    for ax, values, title, cmap, text in panels:
+        array = values.to_numpy(dtype=float)
+        finite = array[np.isfinite(array)]
+        ax.set_title(title, fontsize=10)
+        if values.empty or not finite.size:
             ax.text(0.5, 0.5, "no values (no target declared?)", ha="center",
                     transform=ax.transAxes)
-            ax.set_title(title)
             continue
-        image = ax.imshow(values.to_numpy(dtype=float), origin="lower", aspect="auto",
-                          cmap=cmap)
+        if ax is axes[0]:
+            norm = Normalize(vmin=0.0, vmax=1.0)
+        else:
+            positive = finite[finite > 0]
+            low = positive.min() if positive.size else 1e-16
+            norm = LogNorm(vmin=low, vmax=max(positive.max() if positive.size else 1.0,
+                                              low * 10))
+            array = np.where(array > 0, array, low)
+        image = ax.imshow(array, origin="lower", aspect="auto", cmap=cmap, norm=norm)
+        for (row, column), value in np.ndenumerate(values.to_numpy(dtype=float)):
+            if np.isfinite(value):
+                shade = norm(array[row, column])
+                ax.text(column, row, text.format(value), ha="center", va="center", fontsize=8,
+                        color="black" if shade > 0.6 else "white")
         ax.set_xticks(range(len(values.columns)), [f"{v:.3g}" for v in values.columns],
                       rotation=45)
         ax.set_yticks(range(len(values.index)), [f"{v:.3g}" for v in values.index])
         ax.set_xlabel(first)
         ax.set_ylabel(second)
-        ax.set_title(title)
         figure.colorbar(image, ax=ax)
     figure.tight_layout()
     path = outdir / f"heatmap_{first}_{second}.png"
@@ -182,18 +286,19 @@ def heatmap(table, first: str, second: str, outdir: Path) -> Path:
     return path
 
 
-def line_plot(table, name: str, outdir: Path) -> Path:
-    """Success rate and median final distance against the one swept input."""
+def line_plot(points, name: str, outdir: Path) -> Path:
+    """Share reaching the target and median final distance against the one swept input."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    grouped = table.assign(reached=success(table)).groupby(name)
+    points = points.sort_values(name)
     figure, axes = plt.subplots(1, 2, figsize=(10, 4))
-    axes[0].plot(grouped["reached"].mean(), "o-")
+    axes[0].plot(points[name], points["reached"], "o-")
+    axes[0].set_ylim(-0.05, 1.05)
     axes[0].set_ylabel("share reaching the target")
-    axes[1].semilogy(grouped["final_distance"].median(), "o-")
+    axes[1].semilogy(points[name], points["final_distance"], "o-")
     axes[1].set_ylabel("median final distance")
     for ax in axes:
         ax.set_xlabel(name)

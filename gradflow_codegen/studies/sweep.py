@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import UsageError
 from .engines import engine, worker_spec
 from .grid import CHUNK_RUNS, Study, plan
 from .outputs import check_outdir, prepare_outdir, write_outputs
@@ -41,36 +42,59 @@ CHUNK_COLUMN = "_chunk"
 MAX_CHUNK_BYTES = 256 * 2 ** 20
 
 
-def _kept_chunks(chunks, folder: Path) -> tuple[dict, list[str]]:
-    """The chunk tables already on disk that are this study's (key and runs match), and the
-    names of the files that are not (another study's, damaged, too large, links)."""
+def _chunk_table(chunk, path: Path):
+    """A chunk file's table without its key column, or None when the file is not this
+    chunk's (another study's, damaged, too large, a link)."""
     import pandas as pd
 
-    kept, ignored = {}, []
+    try:
+        if path.is_symlink() or not path.is_file() or path.stat().st_size > MAX_CHUNK_BYTES:
+            return None
+        table = pd.read_parquet(path)
+        keys = set(table[CHUNK_COLUMN]) if CHUNK_COLUMN in table else set()
+        if keys != {chunk.key} or sorted(table["run"]) != [int(r) for r in chunk.runs]:
+            return None
+    except Exception:  # noqa: BLE001 - pyarrow raises many kinds on a damaged file
+        return None
+    return table.drop(columns=[CHUNK_COLUMN])
+
+
+def _kept_chunks(chunks, folder: Path) -> tuple[set, list[str]]:
+    """The keys of the chunks already on disk that are this study's, and the names of the
+    files that are not. (Each file is read once to check it, one at a time.)"""
+    kept, ignored = set(), []
     for chunk in chunks:
         path = folder / f"{chunk.key}.parquet"
         if not os.path.lexists(path):
             continue
-        try:
-            if path.is_symlink() or not path.is_file() or path.stat().st_size > MAX_CHUNK_BYTES:
-                raise ValueError("not a chunk file")
-            table = pd.read_parquet(path)
-            keys = set(table[CHUNK_COLUMN]) if CHUNK_COLUMN in table else set()
-            if keys != {chunk.key} or sorted(table["run"]) != [int(r) for r in chunk.runs]:
-                raise ValueError("another chunk")
-        except Exception:  # noqa: BLE001 - pyarrow raises many kinds on a damaged file
+        if _chunk_table(chunk, path) is None:
             ignored.append(path.name)
-            continue
-        kept[chunk.key] = table.drop(columns=[CHUNK_COLUMN])
+        else:
+            kept.add(chunk.key)
     return kept, ignored
 
 
+def chunk_tables(study: Study, outdir: Path):
+    """Every chunk's table in run order, read back from OUTDIR/chunks one at a time (the
+    outputs stream: a study never holds more than one chunk's rows)."""
+    folder = outdir / "chunks"
+    for chunk in study.chunks:
+        table = _chunk_table(chunk, folder / f"{chunk.key}.parquet")
+        if table is None:
+            raise UsageError(f"{folder / (chunk.key + '.parquet')} changed while the study ran "
+                             "(it is not this study's chunk any more): run the command again",
+                             field="-o")
+        yield table
+
+
 def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | None = None,
-            progress: bool = True, engine_object=None):
-    """Run every chunk not on disk yet; returns (table of every run, chunks computed now).
+            progress: bool = True, engine_object=None, collect: bool = True):
+    """Run every chunk not on disk yet; returns (the table of every run, or None without
+    ``collect``; how many chunks were computed now).
 
     Finished chunks are written as they arrive, so a KeyboardInterrupt loses only the chunks
-    in flight; the same call resumes."""
+    in flight; the same call resumes. Without ``collect`` nothing is kept in memory: the
+    outputs are then written from the chunk files (:func:`chunk_tables`)."""
     import pandas as pd
     from tqdm import tqdm
 
@@ -86,23 +110,20 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
     done_runs = sum(len(c.states) for c in chunks) - sum(len(c.states) for c in todo)
     bar = tqdm(total=study.runs, initial=done_runs, unit="run", disable=not progress,
                desc=f"sweep {study.model.name} ({runner.name})", smoothing=0.1)
-    computed = {}
     try:
         for chunk, table in runner.run(package_path, worker_spec(study), todo):
             scratch = folder / f".{chunk.key}.tmp-{os.getpid()}"
             table.assign(**{CHUNK_COLUMN: chunk.key}).to_parquet(scratch, index=False)
             os.replace(scratch, folder / f"{chunk.key}.parquet")
-            computed[chunk.key] = table
             bar.update(len(chunk.states))
     finally:
         bar.close()
         if engine_object is None:
             runner.close()
-    # the chunks of earlier runs from their files, this run's from memory
-    tables = [computed.get(chunk.key) if chunk.key in computed else kept[chunk.key]
-              for chunk in chunks]
-    table = pd.concat(tables, ignore_index=True).sort_values("run", kind="stable")
-    return table.reset_index(drop=True), len(todo)
+    if not collect:
+        return None, len(todo)
+    table = pd.concat(list(chunk_tables(study, outdir)), ignore_index=True)
+    return table.sort_values("run", kind="stable").reset_index(drop=True), len(todo)
 
 
 def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
@@ -145,7 +166,7 @@ def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
         prepare_outdir(study, outdir)
         table, _ = execute(study, package_path, outdir, progress=progress,
                            engine_object=runner)
-        write_outputs(study, table, outdir)
+        write_outputs(study, outdir, [table])
         return table
     finally:
         runner.close()
