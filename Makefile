@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 BENCH_STAMP := $(VENV)/.bench-installed
 
-.PHONY: demo test bench figures fuzz clean cross-compiler firmware
+.PHONY: demo test bench figures fuzz clean cross-compiler browser docs firmware
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +32,20 @@ cross-compiler:
 	  else echo "arm-none-eabi-gcc or qemu-system-arm is missing and this user cannot" \
 	    "install them: the cross-compile and emulated-target tests will be skipped"; fi; }
 
+## browser: Debian's chromium and chromium-driver for the docs site's browser test, where
+## root may install them
+browser:
+	@{ command -v chromium >/dev/null && command -v chromedriver >/dev/null; } || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q \
+	      chromium chromium-driver; \
+	  else echo "chromium or chromedriver is missing and this user cannot install them:" \
+	    "the docs site's browser test will be skipped"; fi; }
+
+## docs: the documentation site in build/docs (warnings are errors)
+docs: $(STAMP)
+	$(BIN)/python -m sphinx -E -W --keep-going -b html docs build/docs
+
 ## firmware: MODEL's controller and plant loop for QEMU's mps2-an386 (Cortex-M4F, float),
 ## in build/firmware/<name>-m4f.elf, run under QEMU
 MODEL ?= models/unicycle_stabilize.yaml
@@ -39,7 +53,7 @@ firmware: $(STAMP) cross-compiler
 	$(BIN)/python examples/firmware/build.py $(MODEL) --run
 
 ## test: set up if needed and run the whole suite
-test: $(STAMP) cross-compiler
+test: $(STAMP) cross-compiler browser
 	$(BIN)/python -m pytest -q -n 2
 
 ## bench: the benchmarks, written to benchmarks/RESULTS.md

@@ -82,6 +82,50 @@ EXAMPLES = [
 ]
 
 
+#: What each gallery figure shows: (the claim, what the suite measured), as the docs
+#: gallery prints them beside the figure and its model file (tests/test_examples.py
+#: checks the claims).
+CLAIMS = {
+    'unicycle_stabilize': ('`|x_pi(t) - x*| <= |x0 - x*| e^{-2 gamma (t - eps)}`',
+        'holds at every sampling instant on [eps, 6]; the pi_eps-solutions approach the gradient flow as eps goes 0.2, 0.1, 0.05, 0.025 with observed orders 1.05, 0.86, 0.76 (0.89 overall)'),
+    'unicycle_polynomial': ('`|x_pi(t) - x*| <= (|x0 - x*|^-2 + 8 gamma (t - eps))^-1/2`',
+        'holds at every sampling instant on [eps, 10]'),
+    'unicycle_track_kitty': ('a non-feasible curve is tracked with oscillations',
+        'position error over the last 3/4 of the horizon at most 0.55 (pi_eps), 0.83 (classical)'),
+    'unicycle_track_kitty_feasible': ('a feasible curve with feedforward is tracked with much smaller oscillations',
+        'at most 0.067 (pi_eps), 0.11 (classical): 8 times smaller'),
+    'unicycle_track_kink': ('Lipschitz, unbounded, non-smooth curves can be tracked',
+        'error settles below 0.8 (pi_eps) and 1.3 (classical) for t >= 5, through the kink at t = 10'),
+    'unicycle_track_parabola': ('without the Lipschitz property the error grows',
+        'the largest error per 5 s window grows in every window, 1.5 to 2 times from t = 5 to 30'),
+    'unicycle_obstacles': ('the navigation function (K = 5) avoids the obstacles and reaches x*',
+        'smallest clearance min phi_i 0.32 (pi_eps) / 0.26 (classical) along every RK4 step; final distance 1e-5 / 3e-3 at t = 100'),
+    'unicycle_obstacles_eps0.1': ('the same with eps = 0.1',
+        'min phi_i 0.39 / 0.34; final distance 1e-5 / 3e-3'),
+    'nonholonomic_integrator_3': ('beyond the unicycle: n = 6, three brackets, kappa = 1, 2, 3',
+        'P falls from 4 to 1e-15 (pi_eps) by t = 8'),
+    'omnidirectional_robot': ('fully actuated: no dithers',
+        'the three solutions coincide with the gradient flow'),
+    'unicycle_varying_gains': ('time-varying vector fields (section 3)',
+        'P falls to 3e-11 (pi_eps) by t = 8'),
+    'car_stabilize': ('beyond the paper: the kinematic car needs `[drive, [drive, steer]]` (degree 3)',
+        '|x - x*| below 1e-3 at every sampling instant from t = 3.3, 4e-15 at t = 15; orders 0.83, 0.74, 0.67 towards the gradient flow'),
+    'car_parallel_park': ('0.5 L sideways, same heading: only the brackets move the car sideways',
+        'within 1 cm and 0.02 rad (test); 7.6e-7 at t = 6, 2.6e-15 at t = 15'),
+    'chained_form_4': ('the chained form, n = 4',
+        '|x| = 5.3e-6 at t = 12 (prototype 5e-6); errors to the flow 0.089 ... 0.024 as eps halves'),
+    'car_trailer_park': ('a car pulling a trailer (drawn behind it), parked 0.5 sideways: degree 4, `[drive, [drive, [drive, steer]]]`, kappa (1, 16, 3)',
+        '6e-5 from the target at t = 4, 1e-15 at t = 20; orders 0.99, 0.81, 0.71 towards the gradient flow'),
+    'chained_form_5': ('the chained form, n = 5, degree 4',
+        '|x| = 6e-6 at t = 12; orders 0.79, 0.65, 0.58 towards the flow; classical ends at 1.2'),
+    'car_obstacles': ('the car among the seven disks, steering kept by a barrier `w phi^2 / (phi_max^2 - phi^2)`',
+        'min phi_i 0.33 along every RK4 step, max |phi| 0.095 (phi_max = 1), final distance 1.2e-5 at t = 100'),
+    'unicycle_moving_obstacles': ("moving obstacles (the paper's remark in 3.5): a disk swings across the path, another sways by the target; barrier potential",
+        'min phi_i 0.195 (pi_eps) / 0.238 (classical) / 0.42 (flow) along every RK4 step, each at its own time; final distance 3.5e-5 (pi_eps); moving disks drawn where the robot was'),
+    'clutter50': ('a cluttered map (15 % covered) with the barrier potential',
+        '20 of 20 pi_eps runs reach x* without collision (smallest clearance 0.11); the seeded test: 100 of 100 over five maps'),
+}
+
 def figure(outdir: Path, name, modes, reference, target, bound, bound_label, title,
            epsilon=None, suffix=""):
     model, result = generate(str(ROOT / "models" / f"{name}.yaml"), ROOT / "build" / "figures")

@@ -18,15 +18,54 @@ from .trust import SourceLoader, private_folder, source_finder, untrusted
 
 
 def generate(model_path: str, outdir: str | os.PathLike = "build") -> tuple[Model, EmitResult]:
-    """Load, derive, build and emit; reuses an unchanged package without deriving again."""
+    """Load, derive, build and emit; reuses an unchanged package without deriving again.
+
+    Parameters
+    ----------
+    model_path : str
+        The model file.
+    outdir : str or PathLike
+        The folder that gets ``<name>/`` (created if missing).
+
+    Returns
+    -------
+    (Model, EmitResult)
+        The loaded model and what was emitted (``.path``: the package's folder).
+
+    Raises
+    ------
+    ModelError
+        A bad model file (naming the file, the line and the field).
+    UsageError
+        An output folder that cannot be used (a foreign package, a link, not writable).
+    CompileError, BudgetExceeded
+        The C compiler failed, or a stage ran out of its time budget.
+    """
     model = load_model(model_path)
     return model, generate_model(model, outdir)
 
 
 def generate_model(model: Model, outdir: str | os.PathLike = "build",
                    derivation=None) -> EmitResult:
-    """Derive, build and emit a loaded model (or reuse its unchanged package). A caller that
-    derived the model already passes its ``derivation``: the model is not derived twice."""
+    """Derive, build and emit a loaded model (or reuse its unchanged package).
+
+    Parameters
+    ----------
+    model : Model
+    outdir : str or PathLike
+        The folder that gets ``<name>/``.
+    derivation : Derivation, optional
+        A caller that derived the model already passes it: the model is not derived twice.
+
+    Returns
+    -------
+    EmitResult
+
+    Raises
+    ------
+    UsageError, CompileError, BudgetExceeded
+        As :func:`generate`.
+    """
     reused = reused_package(model, outdir)
     if reused is not None:
         return reused
@@ -41,9 +80,26 @@ def generate_model(model: Model, outdir: str | os.PathLike = "build",
 
 
 def import_package(path: str | os.PathLike) -> ModuleType:
-    """Import a generated package from its folder (registered under its own name), from its
-    sources: a ``__pycache__`` in it is neither read nor written. ImportError when this user
-    did not build what the folder holds (see :mod:`.trust`)."""
+    """Import a generated package from its folder, registered under its own name.
+
+    It is imported from its sources: a ``__pycache__`` in it is neither read nor written.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The package's folder (``EmitResult.path``).
+
+    Returns
+    -------
+    module
+        The package (``simulate``, ``SampledController``, ``coefficients`` ...).
+
+    Raises
+    ------
+    ImportError
+        When this user did not build what the folder holds: files that differ from the
+        package's manifest, a folder another user owns or can write (see :mod:`.trust`).
+    """
     path = Path(path)
     reason = untrusted(path) if path.is_dir() else f"{path} is not a folder"
     if reason is not None:
@@ -98,9 +154,35 @@ def cached_outdir(model: Model) -> Path:
 def compile_model(model_or_path, outdir=None) -> ModuleType:
     """Generate (or reuse) the package of a Model or a model file and import it.
 
-    By default the package goes to the per-user cache (:func:`cached_outdir`), keyed like
-    every package (a changed model, tool or compiler rebuilds it); ``outdir`` chooses the
-    folder that gets ``<name>/``.
+    Parameters
+    ----------
+    model_or_path : Model, str or PathLike
+        A model, or a model file's path.
+    outdir : str or PathLike, optional
+        The folder that gets ``<name>/``. By default the per-user cache
+        (:func:`cached_outdir`), keyed like every package: a changed model, tool or compiler
+        rebuilds it.
+
+    Returns
+    -------
+    module
+        The imported package.
+
+    Raises
+    ------
+    ModelError
+        A bad model file, or something that is neither a Model nor a path.
+    UsageError
+        A cache that is not private, or an output folder that cannot be used.
+    CompileError, BudgetExceeded
+        As :func:`generate`.
+
+    Examples
+    --------
+    >>> import gradflow_codegen
+    >>> unicycle = gradflow_codegen.compile_model("models/unicycle_stabilize.yaml")  # doctest: +SKIP
+    >>> unicycle.simulate(mode="pi").x[-1].round(3)  # doctest: +SKIP
+    array([ 1.   , -1.   ,  3.142])
     """
     if isinstance(model_or_path, Model):
         chosen = model_or_path

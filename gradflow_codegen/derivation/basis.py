@@ -97,7 +97,17 @@ def entry_names(entry, controls) -> list:
 
 
 def lie_bracket(f: sympy.Matrix, g: sympy.Matrix, x: sympy.Matrix) -> sympy.Matrix:
-    """[f, g](x) = (dg/dx) f - (df/dx) g, derivatives in x at fixed t (the paper's convention)."""
+    """[f, g](x) = (dg/dx) f - (df/dx) g, derivatives in x at fixed t (the paper's convention).
+
+    Examples
+    --------
+    The unicycle's bracket:
+
+    >>> x = sympy.Matrix(sympy.symbols("x1 x2 x3", real=True))
+    >>> f1 = sympy.Matrix([sympy.cos(x[2]), sympy.sin(x[2]), 0])
+    >>> lie_bracket(f1, sympy.Matrix([0, 0, 1]), x).T
+    Matrix([[sin(x3), -cos(x3), 0]])
+    """
     return g.jacobian(x) * f - f.jacobian(x) * g
 
 

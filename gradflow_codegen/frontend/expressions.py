@@ -83,10 +83,51 @@ def parse_expression(text: object, names: Mapping[str, sympy.Expr], *,
                      field: str | None = None) -> sympy.Expr:
     """Parse one expression of the model language into sympy.
 
-    ``text`` may be a string, an int or a float (YAML gives numbers as numbers); ``names``
-    maps every declared name to what it stands for (a symbol, or a definition's expression).
-    Raises :class:`ExpressionError` for anything outside the language or not finite.
+    Parameters
+    ----------
+    text : str, int or float
+        The expression (YAML gives numbers as numbers).
+    names : mapping of str to sympy expressions
+        Every declared name and what it stands for (a symbol, or a definition's expression).
+    field : str, optional
+        The field path named in errors (``vector_fields.f1[0]``).
+
+    Returns
+    -------
+    sympy.Expr
+
+    Raises
+    ------
+    ExpressionError
+        For anything outside the language (attribute access, calls of other names, strings,
+        lambdas ...) or a value that is not finite. Nothing is ever evaluated.
+
+    Examples
+    --------
+    >>> import sympy
+    >>> x = sympy.Symbol("x", real=True)
+    >>> parse_expression("2*sin(x)**2 + where(x > 0, x, 0)", {"x": x})
+    Piecewise((x, x > 0), (0, True)) + 2*sin(x)**2
+    >>> parse_expression("__import__('os')", {"x": x})
+    Traceback (most recent call last):
+    ...
+    gradflow_codegen.errors.ExpressionError: <model>: unknown function '__import__' (allowed: ...
     """
+    text, tree = _parsed(text, field)
+    _check_size(tree, text, field)
+    expr = _Translator(text, names, field).build(tree.body)
+    if _is_condition(expr):
+        raise ExpressionError(f"{_quote(text)} is a condition, expected a number-valued "
+                              "expression", field=field)
+    if _first_atom(expr, lambda e: e in _NOT_FINITE) is not None:
+        raise ExpressionError(f"{_quote(text)} is not finite (it evaluates to {expr})",
+                              field=field)
+    return expr
+
+
+def _parsed(text: object, field: str | None) -> tuple[str, ast.Expression]:
+    """The text (a number as its repr) and its Python syntax tree, refused when it is not
+    text or a finite number, too long, empty, not ASCII or not one Python expression."""
     if isinstance(text, bool) or not isinstance(text, (str, int, float)):
         raise ExpressionError(
             f"expected an expression (text or a number), got {describe(text)}", field=field)
@@ -114,15 +155,7 @@ def parse_expression(text: object, names: Mapping[str, sympy.Expr], *,
         # CPython's parser gives up on very deep nesting (e.g. thousands of unary minuses).
         detail = "too deeply nested or too long for Python's parser"
         raise ExpressionError(f"cannot parse {_quote(text)}: {detail}", field=field) from None
-    _check_size(tree, text, field)
-    expr = _Translator(text, names, field).build(tree.body)
-    if _is_condition(expr):
-        raise ExpressionError(f"{_quote(text)} is a condition, expected a number-valued "
-                              "expression", field=field)
-    if _first_atom(expr, lambda e: e in _NOT_FINITE) is not None:
-        raise ExpressionError(f"{_quote(text)} is not finite (it evaluates to {expr})",
-                              field=field)
-    return expr
+    return text, tree
 
 
 def _is_condition(value: sympy.Basic) -> bool:

@@ -25,7 +25,39 @@ from .yamlsafe import (MAX_FILE_BYTES, MAX_INTEGER_BITS, MAX_NESTING, MAX_VALUES
 
 
 def load_model_text(text: str, name: str = "<string>") -> Model:
-    """A model from YAML text (``name`` stands for the file in messages)."""
+    """A model from YAML text, checked as a model file is.
+
+    Parameters
+    ----------
+    text : str
+        The model file's text (at most ``MAX_FILE_BYTES``).
+    name : str
+        What messages call the text, in place of a file name.
+
+    Returns
+    -------
+    Model
+
+    Raises
+    ------
+    ModelError
+        Naming the field (and the line) that is wrong, as for a file.
+
+    Examples
+    --------
+    >>> model = load_model_text('''
+    ... name: doc_unicycle
+    ... states: [x1, x2, x3]
+    ... vector_fields: {f1: [cos(x3), sin(x3), 0], f2: [0, 0, 1]}
+    ... potential: (x1 - 1)**2 + (x2 + 1)**2 + x3**2
+    ... ''')
+    >>> model.n, model.m, model.controls
+    (3, 2, ('f1', 'f2'))
+    >>> load_model_text("name: bad\\nstates: [x]\\nvector_fields: {u: [1]}\\npotential: x.real")
+    Traceback (most recent call last):
+    ...
+    gradflow_codegen.errors.ExpressionError: <string>:4: potential: attribute access is not allowed ...
+    """
     if not isinstance(text, str):
         raise ModelError(f"expected the model's YAML text, got {describe(text)}", file=name)
     if len(text.encode("utf-8", "surrogatepass")) > MAX_FILE_BYTES:
@@ -34,7 +66,32 @@ def load_model_text(text: str, name: str = "<string>") -> Model:
 
 
 def model_from_dict(mapping: Mapping, name: str = "<dict>") -> Model:
-    """A model from a mapping shaped like a model file (strings, numbers, lists, mappings)."""
+    """A model from a mapping shaped like a model file (strings, numbers, lists, mappings).
+
+    Parameters
+    ----------
+    mapping : Mapping
+        The model file's content as Python values (keys strings, values plain).
+    name : str
+        What messages call the mapping.
+
+    Returns
+    -------
+    Model
+
+    Raises
+    ------
+    ModelError
+        Naming the field that is wrong (or a value that is not plain, too deep or too many).
+
+    Examples
+    --------
+    >>> model = model_from_dict({"name": "doc_integrator", "states": ["x1", "x2", "x3"],
+    ...                          "vector_fields": {"f1": [1, 0, "-x2/2"], "f2": [0, 1, "x1/2"]},
+    ...                          "potential": "x1**2 + x2**2 + x3**2"})
+    >>> model.states
+    ('x1', 'x2', 'x3')
+    """
     return build_model(Document(file=name, data=_plain(mapping, (), name, [0])))
 
 

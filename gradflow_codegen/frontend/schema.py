@@ -55,7 +55,7 @@ SECTIONS: dict[str, dict] = {
         "name": {**_NAME, "description": "names the generated package"},
         "description": {"type": "string"},
         "states": {**_NAMES, "minItems": 1},
-        "time": _NAME,
+        "time": {**_NAME, "description": "the time's name", "default": "t"},
         "parameters": {"type": "object", "additionalProperties": _NUMBER,
                        "description": "run-time inputs with their default values"},
         "definitions": {"type": "object", "additionalProperties": _EXPRESSION,
@@ -64,7 +64,8 @@ SECTIONS: dict[str, dict] = {
                           "additionalProperties": {"type": "array", "items": _EXPRESSION},
                           "description": "control name -> its field, one entry per state"},
         "potential": {"oneOf": [_EXPRESSION, _ref("potential_kind")]},
-        "basis": _ref("basis"),
+        "basis": {**_ref("basis"), "description": "S1 and the brackets; chosen by the tool "
+                                                  "when absent"},
         "controller": _ref("controller"),
         "simulation": _ref("simulation"),
         "obstacles": _ref("obstacles"),
@@ -80,15 +81,21 @@ SECTIONS: dict[str, dict] = {
     }, required=("name", "states", "vector_fields", "potential"),
         description="a gradflow-codegen model file (docs/method.md, the model file)"),
     "basis": _mapping({
-        "fields": _NAMES,
-        "brackets": {"type": "array", "items": _BRACKET},
+        "fields": {**_NAMES, "description": "S1: the fields used as they are"},
+        "brackets": {"type": "array", "items": _BRACKET,
+                     "description": "the bracket entries, in F's column order"},
         "kappa": {"type": "array", "items": {"type": "integer", "minimum": 1,
-                                             "maximum": 10000}},
+                                             "maximum": 10000},
+                  "description": "one distinct frequency number per bracket entry, checked by "
+                                 "the frequency screen (default: the screen's choice)"},
     }, required=("fields", "brackets")),
     "controller": _mapping({
-        "gamma": _POSITIVE,
-        "epsilon": _POSITIVE,
-        "feedforward": {"type": "array", "items": _EXPRESSION},
+        "gamma": {**_POSITIVE, "description": "the gradient flow's gain", "default": 1},
+        "epsilon": {**_POSITIVE, "description": "the sampling interval and the dithers' "
+                                                "period", "default": 0.1},
+        "feedforward": {"type": "array", "items": _EXPRESSION,
+                        "description": "one expression in time per control, added to u "
+                                       "(default: zeros)"},
         "limits": {"type": "object", "additionalProperties": _POSITIVE,
                    "description": "control name -> U, |u| <= U by local time scaling"},
         "rate_limits": {"type": "object", "additionalProperties": _POSITIVE,
@@ -119,10 +126,12 @@ SECTIONS: dict[str, dict] = {
                                     "rad/s)"},
     }),
     "simulation": _mapping({
-        "x0": _NUMBERS,
-        "t0": _NUMBER,
-        "t_final": _NUMBER,
-        "substeps": {"type": "integer", "minimum": 1, "maximum": MAX_SUBSTEPS},
+        "x0": {**_NUMBERS, "description": "the initial state (default: zeros)"},
+        "t0": {**_NUMBER, "description": "the start time", "default": 0},
+        "t_final": {**_NUMBER, "description": "the end time (default: t0 + 10)"},
+        "substeps": {"type": "integer", "minimum": 1, "maximum": MAX_SUBSTEPS,
+                     "description": "fixed RK4 steps per interval (default: 50, or 16 per "
+                                    "period of the fastest dither tone when that is more)"},
     }),
     "plot": _mapping({
         "position": {**_NAMES, "minItems": 2, "maxItems": 2},

@@ -140,7 +140,7 @@ def simulate(runtime: Runtime, x0=None, t0: float | None = None,
     ``"samples"``, 1 with ``"final"``. Defaults come from :data:`SIMULATION`.
 
     ``limits`` and ``rate_limits`` (default :data:`LIMITS`, :data:`RATE_LIMITS`; ``{}`` for
-    none; keys: controls and :data:`ACTUATORS`) bound |u|, |du/dt| and the actuators' values
+    none; keys: controls and :data:`ACTUATORS`) bound ``|u|``, ``|du/dt|`` and the actuators' values
     and rates by local time scaling: in mode ``"pi"`` interval j lasts c_j eps and the run
     ends at the first sampling instant at or after the unlimited run's end (so it may have
     fewer rows); classical and gradient runs keep the time grid and run their dither clock

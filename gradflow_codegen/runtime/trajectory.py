@@ -25,7 +25,7 @@ class Trajectory:
     are the sampling instants used (the last one is where the run ends) and ``stretch`` (J,)
     each interval's factor c_j (all 1 without limits; under limits interval j lasts
     c_j eps and every control is divided by c_j: the local time scaling that keeps each
-    |u_k| within its limit). In pi_eps runs ``u_end`` (J, m) is the control at the end of
+    ``|u_k|`` within its limit). In pi_eps runs ``u_end`` (J, m) is the control at the end of
     each interval (just before the next sampling instant; None in other modes): the jump at
     t_(j+1) is ``u[(j + 1) * substeps] - u_end[j]``, see :meth:`jumps`.
     """
@@ -102,8 +102,8 @@ class TrajectoryBatch(Trajectory):
 
     Per member, whatever ``keep`` was: ``status`` (B,) its code (0 ok, see
     :data:`~.constants.STATUS`), ``failure_time`` (B,) when it failed (NaN for ok),
-    ``max_abs_u`` (B, m) the largest |u_k| over every RK4 step (NaN in mode ``"gradient"``)
-    and ``control_energy`` (B,) the integral of |u|^2 (rectangle rule on the RK4 grid).
+    ``max_abs_u`` (B, m) the largest ``|u_k|`` over every RK4 step (NaN in mode ``"gradient"``)
+    and ``control_energy`` (B,) the integral of ``|u|^2`` (rectangle rule on the RK4 grid).
     """
 
     def __init__(self, t, x, u, mode: str, t_samples=None, stretch=None, intervals=None, *,

@@ -1,5 +1,5 @@
 """A study's folder and what goes into it: the table (Parquet and CSV), the Markdown
-summary and the figures."""
+summary, the figures and report.html (all of it on one self-contained page)."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ from .grid import Study
 MAX_RECORD_BYTES = 4 * 2 ** 20
 #: What the study writes into OUTDIR besides chunks/ (each replaced atomically, never written
 #: through a link).
-OUTPUT_FILES = ("sweep.parquet", "sweep.csv", "summary.md")
+OUTPUT_FILES = ("sweep.parquet", "sweep.csv", "summary.md", "report.html")
 
 
 def check_outdir(study: Study, outdir: Path) -> None:
@@ -149,13 +149,15 @@ def write_outputs(study: Study, outdir: Path, tables) -> tuple[list[Path], Total
         if writer is not None:
             writer.close()
     points = pd.DataFrame(totals.points)
-    written = [parquet, csv, outdir / OUTPUT_FILES[2]]
-    _replace(written[2], summary(study, totals, points).encode())
+    text, report = outdir / OUTPUT_FILES[2], outdir / OUTPUT_FILES[3]
+    _replace(text, summary(study, totals, points).encode())
+    figures = []
     for first, second in itertools.combinations(names, 2):
-        written.append(heatmap(points, first, second, outdir, exact=len(names) == 2))
+        figures.append(heatmap(points, first, second, outdir, exact=len(names) == 2))
     if len(names) == 1:
-        written.append(line_plot(points, names[0], outdir))
-    return written, totals
+        figures.append(line_plot(points, names[0], outdir))
+    _replace(report, report_html(study, totals, points, figures).encode())
+    return [parquet, csv, text, *figures, report], totals
 
 
 def _close_point(totals: Totals, names: list[str], rows) -> None:
@@ -308,6 +310,39 @@ def line_plot(points, name: str, outdir: Path) -> Path:
     _save(figure, path)
     plt.close(figure)
     return path
+
+
+def report_html(study: Study, totals: Totals, points, figures) -> str:
+    """One self-contained page: the counts, the table per grid point and the figures
+    embedded (a file to mail or open anywhere: no other file, no network)."""
+    import base64
+    import html
+
+    names = list(study.grid)
+    title = html.escape(f"Sweep of {study.model.name}")
+    head = (f"<p>{totals.runs:,} runs: " + html.escape(", ".join(
+        f"{k} ({len(v)} values)" for k, v in study.grid.items()))
+        + f" x {len(study.x0)} initial states; mode {html.escape(study.mode)}, seed "
+        f"{study.seed}; {totals.share:.1%} reached the target (within {REACH_TOLERANCE}).</p>")
+    statuses = "".join(f"<tr><td>{html.escape(str(status))}</td><td>{count}</td></tr>"
+                       for status, count in totals.statuses.most_common())
+    columns = names + ["reached"] + list(SHOWN_METRICS)
+    rows = "".join("<tr>" + "".join(
+        f"<td>{point[name]:.0%}</td>" if name == "reached" else f"<td>{point[name]:.4g}</td>"
+        for name in columns) + "</tr>" for _, point in points.iterrows())
+    images = "".join(
+        f'<figure><img alt="{html.escape(path.stem)}" src="data:image/png;base64,'
+        f'{base64.b64encode(path.read_bytes()).decode()}"><figcaption>'
+        f"{html.escape(path.name)}</figcaption></figure>" for path in figures)
+    style = ("body{font-family:sans-serif;max-width:70em;margin:2em auto;padding:0 1em}"
+             "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;"
+             "padding:.25em .6em;text-align:right}img{max-width:100%}")
+    return ("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<title>{title}</title><link rel=\"icon\" href=\"data:,\"><style>{style}</style>"
+            f"</head><body><h1>{title}</h1>{head}<h2>Runs by status</h2><table><tr><th>status"
+            f"</th><th>runs</th></tr>{statuses}</table><h2>Per grid point (medians)</h2><table>"
+            "<tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in columns) + f"</tr>{rows}"
+            f"</table><h2>Figures</h2>{images}</body></html>\n")
 
 
 def _save(figure, path: Path) -> None:

@@ -133,17 +133,40 @@ def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
           rate_limits=None, hold=None, smooth=None):
     """Run a study and return its table (a pandas DataFrame, one row per run).
 
-    ``model_or_path``: a model file or a :class:`~.model.Model`; ``grid``: swept name ->
-    values (``epsilon``, ``gamma``, ``substeps``, ``t_final`` or a parameter); ``x0``: (N, n)
-    initial states (default: the model's x0); ``scheduler``: None (local threads),
-    ``"local:N"`` or ``"tcp://host:port"``; ``outdir``: keep the chunks (and resume) there
-    and write sweep.parquet, sweep.csv, summary.md and the heatmaps (default: a temporary
-    folder, nothing kept). The generated package goes to ``build`` (default: the cache of
-    :func:`gradflow_codegen.compile_model`). ``limits``, ``rate_limits``, ``hold`` and
-    ``smooth`` are those of ``simulate`` (None: the model's).
-    """
-    import tempfile
+    Parameters
+    ----------
+    model_or_path : Model or str
+        A model, or a model file's path.
+    grid : mapping of str to sequences of numbers
+        Swept ``epsilon``, ``gamma``, ``substeps``, ``t_final`` or parameters: every
+        combination runs, from every initial state of ``x0`` ((N, n); default the model's).
+    scheduler : str, optional
+        None (local threads), ``"local:N"`` (a Dask LocalCluster) or ``"tcp://host:port"``.
+    outdir : str or PathLike, optional
+        Keep the chunks there (a second call resumes) and write sweep.parquet, sweep.csv,
+        summary.md, report.html and the heatmaps (default: nothing kept).
+    seed, noise, plant, mode, chunk, progress, build
+        Noise (standard deviation, seeded by (seed, run)), plant parameters that differ
+        from the controller's, ``"pi"``, ``"classical"`` or ``"gradient"``, initial states
+        per chunk, a tqdm bar, the package's folder (default: the per-user cache).
+    limits, rate_limits, hold, smooth
+        As for ``simulate`` (None: the model's).
 
+    Returns
+    -------
+    pandas.DataFrame
+        One row per run: the swept inputs, the initial state, seed and run index, the
+        metrics (``final_distance``, ``time_to_tolerance``, ``min_clearance``,
+        ``control_energy``, ...) and ``status``.
+
+    Raises
+    ------
+    UsageError
+        A bad grid, initial states, option or scheduler (naming the argument), or an
+        ``outdir`` that holds another study.
+    ModelError
+        A bad model file.
+    """
     from ..codegen.pipeline import cached_outdir, generate_model
     from ..frontend.model import Model, load_model
 
@@ -157,16 +180,22 @@ def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
     package_path = str(generate_model(model, build or cached_outdir(model)).path)
     runner = engine(scheduler)  # an unreachable scheduler fails before anything is written
     try:
-        if outdir is None:
-            with tempfile.TemporaryDirectory() as scratch:
-                prepare_outdir(study, Path(scratch))
-                return execute(study, package_path, Path(scratch), progress=progress,
-                               engine_object=runner)[0]
-        outdir = Path(outdir)
-        prepare_outdir(study, outdir)
-        table, _ = execute(study, package_path, outdir, progress=progress,
-                           engine_object=runner)
-        write_outputs(study, outdir, [table])
-        return table
+        return _run(study, package_path, outdir, runner, progress)
     finally:
         runner.close()
+
+
+def _run(study: Study, package_path: str, outdir, runner, progress: bool):
+    """The study's table, in a temporary folder or in ``outdir`` with its outputs."""
+    import tempfile
+
+    if outdir is None:
+        with tempfile.TemporaryDirectory() as scratch:
+            prepare_outdir(study, Path(scratch))
+            return execute(study, package_path, Path(scratch), progress=progress,
+                           engine_object=runner)[0]
+    outdir = Path(outdir)
+    prepare_outdir(study, outdir)
+    table, _ = execute(study, package_path, outdir, progress=progress, engine_object=runner)
+    write_outputs(study, outdir, [table])
+    return table

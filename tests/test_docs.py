@@ -1,0 +1,190 @@
+"""The documentation site: built with warnings as errors, then every page opened in headless
+Chromium (Debian's chromium and chromium-driver, driven by selenium): no console errors,
+every image loaded, every internal link resolves, and the search finds "rate_limits"."""
+
+from __future__ import annotations
+
+import functools
+import http.server
+import re
+import shutil
+import subprocess
+import sys
+import threading
+from html.parser import HTMLParser
+from pathlib import Path
+from urllib.parse import unquote, urljoin, urlparse
+
+import pytest
+
+from .conftest import ROOT
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+DRIVER = shutil.which("chromedriver")
+needs_browser = pytest.mark.skipif(
+    CHROMIUM is None or DRIVER is None,
+    reason="the browser test needs Debian's chromium and chromium-driver (make test installs "
+           "them where it may run apt as root)")
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory) -> Path:
+    """The site, built as `make docs` builds it (fresh, warnings are errors)."""
+    out = tmp_path_factory.mktemp("site")
+    build = subprocess.run([sys.executable, "-m", "sphinx", "-E", "-W", "--keep-going", "-q",
+                            "-b", "html", str(ROOT / "docs"), str(out)],
+                           capture_output=True, text=True)
+    assert build.returncode == 0, build.stderr[-3000:]
+    return out
+
+
+def test_the_site_builds_without_warnings_and_has_every_section(site):
+    for page in ("index", "getting-started", "method", "api", "_generated/model-file",
+                 "_generated/cli", "_generated/gallery"):
+        assert (site / f"{page}.html").is_file(), page
+    reference = (site / "_generated" / "model-file.html").read_text()
+    for key in ("rate_limits", "substeps", "trailers", "kappa", "obstacles"):
+        assert key in reference, key
+    assert "gradflow-gen sweep" in (site / "_generated" / "cli.html").read_text()
+
+
+@pytest.mark.parametrize("module", ["gradflow_codegen.frontend.expressions",
+                                    "gradflow_codegen.frontend.python_api",
+                                    "gradflow_codegen.derivation.basis"])
+def test_the_docstring_examples_run(module):
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0, result
+
+
+class _Links(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.links, self.ids = [], set()
+
+    def handle_starttag(self, tag, attrs):
+        attributes = dict(attrs)
+        if "id" in attributes:
+            self.ids.add(attributes["id"])
+        if tag == "a" and attributes.get("href"):
+            self.links.append(attributes["href"])
+
+
+def _parsed(path: Path) -> _Links:
+    parser = _Links()
+    parser.feed(path.read_text(errors="replace"))
+    return parser
+
+
+def pages(site: Path) -> list[Path]:
+    """The site's pages (not the theme's templates under _static/)."""
+    return [page for page in sorted(site.rglob("*.html"))
+            if page.relative_to(site).parts[0] != "_static"]
+
+
+def test_every_internal_link_resolves(site):
+    parsed = {page: _parsed(page) for page in pages(site)}
+    broken = []
+    for page, links in parsed.items():
+        for href in links.links:
+            url = urlparse(href)
+            if url.scheme or href.startswith("mailto:"):
+                continue
+            target = page if not url.path else (page.parent / unquote(url.path)).resolve()
+            if target.is_dir():
+                target = target / "index.html"
+            if not target.exists():
+                broken.append(f"{page.relative_to(site)} -> {href}")
+            elif url.fragment and target.suffix == ".html":
+                ids = parsed[target].ids if target in parsed else _parsed(target).ids
+                if unquote(url.fragment) not in ids:
+                    broken.append(f"{page.relative_to(site)} -> {href} (no such anchor)")
+    assert not broken, "\n".join(broken[:40])
+
+
+@pytest.fixture(scope="module")
+def browser(site):
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    class Quiet(http.server.SimpleHTTPRequestHandler):
+        def log_message(self, *args):
+            pass
+
+    handler = functools.partial(Quiet, directory=str(site))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                 "--no-first-run", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--disable-dev-shm-usage"):
+        options.add_argument(flag)
+    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    driver = webdriver.Chrome(service=Service(DRIVER), options=options)
+    driver.set_page_load_timeout(60)
+    try:
+        yield driver, f"http://127.0.0.1:{server.server_address[1]}/"
+    finally:
+        driver.quit()
+        server.shutdown()
+        server.server_close()
+
+
+@needs_browser
+def test_every_page_loads_without_console_errors_and_with_every_image(site, browser):
+    driver, base = browser
+    problems = []
+    for page in pages(site):
+        relative = page.relative_to(site).as_posix()
+        driver.get(urljoin(base, relative))
+        driver.execute_script("return document.readyState")
+        images = driver.execute_script(
+            "return Array.from(document.images).map(i => [i.currentSrc || i.src, i.complete,"
+            " i.naturalWidth]);")
+        problems += [f"{relative}: image {src} not loaded" for src, complete, width in images
+                     if not (complete and width > 0)]
+        problems += [f"{relative}: console {entry['level']}: {entry['message']}"
+                     for entry in driver.get_log("browser") if entry["level"] == "SEVERE"]
+    assert not problems, "\n".join(problems[:40])
+
+
+@needs_browser
+def test_the_search_finds_rate_limits(browser):
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    driver, base = browser
+    driver.get(urljoin(base, "search.html?q=rate_limits"))
+    WebDriverWait(driver, 30).until(
+        lambda d: d.find_elements(By.CSS_SELECTOR, "#search-results li, ul.search li"))
+    results = [element.text for element in
+               driver.find_elements(By.CSS_SELECTOR, "#search-results li, ul.search li")]
+    assert results and any(re.search(r"(?i)model file|method|rate", text) for text in results)
+
+
+@needs_browser
+def test_a_study_report_opens_with_its_figures_and_no_console_errors(browser, tmp_path):
+    """`gradflow-gen sweep` writes report.html: one page, figures embedded (data URIs), the
+    per-point table; it opens offline with every image drawn."""
+    from selenium.webdriver.common.by import By
+
+    from gradflow_codegen.cli import main
+
+    out = tmp_path / "study"
+    assert main(["sweep", str(ROOT / "models" / "unicycle_stabilize.yaml"), "--set",
+                 "epsilon=0.05,0.1", "--set", "gamma=0.5,1", "--x0-box=-1,1", "--samples", "3",
+                 "-o", str(out), "--quiet"]) == 0
+    report = out / "report.html"
+    assert "src=\"data:image/png;base64," in report.read_text()
+    driver, _ = browser
+    driver.get(report.as_uri())
+    widths = driver.execute_script(
+        "return Array.from(document.images).map(i => i.complete ? i.naturalWidth : 0);")
+    assert widths and all(width > 0 for width in widths), widths
+    cells = driver.find_elements(By.CSS_SELECTOR, "table tr")
+    assert len(cells) >= 1 + 4  # the header and the four grid points
+    severe = [entry for entry in driver.get_log("browser") if entry["level"] == "SEVERE"]
+    assert not severe, severe
