@@ -15,9 +15,15 @@ OUT = DOCS / "_generated"
 
 def _type(spec: dict) -> str:
     if "$ref" in spec:
-        return f"a {spec['$ref'].rsplit('/', 1)[-1]} mapping"
+        name = spec["$ref"].rsplit("/", 1)[-1]
+        return f"{'an' if name[0] in 'aeiou' else 'a'} {name} mapping"
     if "oneOf" in spec:
-        return " or ".join(_type(option) for option in spec["oneOf"])
+        kinds = [_type(option) for option in spec["oneOf"]]
+        if all(kind == "array" for kind in kinds):
+            return "nested list: " + spec.get("description", "")
+        return " or ".join(kinds)
+    if "enum" in spec:
+        return "one of " + ", ".join(f"`{value}`" for value in spec["enum"])
     kind = spec.get("type", "any")
     kind = " or ".join(kind) if isinstance(kind, list) else kind
     if kind == "array" and isinstance(spec.get("items"), dict):
@@ -29,6 +35,46 @@ def _type(spec: dict) -> str:
 
 def _cell(text: str) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _examples() -> dict:
+    """(section, key) -> the first value a shipped model gives it, as YAML flow text: the
+    reference's examples are real files' lines, not written twice."""
+    import yaml
+
+    found: dict = {}
+
+    def visit(section: str, mapping: dict, model: str) -> None:
+        for key, value in mapping.items():
+            found.setdefault((section, key), (value, model))
+            child, kind = _SECTION_OF.get((section, key), (None, None))
+            items = {"mapping": [value], "list": value, "values": None}.get(kind)
+            if kind == "values" and isinstance(value, dict):
+                items = list(value.values())
+            for item in items if isinstance(items, list) else []:
+                if isinstance(item, dict):
+                    visit(child, item, model)
+
+    for path in sorted((ROOT / "models").glob("*.yaml")):
+        visit("model file (top level)", yaml.safe_load(path.read_text()), path.name)
+    return {key: (yaml.safe_dump(value, default_flow_style=True, width=10**6,
+                                 sort_keys=False).strip()
+                  .removesuffix("...").strip(), model) for key, (value, model) in found.items()}
+
+
+#: Which section a key's value is (the schema's $refs, and the inline trailer mapping).
+_SECTION_OF: dict = {}
+
+
+def _link_sections(sections: dict) -> None:
+    """Fill _SECTION_OF: (section, key) -> (the section its value is, how: the mapping
+    itself, a list of them, or a mapping of names to them)."""
+    for name, section in sections.items():
+        for key, spec in section.get("properties", {}).items():
+            for kind, candidate in (("mapping", spec), ("list", spec.get("items")),
+                                    ("values", spec.get("additionalProperties"))):
+                if isinstance(candidate, dict) and "$ref" in candidate:
+                    _SECTION_OF[(name, key)] = (candidate["$ref"].rsplit("/", 1)[-1], kind)
 
 
 def model_file_reference() -> str:
@@ -43,19 +89,25 @@ def model_file_reference() -> str:
              "schema can say (declared names, expressions, shapes against n and m, ranges): "
              "see [the method](../method.md#the-model-file). `gradflow-gen schema` prints the "
              "same table as a JSON Schema for editors.", ""]
+    _link_sections(sections)
+    examples = _examples()
     for name, section in sections.items():
         properties = section.get("properties", {})
         if not properties:
             continue
         required = set(section.get("required", ()))
         lines += [f"## {name}", "", section.get("description", ""), "",
-                  "| key | type | required | description |", "|---|---|---|---|"]
+                  "| key | type | required | description | example (a shipped model) |",
+                  "|---|---|---|---|---|"]
         for key, spec in properties.items():
             description = spec.get("description", "")
             if "default" in spec:
                 description += f" (default `{json.dumps(spec['default'])}`)"
+            example = examples.get((name, key))
+            shown = "" if example is None or len(example[0]) > 120 else \
+                f"`{_cell(example[0])}` ({example[1]})"
             lines.append(f"| `{key}` | {_cell(_type(spec))} | {'yes' if key in required else ''} "
-                         f"| {_cell(description)} |")
+                         f"| {_cell(description)} | {shown} |")
         lines.append("")
     return "\n".join(lines) + "\n"
 

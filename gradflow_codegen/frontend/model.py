@@ -159,7 +159,23 @@ def model_hash(normalized: str) -> str:
 
 
 def load_model(path: str) -> Model:
-    """Read, validate and parse a model file."""
+    """Read, validate and parse a model file.
+
+    Parameters
+    ----------
+    path : str
+        The model file (YAML, read with a safe loader and a size cap; never evaluated).
+
+    Returns
+    -------
+    Model
+
+    Raises
+    ------
+    ModelError
+        One message naming the file, the line and the field, and what was expected
+        (``ExpressionError`` and ``BasisError`` are kinds of it).
+    """
     return build_model(read_document(path))
 
 
