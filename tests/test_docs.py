@@ -50,7 +50,8 @@ def test_the_site_builds_without_warnings_and_has_every_section(site):
 
 @pytest.mark.parametrize("module", ["gradflow_codegen.frontend.expressions",
                                     "gradflow_codegen.frontend.python_api",
-                                    "gradflow_codegen.derivation.basis"])
+                                    "gradflow_codegen.derivation.basis",
+                                    "gradflow_codegen.codegen.pipeline"])
 def test_the_docstring_examples_run(module):
     import doctest
     import importlib

@@ -89,17 +89,26 @@ def test_the_checker_sees_function_level_and_relative_imports():
     assert "cli" not in imported_modules(PACKAGE / "codegen" / "emit.py")
 
 
-#: The largest module and function (or method) the codebase allows, in lines.
+#: The largest module and function (or method) the codebase allows, in lines (a function's
+#: docstring not counted: its parameters, returns, raises and examples are documentation).
 MAX_MODULE_LINES = 500
 MAX_FUNCTION_LINES = 60
+
+
+def _function_lines(node) -> int:
+    lines = node.end_lineno - node.lineno + 1
+    first = node.body[0] if node.body else None
+    if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) \
+            and isinstance(first.value.value, str):
+        lines -= first.end_lineno - first.lineno + 1
+    return lines
 
 
 @pytest.mark.parametrize("path", SOURCES, ids=[str(p.relative_to(PACKAGE)) for p in SOURCES])
 def test_modules_and_functions_are_small(path):
     text = path.read_text(encoding="utf-8")
     assert text.count("\n") <= MAX_MODULE_LINES, f"{path.name} has {text.count(chr(10))} lines"
-    long = [(node.name, node.end_lineno - node.lineno + 1)
-            for node in ast.walk(ast.parse(text))
+    long = [(node.name, _function_lines(node)) for node in ast.walk(ast.parse(text))
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
-            and node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES]
+            and _function_lines(node) > MAX_FUNCTION_LINES]
     assert not long, f"functions over {MAX_FUNCTION_LINES} lines: {long}"

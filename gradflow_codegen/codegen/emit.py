@@ -59,7 +59,28 @@ def reused_package(model, outdir: str | os.PathLike = "build",
 
 def emit_package(derivation: Derivation, functions: Functions,
                  outdir: str | os.PathLike = "build") -> EmitResult:
-    """Write, compile and atomically install OUTDIR/<name>/ (an unchanged one is reused)."""
+    """Write, compile and atomically install OUTDIR/<name>/ (an unchanged one is reused).
+
+    Parameters
+    ----------
+    derivation : Derivation
+    functions : Functions
+        What :func:`~gradflow_codegen.codegen.functions.build_functions` made of it.
+    outdir : str or PathLike
+        The folder that gets ``<name>/``.
+
+    Returns
+    -------
+    EmitResult
+        ``path`` (the package's folder), whether it was reused, and timings.
+
+    Raises
+    ------
+    UsageError
+        An output folder that cannot be used (a link, a foreign or another user's package).
+    CompileError
+        The C compiler failed (its first error line is in the message).
+    """
     start = time.perf_counter()
     model = derivation.model
     outdir = Path(outdir)

@@ -157,6 +157,24 @@ def _normalized_descent(model, inputs: _Inputs, e: dict, translate) -> ca.SX:
 def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
     """All CasADi functions of a derivation (``cse=False`` only to measure what CSE buys).
 
+    Parameters
+    ----------
+    derivation : Derivation
+        What :func:`~gradflow_codegen.derivation.derive.derive` made of a model.
+    cse : bool
+        One common-subexpression pass per SX function (the default).
+
+    Returns
+    -------
+    Functions
+        The CasADi functions by short name (``fields``, ``F``, ``gradient``, ``control_law``,
+        ``step_pi`` ...), ready for :func:`~gradflow_codegen.codegen.emit.emit_package`.
+
+    Raises
+    ------
+    TranslationError
+        An expression with no CasADi counterpart, naming its field.
+
     The functions of the model's expressions are SX (straight-line code, one common-
     subexpression pass each). Those that need grad P besides (``sampling``,
     ``step_gradient``) are MX compositions that call the ``gradient`` function, so that P's

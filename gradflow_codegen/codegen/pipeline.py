@@ -122,9 +122,15 @@ def import_package(path: str | os.PathLike) -> ModuleType:
 
 
 def cache_folder() -> Path:
-    """The per-user package cache: $GRADFLOW_CACHE, else $XDG_CACHE_HOME/gradflow-codegen,
-    else ~/.cache/gradflow-codegen. A model's package goes to ``<cache>/<hash prefix>/<name>``
-    (:func:`cached_outdir`), so two models of one name never share a folder."""
+    """The per-user package cache.
+
+    Returns
+    -------
+    Path
+        $GRADFLOW_CACHE, else $XDG_CACHE_HOME/gradflow-codegen, else
+        ~/.cache/gradflow-codegen. A model's package goes to ``<cache>/<hash prefix>/<name>``
+        (:func:`cached_outdir`), so two models of one name never share a folder.
+    """
     chosen = os.environ.get("GRADFLOW_CACHE")
     if chosen:
         return Path(chosen)

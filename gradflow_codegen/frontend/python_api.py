@@ -220,11 +220,41 @@ def model_from_sympy(name: str, states, fields: Mapping, potential, *, parameter
           controller: Mapping | None = None, simulation: Mapping | None = None,
           obstacles: Mapping | None = None, angles=None, target=None,
           plot: Mapping | None = None) -> Model:
-    """A model from sympy objects: ``states`` a list of Symbols, ``fields`` control name ->
-    Matrix (n x 1) or list of n expressions, ``potential`` one expression, ``parameters``
-    Symbol or name -> default value. The other keys are those of a model file. Undeclared
-    symbols, non-real constants, functions outside the model language and wrong shapes are
-    ModelErrors naming the field, as for a file."""
+    """A model from sympy objects.
+
+    Parameters
+    ----------
+    name : str
+        The model's name (it names the package).
+    states : list of sympy.Symbol
+    fields : mapping of str to Matrix (n x 1) or list of n expressions
+        Control name -> its vector field.
+    potential : sympy.Expr
+    parameters : mapping of Symbol or str to number, optional
+        Run-time inputs with their default values.
+    time, description, basis, controller, simulation, obstacles, angles, target, plot
+        As in a model file.
+
+    Returns
+    -------
+    Model
+
+    Raises
+    ------
+    ModelError
+        Undeclared symbols, non-real constants, functions outside the model language and
+        wrong shapes, naming the field as for a file.
+
+    Examples
+    --------
+    >>> import sympy
+    >>> x1, x2, x3 = sympy.symbols("x1 x2 x3", real=True)
+    >>> model = model_from_sympy("doc_sympy", [x1, x2, x3],
+    ...                          {"v": [sympy.cos(x3), sympy.sin(x3), 0], "omega": [0, 0, 1]},
+    ...                          (x1 - 1)**2 + x2**2 + x3**2)
+    >>> model.controls
+    ('v', 'omega')
+    """
     label = f"<model {name}>"
     if not isinstance(states, (list, tuple)):
         raise ModelError(f"expected a list of state Symbols, got {describe(states)}",
