@@ -162,3 +162,27 @@ def test_the_outputs_stream_one_chunk_at_a_time(tmp_path):
     assert [round(p["control_energy"]) for p in totals.points] == [0, 1, 2, 3, 4]
     assert {path.name for path in written} >= {"sweep.parquet", "sweep.csv", "summary.md",
                                                 "sweep_gamma.png"}
+
+
+def test_heatmaps_use_fixed_and_log_scales_and_annotate_every_cell():
+    """Shares on a fixed 0-1 scale even when every share is 1; distances and energies on log
+    scales (1e-16 and 7e-3 in one map); each cell carries its value."""
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+
+    from gradflow_codegen.studies.outputs import heatmap_figure
+
+    points = pd.DataFrame({"epsilon": [0.1, 0.1, 0.2, 0.2], "gamma": [1.0, 2.0, 1.0, 2.0],
+                           "reached": [1.0, 1.0, 1.0, 1.0],
+                           "final_distance": [1e-16, 7e-3, 3e-9, 1e-12],
+                           "control_energy": [10.0, 300.0, 20.0, 40.0]})
+    figure = heatmap_figure(points, "epsilon", "gamma")
+    share, distance, energy = figure.axes[:3]
+    assert (share.images[0].norm.vmin, share.images[0].norm.vmax) == (0.0, 1.0)
+    assert isinstance(distance.images[0].norm, LogNorm) and \
+        distance.images[0].norm.vmin == pytest.approx(1e-16)
+    assert isinstance(energy.images[0].norm, LogNorm)
+    assert sorted(text.get_text() for text in share.texts) == ["100%"] * 4
+    assert "7e-03" in [text.get_text() for text in distance.texts] or \
+        "0.007" in [text.get_text() for text in distance.texts]
+    plt.close(figure)

@@ -236,8 +236,20 @@ def summary(study: Study, totals: Totals, points) -> str:
 
 
 def heatmap(points, first: str, second: str, outdir: Path, exact: bool = True) -> Path:
-    """Share reaching the target (a fixed 0-1 scale) and median final distance (a log
-    scale) over a pair of swept inputs, each cell annotated with its value. With more than
+    """The heatmap figure (:func:`heatmap_figure`) saved as OUTDIR/heatmap_<first>_<second>.png."""
+    import matplotlib.pyplot as plt
+
+    figure = heatmap_figure(points, first, second, exact)
+    path = outdir / f"heatmap_{first}_{second}.png"
+    _save(figure, path)
+    plt.close(figure)
+    return path
+
+
+def heatmap_figure(points, first: str, second: str, exact: bool = True):
+    """Share reaching the target (a fixed 0-1 scale), median final distance and median
+    control energy (log scales) over a pair of swept inputs, each cell annotated with its
+    value. With more than
     two swept inputs a cell pools the grid points that share its pair: their mean share
     and the median of their medians (said in the title)."""
     import matplotlib
@@ -247,12 +259,14 @@ def heatmap(points, first: str, second: str, outdir: Path, exact: bool = True) -
     from matplotlib.colors import LogNorm, Normalize
 
     rate = points.pivot_table(index=second, columns=first, values="reached", aggfunc="mean")
-    distance = points.pivot_table(index=second, columns=first, values="final_distance",
-                                  aggfunc="median")
-    pooled = "" if exact else " (median of the grid points' medians)"
-    figure, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    distance, energy = (points.pivot_table(index=second, columns=first, values=name,
+                                           aggfunc="median")
+                        for name in ("final_distance", "control_energy"))
+    pooled = "" if exact else "\n(median of the grid points' medians)"
+    figure, axes = plt.subplots(1, 3, figsize=(16, 4.8))
     panels = ((axes[0], rate, "share reaching the target", "viridis", "{:.0%}"),
-              (axes[1], distance, "median final distance" + pooled, "magma", "{:.2g}"))
+              (axes[1], distance, "median final distance" + pooled, "magma", "{:.2g}"),
+              (axes[2], energy, "median control energy" + pooled, "cividis", "{:.3g}"))
     for ax, values, title, cmap, text in panels:
         array = values.to_numpy(dtype=float)
         finite = array[np.isfinite(array)]
@@ -266,8 +280,8 @@ def heatmap(points, first: str, second: str, outdir: Path, exact: bool = True) -
         else:
             positive = finite[finite > 0]
             low = positive.min() if positive.size else 1e-16
-            norm = LogNorm(vmin=low, vmax=max(positive.max() if positive.size else 1.0,
-                                              low * 10))
+            high = positive.max() if positive.size else 1.0
+            norm = LogNorm(vmin=low, vmax=high if high > low else low * 10)
             array = np.where(array > 0, array, low)
         image = ax.imshow(array, origin="lower", aspect="auto", cmap=cmap, norm=norm)
         for (row, column), value in np.ndenumerate(values.to_numpy(dtype=float)):
@@ -282,10 +296,7 @@ def heatmap(points, first: str, second: str, outdir: Path, exact: bool = True) -
         ax.set_ylabel(second)
         figure.colorbar(image, ax=ax)
     figure.tight_layout()
-    path = outdir / f"heatmap_{first}_{second}.png"
-    _save(figure, path)
-    plt.close(figure)
-    return path
+    return figure
 
 
 def line_plot(points, name: str, outdir: Path) -> Path:
