@@ -212,8 +212,10 @@ def _screen(entries: tuple, kappa: tuple) -> Resonance | None:
 
 
 def screen(entries, kappa, cached: bool = True) -> Resonance | None:
-    """The smallest term below eps^(3/2) that is not an intended bracket's and does not
-    vanish, or None when the family is resonance-free."""
+    """The largest term of one interval above the method's own eps^(3/2) (exponent below
+    3/2) that is not an intended bracket's and does not vanish, or None when the family is
+    resonance-free. (An intended monomial, an entry's own letters, spans a one-dimensional
+    space of Lie elements at its level: all of it is that entry's bracket.)"""
     if cached:
         return _screen(tuple(entries), tuple(kappa))
     alphabet = letters(entries, kappa)
