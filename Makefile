@@ -37,8 +37,9 @@ cross-compiler:
 browser:
 	@{ command -v chromium >/dev/null && command -v chromedriver >/dev/null; } || { \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
-	    apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q \
-	      chromium chromium-driver; \
+	    { apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q \
+	      chromium chromium-driver; } || echo "apt could not install chromium:" \
+	      "the docs site's browser test will be skipped"; \
 	  else echo "chromium or chromedriver is missing and this user cannot install them:" \
 	    "the docs site's browser test will be skipped"; fi; }
 
