@@ -28,6 +28,11 @@ def relative_error(actual, expected) -> float:
                  / max(np.max(np.abs(expected), initial=0.0), 1.0))
 
 
+def slope(epsilons, errors) -> float:
+    """The fitted log-log slope of errors against epsilons (a convergence order)."""
+    return float(np.polyfit(np.log(epsilons), np.log(errors), 1)[0])
+
+
 def assert_close(actual, expected, tolerance: float, what: str = "") -> None:
     error = relative_error(actual, expected)
     assert error <= tolerance, f"{what}: relative error {error:.3g} > {tolerance:.3g}"

@@ -13,16 +13,12 @@ from gradflow_codegen.derivation.frequencies import default_frequencies, resonan
 from gradflow_codegen.errors import ModelError
 from gradflow_codegen.frontend.model import load_model
 
-from .conftest import ROOT, assert_close
+from .conftest import ROOT, assert_close, slope
 
 MODELS = ROOT / "models"
 CHAINED, CAR = MODELS / "chained_form_4.yaml", MODELS / "car_stabilize.yaml"
 PARK, OBSTACLES = MODELS / "car_parallel_park.yaml", MODELS / "car_obstacles.yaml"
 EPSILONS = [0.1, 0.05, 0.025, 0.0125]
-
-
-def slope(epsilons, errors) -> float:
-    return float(np.polyfit(np.log(epsilons), np.log(errors), 1)[0])
 
 
 @pytest.mark.parametrize("path", [CHAINED, CAR], ids=["chained", "car"])

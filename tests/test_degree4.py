@@ -19,15 +19,11 @@ from gradflow_codegen.derivation import screen as screen_module
 from gradflow_codegen.derivation.frequencies import default_frequencies, resonance
 from gradflow_codegen.derivation.screen import Integrals, Letter, letters, screen
 
-from .conftest import ROOT, assert_close
+from .conftest import ROOT, assert_close, slope
 
 MODELS = ROOT / "models"
 TRAILER, CHAINED = MODELS / "car_trailer_park.yaml", MODELS / "chained_form_5.yaml"
 PAIR, CUBE, QUAD = (0, 1), (0, (0, 1)), (0, (0, (0, 1)))
-
-
-def slope(epsilons, errors) -> float:
-    return float(np.polyfit(np.log(epsilons), np.log(errors), 1)[0])
 
 
 def orders(errors) -> list[float]:

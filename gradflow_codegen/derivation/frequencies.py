@@ -56,8 +56,7 @@ def default_frequencies(entries) -> tuple[int, ...] | None:
     in order, the others the choice with the slowest fastest tone (then the smallest sum,
     then the first in order) that passes; None when none of the first
     :data:`MAX_DEFAULT_CANDIDATES` does."""
-    canonical, _ = _canonical(entries)
-    return _default_frequencies(canonical)
+    return _default_frequencies(_canonical(entries))
 
 
 def _canonical(entries):
@@ -70,7 +69,7 @@ def _canonical(entries):
             return tuple(renumbered(part) for part in item)
         return numbers.setdefault(item, len(numbers))
 
-    return tuple(renumbered(entry) for entry in entries), numbers
+    return tuple(renumbered(entry) for entry in entries)
 
 
 @functools.lru_cache(maxsize=256)
