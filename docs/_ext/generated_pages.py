@@ -5,6 +5,8 @@ example notebook (executed by myst-nb during the build)."""
 
 from __future__ import annotations
 
+import argparse
+import functools
 import json
 from pathlib import Path
 
@@ -37,9 +39,9 @@ def _cell(text: str) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
-def _examples() -> dict:
-    """(section, key) -> the first value a shipped model gives it, as YAML flow text: the
-    reference's examples are real files' lines, not written twice."""
+def _examples(section_of: dict) -> dict:
+    """(section, key) -> the first value a shipped model gives it, as YAML flow text, and
+    the model's file: the reference's examples are real files' lines, not written twice."""
     import yaml
 
     found: dict = {}
@@ -47,8 +49,8 @@ def _examples() -> dict:
     def visit(section: str, mapping: dict, model: str) -> None:
         for key, value in mapping.items():
             found.setdefault((section, key), (value, model))
-            child, kind = _SECTION_OF.get((section, key), (None, None))
-            items = {"mapping": [value], "list": value, "values": None}.get(kind)
+            child, kind = section_of.get((section, key), (None, None))
+            items = {"mapping": [value], "list": value}.get(kind)
             if kind == "values" and isinstance(value, dict):
                 items = list(value.values())
             for item in items if isinstance(items, list) else []:
@@ -58,23 +60,21 @@ def _examples() -> dict:
     for path in sorted((ROOT / "models").glob("*.yaml")):
         visit("model file (top level)", yaml.safe_load(path.read_text()), path.name)
     return {key: (yaml.safe_dump(value, default_flow_style=True, width=10**6,
-                                 sort_keys=False).strip()
-                  .removesuffix("...").strip(), model) for key, (value, model) in found.items()}
+                                 sort_keys=False).strip().removesuffix("...").strip(), model)
+            for key, (value, model) in found.items()}
 
 
-#: Which section a key's value is (the schema's $refs, and the inline trailer mapping).
-_SECTION_OF: dict = {}
-
-
-def _link_sections(sections: dict) -> None:
-    """Fill _SECTION_OF: (section, key) -> (the section its value is, how: the mapping
-    itself, a list of them, or a mapping of names to them)."""
+def _sections_of(sections: dict) -> dict:
+    """(section, key) -> (the section its value is, how: the mapping itself, a list of
+    them, or a mapping of names to them), from the schema's $refs."""
+    section_of = {}
     for name, section in sections.items():
         for key, spec in section.get("properties", {}).items():
             for kind, candidate in (("mapping", spec), ("list", spec.get("items")),
                                     ("values", spec.get("additionalProperties"))):
                 if isinstance(candidate, dict) and "$ref" in candidate:
-                    _SECTION_OF[(name, key)] = (candidate["$ref"].rsplit("/", 1)[-1], kind)
+                    section_of[(name, key)] = (candidate["$ref"].rsplit("/", 1)[-1], kind)
+    return section_of
 
 
 def model_file_reference() -> str:
@@ -89,8 +89,7 @@ def model_file_reference() -> str:
              "schema can say (declared names, expressions, shapes against n and m, ranges): "
              "see [the method](../method.md#the-model-file). `gradflow-gen schema` prints the "
              "same table as a JSON Schema for editors.", ""]
-    _link_sections(sections)
-    examples = _examples()
+    examples = _examples(_sections_of(sections))
     for name, section in sections.items():
         properties = section.get("properties", {})
         if not properties:
@@ -121,7 +120,7 @@ def cli_reference() -> str:
              "the field), 1 for an internal error.", ""]
     for command in (None, *COMMANDS):
         parser = _parser(command)
-        parser.formatter_class = lambda prog: __import__("argparse").HelpFormatter(prog, width=90)
+        parser.formatter_class = functools.partial(argparse.HelpFormatter, width=90)
         lines += [f"## `{parser.prog}`", "", "```text", parser.format_help().rstrip(), "```", ""]
     return "\n".join(lines) + "\n"
 
@@ -142,8 +141,7 @@ def gallery() -> str:
         figure = DOCS / "figures" / f"{name}.png"
         if not figure.exists():
             continue
-        model = next((ROOT / "models" / f"{stem}.yaml" for stem in
-                      (name, name.split("_eps")[0], name.replace("_mujoco", "_mujoco"))
+        model = next((ROOT / "models" / f"{stem}.yaml" for stem in (name, name.split("_eps")[0])
                       if (ROOT / "models" / f"{stem}.yaml").exists()), None)
         lines += [f"## {name}", "", titles.get(name, ""), "", f"![{name}](../figures/{name}.png)",
                   "", f"**Claim**: {claim}", "", f"**Measured**: {measured}", ""]

@@ -77,14 +77,19 @@ def _kept_chunks(chunks, folder: Path) -> tuple[set, list[str]]:
 def chunk_tables(study: Study, outdir: Path):
     """Every chunk's table in run order, read back from OUTDIR/chunks one at a time (the
     outputs stream: a study never holds more than one chunk's rows)."""
-    folder = outdir / "chunks"
     for chunk in study.chunks:
-        table = _chunk_table(chunk, folder / f"{chunk.key}.parquet")
-        if table is None:
-            raise UsageError(f"{folder / (chunk.key + '.parquet')} changed while the study ran "
-                             "(it is not this study's chunk any more): run the command again",
-                             field="-o")
-        yield table
+        yield _read_back(chunk, outdir / "chunks")
+
+
+def _read_back(chunk, folder: Path):
+    """A chunk's table from its file, which the study checked or wrote: UsageError when it
+    changed since."""
+    table = _chunk_table(chunk, folder / f"{chunk.key}.parquet")
+    if table is None:
+        raise UsageError(f"{folder / (chunk.key + '.parquet')} changed while the study ran "
+                         "(it is not this study's chunk any more): run the command again",
+                         field="-o")
+    return table
 
 
 def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | None = None,
@@ -93,8 +98,9 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
     ``collect``; how many chunks were computed now).
 
     Finished chunks are written as they arrive, so a KeyboardInterrupt loses only the chunks
-    in flight; the same call resumes. Without ``collect`` nothing is kept in memory: the
-    outputs are then written from the chunk files (:func:`chunk_tables`)."""
+    in flight; the same call resumes. With ``collect`` the chunks computed now are kept in
+    memory and the others read back; without it nothing is kept: the outputs are then
+    written from the chunk files (:func:`chunk_tables`)."""
     import pandas as pd
     from tqdm import tqdm
 
@@ -110,11 +116,14 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
     done_runs = sum(len(c.states) for c in chunks) - sum(len(c.states) for c in todo)
     bar = tqdm(total=study.runs, initial=done_runs, unit="run", disable=not progress,
                desc=f"sweep {study.model.name} ({runner.name})", smoothing=0.1)
+    computed = {}
     try:
         for chunk, table in runner.run(package_path, worker_spec(study), todo):
             scratch = folder / f".{chunk.key}.tmp-{os.getpid()}"
             table.assign(**{CHUNK_COLUMN: chunk.key}).to_parquet(scratch, index=False)
             os.replace(scratch, folder / f"{chunk.key}.parquet")
+            if collect:
+                computed[chunk.key] = table
             bar.update(len(chunk.states))
     finally:
         bar.close()
@@ -122,7 +131,8 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
             runner.close()
     if not collect:
         return None, len(todo)
-    table = pd.concat(list(chunk_tables(study, outdir)), ignore_index=True)
+    table = pd.concat([computed[chunk.key] if chunk.key in computed
+                       else _read_back(chunk, folder) for chunk in chunks], ignore_index=True)
     return table.sort_values("run", kind="stable").reset_index(drop=True), len(todo)
 
 
