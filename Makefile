@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 BENCH_STAMP := $(VENV)/.bench-installed
 
-.PHONY: demo test bench figures fuzz clean cross-compiler browser docs firmware
+.PHONY: demo test bench figures fuzz clean cross-compiler browser c-lint docs firmware
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -43,6 +43,15 @@ browser:
 	  else echo "chromium or chromedriver is missing and this user cannot install them:" \
 	    "the docs site's browser test will be skipped"; fi; }
 
+## c-lint: Debian's cppcheck for the static C's lint test, where root may install it
+c-lint:
+	@command -v cppcheck >/dev/null || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    { apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q cppcheck; } \
+	      || echo "apt could not install cppcheck: the static C's cppcheck test will be skipped"; \
+	  else echo "cppcheck is missing and this user cannot install it: the static C's" \
+	    "cppcheck test will be skipped"; fi; }
+
 ## docs: the documentation site in build/docs (warnings are errors)
 docs: $(STAMP)
 	$(BIN)/python -m sphinx -E -W --keep-going -b html docs build/docs
@@ -54,7 +63,7 @@ firmware: $(STAMP) cross-compiler
 	$(BIN)/python examples/firmware/build.py $(MODEL) --run
 
 ## test: set up if needed and run the whole suite
-test: $(STAMP) cross-compiler browser
+test: $(STAMP) cross-compiler browser c-lint
 	$(BIN)/python -m pytest -q -n 2
 
 ## bench: the benchmarks, written to benchmarks/RESULTS.md

@@ -245,7 +245,7 @@ def scaling(lines: list[str]) -> dict:
 def optimisations(package_path: Path, lines: list[str]) -> None:
     """The same generated C under other builds, called through ctypes with keep=final."""
     name = package_path.name
-    source = package_path / f"{name}.c"
+    source = package_path / c_sources(name)[0]  # CasADi's code of the loop's functions
     x0, p, fault = np.zeros(3), np.array([1.0, -1.0, np.pi, 0.0]), np.empty(4)
     t, x, u = np.empty(1), np.empty((1, 3)), np.empty((1, 2))
 
@@ -256,9 +256,9 @@ def optimisations(package_path: Path, lines: list[str]) -> None:
                                 address(fault))
 
     def build(flags: list[str], path: Path, c_source: Path = source) -> Path:
-        controller = package_path / c_sources(name)[1]
+        loops = package_path / c_sources(name)[1]  # the controller and the loops
         subprocess.run(["gcc", *flags, "-fPIC", "-shared", "-std=c99", "-pthread",
-                        f"-I{package_path}", str(c_source), str(controller), "-o", str(path),
+                        f"-I{package_path}", str(c_source), str(loops), "-o", str(path),
                         "-lm"], check=True)
         return path
 
@@ -273,8 +273,9 @@ def optimisations(package_path: Path, lines: list[str]) -> None:
     derivation = derive(load_model(str(UNICYCLE)))
     plain = OUT / "no_cse"
     plain.mkdir(exist_ok=True)
-    (plain / f"{name}.c").write_bytes(render_sources(derivation, build_functions(derivation, cse=False), "key")[f"{name}.c"])
-    variants.append(("-O3, CasADi CSE off", ["-O3"], plain / f"{name}.c"))
+    stem = c_sources(name)[0]
+    (plain / stem).write_bytes(render_sources(derivation, build_functions(derivation, cse=False), "key")[stem])
+    variants.append(("-O3, CasADi CSE off", ["-O3"], plain / stem))
     calls = [(label, loaded(build(flags, OUT / f"variant{index}.so", c_source)))
              for index, (label, flags, c_source) in enumerate(variants)]
     samples = {label: [] for label, _ in calls}

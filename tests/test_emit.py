@@ -195,10 +195,13 @@ def test_plain_pip_install_ships_the_templates(tmp_path):
         "import gradflow_codegen.codegen.render as e, sys\n"
         "folder = e.template_folder()\n"
         "assert 'site' in str(folder), folder\n"
-        "print(sorted(p.name for p in folder.iterdir() if p.name.endswith('.j2')))")],
+        "print(sorted(p.name for p in folder.iterdir() if p.name.endswith('.j2')))\n"
+        "assert 'site' in str(e.STATIC_C), e.STATIC_C\n"
+        "print(sorted(e.static_c_sources()))")],
         capture_output=True, text=True, cwd=tmp_path, env=env)
     assert probe.returncode == 0, probe.stderr
-    assert "package_init.py.j2" in probe.stdout and "loop.c.j2" in probe.stdout
+    assert "package_init.py.j2" in probe.stdout and "model.h.j2" in probe.stdout
+    assert "gradflow_controller.c" in probe.stdout and "gradflow_common.h" in probe.stdout
 
 
 def generate_in_process(outdir: Path, env: dict | None = None, source: Path | None = None) -> str:
@@ -238,7 +241,11 @@ def test_the_cache_key_covers_the_generator_flags_and_compiler(tmp_path, monkeyp
         handle.write("\n# a change to the build stage\n")
     assert generate_in_process(outdir, source=source) == "generated"
     # ... and its templates.
-    with open(source / "templates" / "loop.c.j2", "a") as handle:
+    with open(source / "templates" / "model.h.j2", "a") as handle:
+        handle.write("\n/* a change to the tables */\n")
+    assert generate_in_process(outdir, source=source) == "generated"
+    # ... and its static C.
+    with open(source / "gradflow_codegen" / "runtime" / "c" / "gradflow_loop.c", "a") as handle:
         handle.write("\n/* a change to the loop */\n")
     assert generate_in_process(outdir, source=source) == "generated"
     # ... and its runtime, but not the command line or the figures, which shape no file.

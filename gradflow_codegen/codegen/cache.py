@@ -38,13 +38,14 @@ def build_key(model_hash: str) -> str:
 
 
 def generator_digest() -> bytes:
-    """SHA-256 over the sources that shape a package and the templates (by name and
-    content)."""
+    """SHA-256 over the sources that shape a package (the runtime's static C included) and
+    the templates (by name and content)."""
     digest = hashlib.sha256()
     sources = []
     for name in OUTPUT_SOURCES:
         entry = PACKAGE / name
-        sources += sorted(entry.glob("*.py")) if entry.is_dir() else [entry]
+        sources += sorted(path for path in entry.rglob("*") if path.suffix in (".py", ".c", ".h")
+                          and "__pycache__" not in path.parts) if entry.is_dir() else [entry]
     templates = sorted((entry for entry in template_folder().iterdir()
                         if entry.name.endswith(".j2")), key=lambda entry: entry.name)
     for entry in sources:

@@ -15,7 +15,9 @@ from ..budget import compile_seconds, stage
 from ..errors import BudgetExceeded, CompileError, ModelError, UsageError
 from .files import c_sources, library_name
 
-COMPILE_FLAGS = ("-O3", "-fPIC", "-shared", "-std=c99", "-pthread")
+#: The library exports only what is declared for export (GRADFLOW_EXPORT, CasADi's
+#: functions): the law's toolkit and CasADi's helpers stay inside it.
+COMPILE_FLAGS = ("-O3", "-fPIC", "-shared", "-std=c99", "-pthread", "-fvisibility=hidden")
 #: C files larger than this (big obstacle maps) are compiled at ``-O1``: their straight-line
 #: arithmetic gains little from -O2/-O3, whose time and memory grow faster than the file
 #: (1,000 disks: 24 s and 1.1 GB per file at -O2, 11 s and 0.5 GB at -O1).

@@ -22,5 +22,7 @@ def library_name(name: str, key: str) -> str:
 
 
 def c_sources(name: str) -> list[str]:
-    """The C files of a package's library, in compile order."""
-    return [f"{name}.c", f"{name}_controller.c"]
+    """The translation units of a package's library, in compile order: CasADi's code of the
+    model functions Python and the loop call, and the controller with the loop (which
+    includes ``<name>_controller.c``, the firmware's unit, and the static sources)."""
+    return [f"{name}_casadi.c", f"{name}.c"]

@@ -29,6 +29,10 @@ CONTROLLER_FUNCTIONS = ("sampling", "feedforward", "target", "actuator_map", "sa
 #: there is no compiler): the model's own functions and the control law.
 PYTHON_FUNCTIONS = ("vector_fields", "brackets", "F", "potential", "gradient",
                     "control_law", "target", "actuator_map")
+#: The functions of the simulation library's own C file (<name>_casadi.c): what Python binds
+#: by name and what the loop steps with. The controller's file keeps its own copies of
+#: target and actuator_map, internal to it.
+LIBRARY_FUNCTIONS = PYTHON_FUNCTIONS + ("field_action", "step_pi", "step_gradient")
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import tempfile
 from importlib import resources
 from pathlib import Path
@@ -18,10 +19,13 @@ from ..derivation.derive import Derivation
 from ..runtime import constants
 from ..version import __version__
 from .files import BUILD_KEY_FILE, HASH_FILE, MODEL_FILE, RUNTIME_FOLDER, library_name
-from .functions import CONTROLLER_FUNCTIONS, FUNCTION_NAMES, PYTHON_FUNCTIONS, Functions
+from .functions import (CONTROLLER_FUNCTIONS, FUNCTION_NAMES, LIBRARY_FUNCTIONS, PYTHON_FUNCTIONS,
+                        Functions)
 
 #: gradflow_codegen's folder.
 PACKAGE = Path(__file__).resolve().parent.parent
+#: The static C sources every package compiles against its generated <name>_model.h.
+STATIC_C = PACKAGE / "runtime" / "c"
 
 
 def template_folder():
@@ -59,14 +63,12 @@ def render_sources(derivation: Derivation, functions: Functions, key: str) -> di
     """Every source file of the package, by name (pure: nothing is written)."""
     model, basis = derivation.model, derivation.basis
     name = model.name
-    simulation = [short for short in FUNCTION_NAMES if short not in CONTROLLER_FUNCTIONS]
-    casadi_c, casadi_h = _casadi_code(name, [functions[short] for short in simulation])
-    controller_c, _ = _casadi_code(f"{name}_controller",
-                                   [functions[short] for short in CONTROLLER_FUNCTIONS])
+    library_functions = [short for short in FUNCTION_NAMES if short in LIBRARY_FUNCTIONS]
+    casadi_c = _casadi_code(name, [functions[short] for short in library_functions])
+    controller_c = _casadi_code(f"{name}_controller",
+                                [functions[short] for short in CONTROLLER_FUNCTIONS])
     environment = template_environment()
     values = _loop_values(derivation, functions)
-    loop_header = environment.get_template("loop.h.j2").render(values)
-    loop_c = environment.get_template("loop.c.j2").render(values)
     init = environment.get_template("package_init.py.j2").render(
         name=name, version=__version__, description=_docstring_safe(model.description or ""),
         states=list(model.states), controls=list(model.controls), time=model.time,
@@ -88,15 +90,21 @@ def render_sources(derivation: Derivation, functions: Functions, key: str) -> di
         has_feedforward=values["has_feedforward"], angle_indices=tuple(values["angles"]))
     normalized = {"tool": f"gradflow-codegen {__version__}", "hash": model.hash,
                   "basis": basis.names(model.controls), "model": json.loads(model.normalized)}
+
+    def render(template: str, **extra) -> bytes:
+        return environment.get_template(template).render(values, **extra).encode()
+
     files = {
         "__init__.py": init.encode(),
         **runtime_sources(),
-        f"{name}.c": (_quiet_unused_parameters(casadi_c) + loop_header + loop_c).encode(),
-        f"{name}.h": (casadi_h + loop_header).encode(),
-        f"{name}_controller.c": environment.get_template("controller.c.j2").render(
-            values, casadi=_quiet_unused_parameters(controller_c)).encode(),
-        f"{name}_controller.h": environment.get_template("controller.h.j2").render(
-            values).encode(),
+        **static_c_sources(),
+        f"{name}_model.h": render("model.h.j2"),
+        f"{name}_controller.h": render("controller.h.j2"),
+        f"{name}_controller.c": render("controller.c.j2",
+                                       casadi=_internal_casadi_code(controller_c)),
+        f"{name}_casadi.c": _quiet_casadi_warnings(casadi_c).encode(),
+        f"{name}.h": render("loop.h.j2"),
+        f"{name}.c": render("library.c.j2"),
         MODEL_FILE: (json.dumps(normalized, indent=2, sort_keys=False) + "\n").encode(),
         HASH_FILE: (model.hash + "\n").encode(),
         BUILD_KEY_FILE: (key + "\n").encode(),
@@ -105,16 +113,15 @@ def render_sources(derivation: Derivation, functions: Functions, key: str) -> di
     return files
 
 
-def _casadi_code(file_stem: str, functions: list) -> tuple[str, str]:
-    """CasADi's generated C and header of these functions (their names are their own; the
-    file stem prefixes CasADi's internal symbols)."""
+def _casadi_code(file_stem: str, functions: list) -> str:
+    """CasADi's generated C of these functions (their names are their own; the file stem
+    prefixes CasADi's internal symbols)."""
     with tempfile.TemporaryDirectory(prefix="gradflow-casadi-") as scratch:
-        generator = casadi.CodeGenerator(f"{file_stem}.c", {"with_header": True})
+        generator = casadi.CodeGenerator(f"{file_stem}.c", {"with_header": False})
         for function in functions:
             generator.add(function)
         generator.generate(scratch + os.sep)
-        return (Path(scratch, f"{file_stem}.c").read_text(),
-                Path(scratch, f"{file_stem}.h").read_text())
+        return Path(scratch, f"{file_stem}.c").read_text()
 
 
 def _serialized(functions: Functions) -> dict[str, bytes]:
@@ -140,11 +147,11 @@ def _loop_values(derivation: Derivation, functions: Functions) -> dict:
     """The values the C templates fill in (sizes, the basis as indices, work arrays, the
     runtime's shared numbers)."""
     model, basis = derivation.model, derivation.basis
-    simulation = [functions[short] for short in FUNCTION_NAMES
-                  if short not in CONTROLLER_FUNCTIONS]
+    library = [functions[short] for short in LIBRARY_FUNCTIONS]
     robot = model.robot
     limits, rate_limits = robot.bounds
     rows = list(model.controls) + [a.name for a in robot.actuators]
+    degrees = [entry_degree(entry) for entry in basis.brackets]
     return {
         "controls": list(model.controls), "actuator_names": [a.name for a in robot.actuators],
         "n_actuators": len(robot.actuators), "nr": len(rows),
@@ -157,7 +164,7 @@ def _loop_values(derivation: Derivation, functions: Functions) -> dict:
         "default_limits": [_c_bound(limits.get(row)) for row in rows],
         "default_rate_limits": [_c_bound(rate_limits.get(row)) for row in rows],
         "default_hold": c_double(robot.hold or 0.0), "default_smooth": int(robot.smoothing),
-        "ramps": constants.RAMPS,
+        "ramps": [c_double(value) for value in constants.RAMPS],
         "states": list(model.states),
         "default_gamma": c_double(model.gamma), "default_epsilon": c_double(model.epsilon),
         "default_parameters": [c_double(value) for _, value in model.parameters],
@@ -170,51 +177,53 @@ def _loop_values(derivation: Derivation, functions: Functions) -> dict:
         "first": [entry_inputs(entry)[0] for entry in basis.brackets],
         "second": [entry_inputs(entry)[1] for entry in basis.brackets],
         "signs": [entry_inputs(entry)[2] for entry in basis.brackets],
-        "degrees": [entry_degree(entry) for entry in basis.brackets],
-        **_second_waveforms([entry_degree(entry) for entry in basis.brackets]),
+        "degrees": degrees, **_second_waveforms(degrees),
         "has_feedforward": any(expr != 0 for expr in model.feedforward),
         "angles": [model.states.index(name) for name in model.angles],
         "angle_names": list(model.angles),
-        **_work_sizes(simulation),
+        **_work_sizes(library),
         **_work_sizes([functions[short] for short in CONTROLLER_FUNCTIONS], "controller_"),
         "constants": [(name, c_literal(value)) for name, value in constants.C_CONSTANTS],
-        "status_codes": constants.STATUS_CODES,
+        "min_limit": f"{constants.MIN_LIMIT:g}", "min_epsilon": f"{constants.MIN_EPSILON:g}",
+        "sample_tolerance": f"{constants.SAMPLE_TOLERANCE:g}",
+        "singular_tol": f"{constants.SINGULAR_TOL:g}",
+        "status_codes": constants.STATUS_CODES, "fields": constants.SETTING_FIELDS,
         "modes": constants.MODES, "keeps": constants.KEEP,
-        "tableau": {"c": constants.DP_C, "a": constants.DP_A, "b": constants.DP_B,
-                    "e": constants.DP_E},
+        "tableau": {"c": [c_double(v) for v in constants.DP_C],
+                    "a": [c_double(v) for row in constants.DP_A for v in row],
+                    "b": [c_double(v) for v in constants.DP_B],
+                    "e": [c_double(v) for v in constants.DP_E]},
     }
 
 
-#: The controller's C functions (their symbols carry the real type: _float or _double).
+#: The controller's C functions (their symbols carry the real type: _float or _double): its
+#: whole API, what the controller object exports.
 CONTROLLER_API = (
-    "options_default", "check_options", "controller_init", "controller_reset",
-    "controller_step", "controller_interval", "controller_size", "coefficients_checked",
-    "reference_flow", "solve_coefficients", "freeze", "actuator_matrix", "feedforward_bounds",
-    "schedule", "clearance", "sample_law", "holds", "time_law", "frozen_controls",
-    "feedforward_at", "dithers", "initial_phase", "controller_set_tick", "controller_tick",
+    "options_default", "check_options", "check_settings", "controller_init",
+    "controller_reset", "controller_step", "controller_interval", "controller_size",
+    "coefficients_checked", "controller_set_tick", "controller_tick",
 )
 
 
 def _second_waveforms(degrees) -> dict:
-    """The C of each degree's second dither waveform (constants.SECOND_WAVEFORMS) in
-    ``turns``, and per entry its bounds: peak, rate (units of W), swing of its integral
-    (units of 1 / W)."""
-    expressions = []
-    for degree, (kind, harmonics) in constants.SECOND_WAVEFORMS.items():
-        terms = []
-        for harmonic, coefficient in harmonics:
-            angle = "(real_t)TWO_PI" if harmonic == 1 else f"(real_t)({harmonic} * TWO_PI)"
-            term = f"{kind}({angle} * turns)"
-            scale = "" if abs(coefficient) == 1 else f"{abs(coefficient)} * "
-            sign = ("-" if coefficient < 0 else "") if not terms else \
-                (" - " if coefficient < 0 else " + ")
-            terms.append(f"{sign}{scale}{term}")
-        expressions.append((degree, "".join(terms)))
+    """The table of each degree's second dither waveform (constants.SECOND_WAVEFORMS) for
+    the C (indexed by the degree, each with the same number of terms), and per entry its
+    bounds: peak, rate (units of W), swing of its integral (units of 1 / W)."""
+    terms = max(len(harmonics) for _, harmonics in constants.SECOND_WAVEFORMS.values())
+    top = max(constants.SECOND_WAVEFORMS)
+    kind, harmonic, coefficient = [0] * (top + 1), [], []
+    for degree in range(top + 1):
+        waveform, pairs = constants.SECOND_WAVEFORMS.get(degree, ("cos", ()))
+        kind[degree] = int(waveform == "sin")
+        padded = list(pairs) + [(0, 0)] * (terms - len(pairs))
+        harmonic.append([h for h, _ in padded])
+        coefficient.append([c for _, c in padded])
 
     def bound(degree, weight):
         return c_double(sum(abs(c) * weight(h) for h, c in constants.SECOND_WAVEFORMS[degree][1]))
 
-    return {"second_waveforms": expressions,
+    return {"wave_terms": terms, "wave_kind": kind, "wave_harmonic": harmonic,
+            "wave_coefficient": coefficient,
             "second_peak": [bound(d, lambda h: 1) for d in degrees],
             "second_rate": [bound(d, lambda h: h) for d in degrees],
             "second_reach": [bound(d, lambda h: 1 / h) for d in degrees]}
@@ -232,20 +241,60 @@ def runtime_sources() -> dict[str, bytes]:
             for path in sorted(folder.glob("*.py"))}
 
 
+def static_c_sources() -> dict[str, bytes]:
+    """gradflow_codegen/runtime/c/: the law and the loops, the same for every model, beside
+    the generated C that includes them."""
+    return {path.name: path.read_bytes() for path in sorted(STATIC_C.iterdir())
+            if path.suffix in (".c", ".h")}
+
+
 #: What CasADi's generated code trips in strict builds (and our code does not): parameters a
 #: function may not use, its exported functions without prototypes, double literals in
-#: float builds. Silenced only around CasADi's part.
+#: float builds, internal functions the law does not call. Silenced only around CasADi's
+#: part.
 _CASADI_WARNINGS = ("-Wunused-parameter", "-Wmissing-prototypes", "-Wfloat-conversion",
-                    "-Wdouble-promotion", "-Wfloat-equal", "-Wshadow", "-Wcast-qual")
+                    "-Wdouble-promotion", "-Wfloat-equal", "-Wshadow", "-Wcast-qual",
+                    "-Wunused-function")
 
 
-def _quiet_unused_parameters(casadi_c: str) -> str:
+def _quiet_casadi_warnings(casadi_c: str) -> str:
     """CasADi's code between pragmas that silence :data:`_CASADI_WARNINGS`, so that
     -Wall -Wextra -Werror builds (and the stricter float checks) of the whole file stay
-    clean; the code after it is warning-free on its own."""
+    clean; the code after it is warning-free on its own. Its functions keep default
+    visibility (Python binds them by name), its helpers are hidden."""
     ignored = "".join(f'#pragma GCC diagnostic ignored "{flag}"\n' for flag in _CASADI_WARNINGS)
-    return ("#if defined(__GNUC__)\n#pragma GCC diagnostic push\n" + ignored + "#endif\n"
+    return ("#if defined(__GNUC__)\n#define GCC_HASCLASSVISIBILITY 1\n"
+            "#pragma GCC diagnostic push\n" + ignored + "#endif\n"
             + casadi_c + "\n#if defined(__GNUC__)\n#pragma GCC diagnostic pop\n#endif\n")
+
+
+#: libm's double functions CasADi's code may call: the float build calls their ``f``
+#: forms (``sinf``), so that a float controller never computes in double.
+_MATH_FUNCTIONS = ("acos", "acosh", "asin", "asinh", "atan", "atan2", "atanh", "cbrt", "ceil",
+                   "copysign", "cos", "cosh", "erf", "erfc", "exp", "exp2", "expm1", "fabs",
+                   "floor", "fmax", "fmin", "fmod", "hypot", "log", "log10", "log1p", "log2",
+                   "pow", "remainder", "round", "sin", "sinh", "sqrt", "tan", "tanh", "trunc")
+_MATH_CALL = re.compile(r"\b(" + "|".join(_MATH_FUNCTIONS) + r")\(")
+#: CasADi's helper functions (casadi_copy, casadi_sq ...) are defined without a linkage
+#: keyword; its functions carry CASADI_SYMBOL_EXPORT.
+_CASADI_HELPER = re.compile(r"^((?:void|int|casadi_real|casadi_int) casadi_\w+\()", re.M)
+
+
+def _internal_casadi_code(casadi_c: str) -> str:
+    """The controller's CasADi code made internal to its translation unit (every function
+    static, ``casadi_int`` an int, ``casadi_real`` the controller's real type), once with
+    libm's float functions for float builds and once as CasADi printed it for double
+    builds, between the warning pragmas of :func:`_quiet_casadi_warnings`."""
+    code = _CASADI_HELPER.sub(r"static \1", casadi_c)
+    single = _MATH_CALL.sub(lambda call: call.group(1) + "f(", code)
+    ignored = "".join(f'#pragma GCC diagnostic ignored "{flag}"\n' for flag in _CASADI_WARNINGS)
+    return ("/* CasADi's code of the functions the law calls, internal to this file. */\n"
+            "#define casadi_real real_t\n#define casadi_int int\n"
+            "#define CASADI_SYMBOL_EXPORT static\n"
+            "#if defined(__GNUC__)\n#pragma GCC diagnostic push\n" + ignored + "#endif\n"
+            "#if GRADFLOW_REAL_KIND == 1\n" + single + "#else\n" + code + "#endif\n"
+            "#if defined(__GNUC__)\n#pragma GCC diagnostic pop\n#endif\n"
+            "#undef casadi_real\n#undef casadi_int\n#undef CASADI_SYMBOL_EXPORT\n")
 
 
 def _docstring_safe(text: str) -> str:

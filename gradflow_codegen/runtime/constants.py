@@ -110,6 +110,20 @@ STATUS = {code: message for code, (_, _, message) in enumerate(STATUS_CODES)}
 #: code -> one word, for tables (a study's ``status`` column).
 STATUS_NAMES = {code: short for code, (_, short, _) in enumerate(STATUS_CODES)}
 
+#: The settings the C controller checks (``<name>_check_settings``), in its code order: what
+#: a refused setting is, by name and description. Python names the argument from this.
+SETTING_FIELDS = (
+    ("none", "every setting is good"),
+    ("epsilon", "eps not finite or below GRADFLOW_MIN_EPSILON"),
+    ("gamma", "gamma not finite and positive"),
+    ("t0", "t0 not finite"),
+    ("parameters", "a parameter not finite"),
+    ("limits", "a limit NaN or below GRADFLOW_MIN_LIMIT (INFINITY: none)"),
+    ("rate_limits", "a rate limit NaN or below GRADFLOW_MIN_LIMIT (INFINITY: none)"),
+    ("hold", "hold not finite and >= 0"),
+    ("smooth", "smooth not 0 or 1"),
+)
+
 #: The kinds of run, in the C loop's mode order.
 MODES = ("pi", "classical", "gradient")
 #: What ``keep=`` accepts, in the C loop's KEEP order: every RK4 step, the sampling
@@ -130,9 +144,14 @@ def _c_constants() -> tuple[tuple[str, float], ...]:
         ("GRADFLOW_STEP_SAFETY", STEP_SAFETY),
         ("GRADFLOW_STEP_SHRINK", STEP_SHRINK),
         ("GRADFLOW_STEP_GROWTH", STEP_GROWTH),
+        ("GRADFLOW_MIN_EPSILON", MIN_EPSILON),
+        ("GRADFLOW_MIN_LIMIT", MIN_LIMIT),
+        ("GRADFLOW_MAX_SUBSTEPS", MAX_SUBSTEPS),
     ]
     scalars += [(f"GRADFLOW_STATUS_{name}", code)
                 for code, (name, _, _) in enumerate(STATUS_CODES)]
+    scalars += [(f"GRADFLOW_FIELD_{name.upper()}", code)
+                for code, (name, _) in enumerate(SETTING_FIELDS)]
     scalars += [(f"GRADFLOW_MODE_{mode.upper()}", code) for code, mode in enumerate(MODES)]
     scalars += [(f"GRADFLOW_KEEP_{keep.upper()}", code) for code, keep in enumerate(KEEP)]
     return tuple(scalars)
