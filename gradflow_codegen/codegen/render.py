@@ -255,6 +255,11 @@ def static_c_sources() -> dict[str, bytes]:
 _CASADI_WARNINGS = ("-Wunused-parameter", "-Wmissing-prototypes", "-Wfloat-conversion",
                     "-Wdouble-promotion", "-Wfloat-equal", "-Wshadow", "-Wcast-qual",
                     "-Wunused-function")
+#: The pragmas that push the diagnostic state and silence them (popped after CasADi's code).
+_QUIET = ("#if defined(__GNUC__)\n#pragma GCC diagnostic push\n"
+          + "".join(f'#pragma GCC diagnostic ignored "{flag}"\n' for flag in _CASADI_WARNINGS)
+          + "#endif\n")
+_LOUD = "#if defined(__GNUC__)\n#pragma GCC diagnostic pop\n#endif\n"
 
 
 def _quiet_casadi_warnings(casadi_c: str) -> str:
@@ -262,10 +267,8 @@ def _quiet_casadi_warnings(casadi_c: str) -> str:
     -Wall -Wextra -Werror builds (and the stricter float checks) of the whole file stay
     clean; the code after it is warning-free on its own. Its functions keep default
     visibility (Python binds them by name), its helpers are hidden."""
-    ignored = "".join(f'#pragma GCC diagnostic ignored "{flag}"\n' for flag in _CASADI_WARNINGS)
-    return ("#if defined(__GNUC__)\n#define GCC_HASCLASSVISIBILITY 1\n"
-            "#pragma GCC diagnostic push\n" + ignored + "#endif\n"
-            + casadi_c + "\n#if defined(__GNUC__)\n#pragma GCC diagnostic pop\n#endif\n")
+    return ("#if defined(__GNUC__)\n#define GCC_HASCLASSVISIBILITY 1\n#endif\n" + _QUIET
+            + casadi_c + "\n" + _LOUD)
 
 
 #: libm's double functions CasADi's code may call: the float build calls their ``f``
@@ -287,14 +290,11 @@ def _internal_casadi_code(casadi_c: str) -> str:
     builds, between the warning pragmas of :func:`_quiet_casadi_warnings`."""
     code = _CASADI_HELPER.sub(r"static \1", casadi_c)
     single = _MATH_CALL.sub(lambda call: call.group(1) + "f(", code)
-    ignored = "".join(f'#pragma GCC diagnostic ignored "{flag}"\n' for flag in _CASADI_WARNINGS)
     return ("/* CasADi's code of the functions the law calls, internal to this file. */\n"
             "#define casadi_real real_t\n#define casadi_int int\n"
-            "#define CASADI_SYMBOL_EXPORT static\n"
-            "#if defined(__GNUC__)\n#pragma GCC diagnostic push\n" + ignored + "#endif\n"
-            "#if GRADFLOW_REAL_KIND == 1\n" + single + "#else\n" + code + "#endif\n"
-            "#if defined(__GNUC__)\n#pragma GCC diagnostic pop\n#endif\n"
-            "#undef casadi_real\n#undef casadi_int\n#undef CASADI_SYMBOL_EXPORT\n")
+            "#define CASADI_SYMBOL_EXPORT static\n" + _QUIET
+            + "#if GRADFLOW_REAL_KIND == 1\n" + single + "#else\n" + code + "#endif\n"
+            + _LOUD + "#undef casadi_real\n#undef casadi_int\n#undef CASADI_SYMBOL_EXPORT\n")
 
 
 def _docstring_safe(text: str) -> str:

@@ -137,21 +137,24 @@ static void unwrap(const controller_t* c, const real_t* measured, real_t* x) {
   }
 }
 
-/* The controls at nominal time tau into interval j, on the interval's time law (rate). */
-static void controls_at(controller_t* c, real_t tau, real_t rate, real_t* u) {
+/* The controls at nominal time tau into the interval, on its time law (rate), with the
+ * feedforward at model time `model_time` (step() computes it on the double clock, tick()
+ * in the real type). */
+static void controls_at(controller_t* c, real_t tau, real_t model_time, real_t rate,
+                        real_t* u) {
   real_t firsts[NB + 1], seconds[NB + 1], ff[NU + 1];
   int has_feedforward;
   dithers(c->phase0, tau, c->eps_r, firsts, seconds);
-  has_feedforward = feedforward_at(&c->work, c->p, c->t0_r + (real_t)c->j * c->eps_r + tau, ff);
+  has_feedforward = feedforward_at(&c->work, c->p, model_time, ff);
   frozen_controls(&c->frozen, firsts, seconds, has_feedforward ? ff : NULL, rate, u);
 }
 
 int GRADFLOW_PUBLIC(controller_step)(controller_t* c, const real_t* measured, double t,
                                      real_t* u) {
-  real_t firsts[NB + 1], seconds[NB + 1], ff[NU + 1], x[NX], share, rate;
+  real_t x[NX], share, rate;
   const double eps = c->eps, tolerance = GRADFLOW_SAMPLE_TOLERANCE * c->eps;
   double tau;
-  int status, has_feedforward;
+  int status;
   if (!double_finite(t) || t < c->t0 - tolerance || (c->started && t < c->t_last))
     return GRADFLOW_STATUS_BADARG;
   if (!finite_all(measured, NX)) return GRADFLOW_STATUS_NONFINITE;
@@ -179,9 +182,7 @@ int GRADFLOW_PUBLIC(controller_step)(controller_t* c, const real_t* measured, do
   time_law(&c->frozen, (real_t)((t - c->t_sample) / ((double)c->frozen.stretch * eps)), &share,
            &rate);
   tau = eps * (double)share;  /* the nominal time since t_j */
-  dithers(c->phase0, (real_t)tau, (real_t)eps, firsts, seconds);
-  has_feedforward = feedforward_at(&c->work, c->p, (real_t)(c->t0 + (double)c->j * eps + tau), ff);
-  frozen_controls(&c->frozen, firsts, seconds, has_feedforward ? ff : NULL, rate, u);
+  controls_at(c, (real_t)tau, (real_t)(c->t0 + (double)c->j * eps + tau), rate, u);
   return GRADFLOW_STATUS_OK;
 }
 
@@ -222,7 +223,7 @@ static int tick_clock(controller_t* c, uint32_t now, long* j) {
 
 int GRADFLOW_PUBLIC(controller_tick)(controller_t* c, const real_t* measured, uint32_t now,
                                      real_t* u) {
-  real_t x[NX], sigma, share, rate;
+  real_t x[NX], sigma, share, rate, tau;
   long j;
   if (!c->ticking) return GRADFLOW_STATUS_BADARG;
   if (!finite_all(measured, NX)) return GRADFLOW_STATUS_NONFINITE;
@@ -241,7 +242,8 @@ int GRADFLOW_PUBLIC(controller_tick)(controller_t* c, const real_t* measured, ui
   memcpy(c->last, x, sizeof(real_t) * NX);
   sigma = (real_t)c->count * c->tick + c->carry;
   time_law(&c->frozen, sigma / c->span, &share, &rate);
-  controls_at(c, c->eps_r * share, rate, u);  /* tau: the nominal time since t_j */
+  tau = c->eps_r * share;  /* the nominal time since t_j */
+  controls_at(c, tau, c->t0_r + (real_t)c->j * c->eps_r + tau, rate, u);
   return GRADFLOW_STATUS_OK;
 }
 
