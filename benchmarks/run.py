@@ -42,7 +42,7 @@ import baselines  # noqa: E402
 
 from gradflow_codegen.codegen.files import c_sources  # noqa: E402
 from gradflow_codegen.codegen.pipeline import generate, import_package  # noqa: E402
-from gradflow_codegen.runtime.library import address, bind_library  # noqa: E402
+from gradflow_codegen.runtime.library import bind_library  # noqa: E402
 
 OUT = HERE / "out"
 UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"
@@ -251,9 +251,10 @@ def optimisations(package_path: Path, lines: list[str]) -> None:
 
     def loaded(library: Path):
         function = bind_library(ctypes.CDLL(str(library)), name)["simulate"]
-        return lambda: function(address(x0), 0.0, 100, 50, 0.1, 1.0, address(p), None, 0, 2,
-                                address(t), address(x), address(u), None, None, None,
-                                address(fault))
+        return lambda: function(x0=x0, t0=0.0, intervals=100, substeps=50, eps=0.1, gamma=1.0,
+                                p=p, options=None, mode=0, keep=2, t_out=t, x_out=x,
+                                u_out=u, t_samples=None, stretch=None, u_end=None,
+                                used=None, fault=fault)
 
     def build(flags: list[str], path: Path, c_source: Path = source) -> Path:
         loops = package_path / c_sources(name)[1]  # the controller and the loops

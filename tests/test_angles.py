@@ -13,7 +13,6 @@ from gradflow_codegen.derivation.derive import derive
 from gradflow_codegen.errors import ModelError
 from gradflow_codegen.frontend.expressions import parse_expression
 from gradflow_codegen.frontend.model import load_model
-from gradflow_codegen.runtime.library import address
 
 from .conftest import ROOT, assert_close
 
@@ -98,8 +97,8 @@ def test_the_c_controller_unwraps_angles_itself(angled, generated):
     def controller():
         state = ctypes.create_string_buffer(c["controller_size"]())
         p = package._RUNTIME.params(None)
-        assert c["controller_init"](state, address(p), package.GAMMA, package.EPSILON,
-                                    0.0, None) == 0
+        assert c["controller_init"](c=state, p=p, gamma=package.GAMMA,
+                                    eps=package.EPSILON, t0=0.0, options=None) == 0
         return state
 
     continuous, branch = controller(), controller()
@@ -109,9 +108,7 @@ def test_the_c_controller_unwraps_angles_itself(angled, generated):
         measured = np.array([x[0], x[1], wrapped(x[2])])
         jumps += measured[2] < 0
         x = np.ascontiguousarray(x)
-        assert c["controller_step"](continuous, address(x), t,
-                                    address(u_continuous)) == 0
-        assert c["controller_step"](branch, address(measured), t,
-                                    address(u_branch)) == 0
+        assert c["controller_step"](c=continuous, x=x, t=t, u=u_continuous) == 0
+        assert c["controller_step"](c=branch, x=measured, t=t, u=u_branch) == 0
         assert_close(u_branch, u_continuous, 1e-9, f"u at t = {t}")
     assert jumps > 0

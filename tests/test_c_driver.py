@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from gradflow_codegen.codegen.files import c_sources
-from gradflow_codegen.runtime.library import address, bind_library
+from gradflow_codegen.runtime.library import bind_library
 
 from .conftest import MODELS, ROOT, assert_close
 
@@ -62,9 +62,10 @@ def test_tabulated_dithers_equal_the_direct_formula(generated, tmp_path):
     rows = intervals * substeps + 1
     t, x, u, fault = np.empty(rows), np.empty((rows, 6)), np.empty((rows, 3)), np.empty(7)
     p = np.zeros(1)  # no parameters: the padding entry
-    status = direct["simulate"](address(x0), t0, intervals, substeps, eps, 1.0, address(p),
-                                None, 0, 0, address(t), address(x), address(u), None, None,
-                                None, None, address(fault))
+    status = direct["simulate"](x0=x0, t0=t0, intervals=intervals, substeps=substeps, eps=eps,
+                                gamma=1.0, p=p, options=None, mode=0, keep=0, t_out=t,
+                                x_out=x, u_out=u, t_samples=None, stretch=None, u_end=None,
+                                used=None, fault=fault)
     assert status == 0
     tabulated = package.simulate(x0, t0, t0 + intervals * eps, epsilon=eps, substeps=substeps)
     assert np.array_equal(tabulated.t, t)

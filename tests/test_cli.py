@@ -12,7 +12,7 @@ import sympy
 
 from gradflow_codegen.cli import main
 
-from .conftest import MODEL_IDS, MODELS, PYTHON, ROOT, clean_env
+from .conftest import MODEL_IDS, MODELS, PYTHON, ROOT, clean_env, error_lines
 
 
 @pytest.mark.parametrize("path", MODELS, ids=MODEL_IDS)
@@ -85,7 +85,7 @@ def test_simulation_faults_exit_2(tmp_path, capsys):
                    str(tmp_path)])
     err = capsys.readouterr().err
     assert status == 2 and "singular_at_t1.yaml" in err and "at t = 1" in err
-    assert err.count("\n") == 1
+    assert len(error_lines(err)) == 1
     # the failed run removed the package it imported: its name is still the model's own
     from gradflow_codegen.frontend.model import load_model
 
@@ -111,7 +111,7 @@ def test_simulate_options_override_the_model(tmp_path, capsys):
 def test_usage_errors_exit_2_with_one_line(argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
-    assert message in err and err.count("\n") == 1
+    assert message in err and len(error_lines(err)) == 1
 
 
 def test_console_script_runs(tmp_path):
@@ -136,11 +136,13 @@ def test_the_package_exports_the_pipeline():
 
     import gradflow_codegen
 
-    for name, module in gradflow_codegen._PUBLIC.items():  # the lazily imported stages
+    lazy = [(name, module) for module, names in gradflow_codegen._LAZY.items()
+            for name in names]  # the lazily imported stages
+    for name, module in lazy:
         staged = importlib.import_module(f"gradflow_codegen.{module}")
         assert getattr(gradflow_codegen, name) is getattr(staged, name)
     assert gradflow_codegen.load_model is importlib.import_module("gradflow_codegen.frontend.model").load_model
-    assert set(gradflow_codegen._PUBLIC) <= set(gradflow_codegen.__all__)
+    assert {name for name, _ in lazy} <= set(gradflow_codegen.__all__)
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
         gradflow_codegen.nothing  # noqa: B018
     from gradflow_codegen.derivation.derive import derive
@@ -169,7 +171,7 @@ DIFFDRIVE = ROOT / "models" / "diffdrive.yaml"
 def test_bad_run_options_exit_2_and_write_nothing(options, field, message, tmp_path, capsys):
     out = tmp_path / "out"
     status = main(["simulate", str(DIFFDRIVE), "-o", str(out), *options])
-    err = capsys.readouterr().err.strip().splitlines()
+    err = error_lines(capsys.readouterr().err)
     assert status == 2 and len(err) == 1
     assert "diffdrive.yaml" in err[0] and field in err[0] and message in err[0], err[0]
     assert not out.exists()
@@ -335,7 +337,7 @@ def test_check_refuses_a_nominal_run_the_package_refuses_with_exit_2(tmp_path, c
     err = capsys.readouterr().err
     assert status == 2, err
     assert "long.yaml: simulation: the nominal run is refused: " in err
-    assert err.count("\n") == 1
+    assert len(error_lines(err)) == 1
 
 
 @pytest.mark.parametrize("value", ["abc", "nan", "-1", "inf", "0"])
@@ -384,7 +386,7 @@ def test_an_unwritable_standard_output_is_one_line_and_exit_2(command, stdout):
     result = subprocess.run(["bash", "-c", line], capture_output=True, text=True, cwd=ROOT,
                             env=clean_env(), timeout=120)
     assert result.returncode == 2, result.stderr
-    assert result.stderr.count("\n") == 1 and "gradflow-gen: stdout: " in result.stderr
+    assert len(error_lines(result.stderr)) == 1 and "gradflow-gen: stdout: " in result.stderr
 
 
 @pytest.mark.parametrize("options, field, message", [
@@ -411,7 +413,7 @@ def test_check_refuses_a_nominal_run_simulate_would_refuse_before_writing(tmp_pa
         "t_final: 6, substeps: 50", "t_final: 100000, substeps: 10000"))
     out = tmp_path / "out"
     assert main(["check", str(model), "-o", str(out)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    err = error_lines(capsys.readouterr().err)
     assert len(err) == 1 and "simulation: the nominal run is refused" in err[0]
     assert not out.exists()
 

@@ -1,16 +1,23 @@
-"""The folders show the pipeline and the imports run one way: each module imports only its
-own layer and the layers below (every import statement counts, at module level or inside a
-function), the runtime that is copied into each package imports nothing of the generator,
-and every module and function stays small enough to read in one sitting."""
+"""The folders show the pipeline and the imports run one way, checked on the module graph
+(tests/module_graph.py): every import statement (module level or inside a function)
+resolved to the module it loads, which must exist; each module imports only its own layer
+and the layers below; the runtime that is copied into each package imports nothing of the
+generator; no group of modules imports itself round (function-level imports included;
+``if TYPE_CHECKING:`` blocks do not run and are not counted); code is loaded dynamically
+(importlib, ``__import__``) only by the one loader of generated packages; and every module
+and function stays small enough to read in one sitting."""
 
 from __future__ import annotations
 
 import ast
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
 
-from .conftest import ROOT
+from .conftest import PYTHON, ROOT, clean_env
+from .module_graph import Graph
 
 PACKAGE = ROOT / "gradflow_codegen"
 
@@ -28,65 +35,85 @@ LAYERS = (
     ("studies and figures", {"studies", "viz"}),
     ("command line and package", {"cli", "__init__"}),
 )
-LEVEL = {module: level for level, (_, modules) in enumerate(LAYERS) for module in modules}
+LEVEL = {part: level for level, (_, parts) in enumerate(LAYERS) for part in parts}
+#: The modules that load generated packages' code (the one place importlib imports code).
+LOADERS = {"gradflow_codegen.codegen.pipeline", "gradflow_codegen.codegen.trust"}
 
 
-def top_module(path: Path) -> str:
-    """The first part below gradflow_codegen: ``emit``, ``runtime``, ``__init__``."""
-    parts = path.relative_to(PACKAGE).with_suffix("").parts
-    return parts[0]
+def layer(module: str) -> str:
+    """The part of a dotted module name that names its layer (``__init__``: the package)."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else "__init__"
 
 
-def imported_modules(path: Path) -> set[str]:
-    """Every module of gradflow_codegen that the file imports (first part below it)."""
-    package_parts = ("gradflow_codegen", *path.relative_to(PACKAGE).parent.parts)
-    found = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-        if isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package_parts[:len(package_parts) - node.level + 1]
-                target = [*base, *(node.module.split(".") if node.module else [])]
-            else:
-                target = (node.module or "").split(".")
-            if target[0] != "gradflow_codegen":
-                continue
-            if len(target) > 1:
-                found.add(target[1])
-            else:  # from gradflow_codegen import x / from . import x
-                found.update(alias.name for alias in node.names)
-        elif isinstance(node, ast.Import):
-            for alias in node.names:
-                parts = alias.name.split(".")
-                if parts[0] == "gradflow_codegen":
-                    found.add(parts[1] if len(parts) > 1 else "__init__")
+def violations(root: Path) -> list[str]:
+    """Everything the layer contract refuses in the package at ``root``."""
+    graph = Graph(root)
+    found = [f"{p.module}:{p.line}: {p.what}" for p in graph.problems]
+    for edge in graph.imports:
+        source, target = layer(edge.source), layer(edge.target)
+        if source not in LEVEL:
+            found.append(f"{edge.source}: no layer (add it to LAYERS)")
+        elif LEVEL[target] > LEVEL[source]:  # the runtime is lowest: it imports only itself
+            found.append(f"{edge.source}:{edge.line}: imports {edge.target} from a higher "
+                         f"layer ({LAYERS[LEVEL[target]][0]})")
+    for module, lines in graph.loaders.items():
+        if module not in LOADERS:
+            found.append(f"{module}:{lines[0]}: loads code through importlib or __import__ "
+                         "(only the package loader may)")
+    found += [f"an import cycle: {' -> '.join(group)}" for group in graph.cycles()]
     return found
 
 
 SOURCES = sorted(PACKAGE.rglob("*.py"))
 
 
+def test_importing_the_tool_to_load_a_model_does_not_load_casadi():
+    script = ("import sys, gradflow_codegen as g\n"
+              "g.load_model('models/unicycle_stabilize.yaml')\n"
+              "assert 'casadi' not in sys.modules, 'casadi loaded'\n"
+              "g.compile_model\n"
+              "assert 'casadi' in sys.modules\n")
+    result = subprocess.run([PYTHON, "-c", script], capture_output=True, text=True, cwd=ROOT,
+                            env=clean_env(), timeout=120)
+    assert result.returncode == 0, result.stderr
+
+
 def test_every_module_has_a_layer():
-    assert {top_module(path) for path in SOURCES} == set(LEVEL)
+    assert {layer(name) for name in Graph(PACKAGE).modules} == set(LEVEL)
 
 
-@pytest.mark.parametrize("path", SOURCES, ids=[str(p.relative_to(PACKAGE)) for p in SOURCES])
-def test_imports_point_down(path):
-    own = top_module(path)
-    upward = sorted(module for module in imported_modules(path) - {own}
-                    if LEVEL.get(module, -1) > LEVEL[own])
-    assert not upward, (f"{path.relative_to(ROOT)} ({LAYERS[LEVEL[own]][0]}) imports "
-                        f"{upward} from a higher layer")
-    if own == "runtime":
-        assert imported_modules(path) <= {"runtime"}, "the runtime imports the generator"
+def test_the_package_keeps_the_layer_contract():
+    assert violations(PACKAGE) == []
 
 
-def test_the_checker_sees_function_level_and_relative_imports():
-    module = PACKAGE / "runtime" / "library.py"
-    assert imported_modules(module) == set()
-    assert "runtime" in imported_modules(PACKAGE / "runtime" / "core.py")
-    assert {"codegen", "studies"} <= imported_modules(PACKAGE / "studies" / "sweep.py")
-    assert "analysis" in imported_modules(PACKAGE / "studies" / "metrics.py")
-    assert "cli" not in imported_modules(PACKAGE / "codegen" / "emit.py")
+@pytest.mark.parametrize("path, line, found", [
+    ("frontend/model.py", "from gradflow_codegen import compile_model",
+     "imports gradflow_codegen from a higher layer"),
+    ("frontend/model.py", "def late():\n    from ..codegen import emit",
+     "imports gradflow_codegen.codegen.emit from a higher layer"),
+    ("runtime/core.py", "import importlib\nimportlib.import_module('gradflow_codegen.cli')",
+     "loads code through importlib"),
+    ("runtime/core.py", "from importlib import import_module as load\nload('x')",
+     "loads code through importlib"),
+    ("derivation/basis.py", "helper = __import__('gradflow_codegen.viz')",
+     "loads code through importlib or __import__"),
+    ("runtime/core.py", "from ..frontend import model",
+     "imports gradflow_codegen.frontend.model from a higher layer (front end)"),
+    ("frontend/model.py", "from gradflow_codegen.frontend.nothing_here import x",
+     "imports gradflow_codegen.frontend.nothing_here, which is not a module"),
+    ("frontend/model.py", "import gradflow_codegen.nothing_here",
+     "imports gradflow_codegen.nothing_here, which is not a module"),
+    ("derivation/screen.py", "def late():\n    from . import basis",
+     "an import cycle"),
+])
+def test_a_broken_contract_is_found_in_a_scratch_copy(tmp_path, path, line, found):
+    """The reviewer's bypasses, added to a copy of the package, are each caught."""
+    copy = tmp_path / "gradflow_codegen"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__", "c"))
+    target = copy / path
+    target.write_text(target.read_text(encoding="utf-8") + "\n\n" + line + "\n")
+    assert any(found in problem for problem in violations(copy)), violations(copy)
 
 
 #: The largest module and function (or method) the codebase allows, in lines (a function's

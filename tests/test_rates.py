@@ -134,8 +134,6 @@ def test_options_are_checked_in_c_too(generated):
     """The C controller refuses bad options itself (firmware has no Python in front)."""
     import ctypes
 
-    from gradflow_codegen.runtime.library import address
-
     package = generated(UNICYCLE)
     runtime = package._RUNTIME
     c = runtime.c
@@ -147,8 +145,8 @@ def test_options_are_checked_in_c_too(generated):
             getattr(options, field)[0] = value
         state = ctypes.create_string_buffer(c["controller_size"]())
         p = runtime.params(None)
-        assert c["controller_init"](state, address(p), 1.0, 0.1, 0.0,
-                                    ctypes.addressof(options)) == 4  # BADARG
+        assert c["controller_init"](c=state, p=p, gamma=1.0, eps=0.1, t0=0.0,
+                                    options=options) == 4  # BADARG
 
 
 @pytest.mark.parametrize("text, field, message", [
@@ -249,3 +247,34 @@ def test_the_command_line_reports_the_runs_own_jumps(generated, tmp_path, capsys
     largest = np.abs(run.jumps()).max(axis=0)
     for name, value in zip(package.CONTROLS, largest):
         assert f"{name}: max |u| " in out and f"sampling instant {value:.4g}" in out, out
+
+
+@pytest.mark.parametrize("rates, warped", [(RATES, True), ({}, False)])
+def test_the_smoothing_default_is_the_same_in_python_and_in_c(generated, rates, warped):
+    """A model that does not declare ``smooth`` warps exactly when a rate limit is finite:
+    Python's controller given rate limits, and a C controller whose options_default rates
+    are overwritten (smooth stays SMOOTH_AUTO), choose the same ramp."""
+    import ctypes
+
+    package = generated(UNICYCLE)
+    runtime, c = package._RUNTIME, package._RUNTIME.c
+    assert package.SMOOTH is None and not package.RATE_LIMITS
+    python = package.SampledController(rate_limits=rates)
+    x = np.array([1.0, -1.0, 0.5])
+    python(x, 0.0)
+    options = runtime.options_type()
+    c["options_default"](options=options)
+    for row, name in enumerate(package.CONTROLS):
+        options.rate_limits[row] = rates.get(name, np.inf)
+    state = ctypes.create_string_buffer(c["controller_size"]())
+    p = runtime.params(None)
+    assert c["controller_init"](c=state, p=p, gamma=package.GAMMA, eps=package.EPSILON,
+                                t0=0.0, options=options) == 0
+    u = np.empty(runtime.m)
+    assert c["controller_step"](c=state, x=x, t=0.0, u=u) == 0
+    interval = np.empty(5 + runtime.n)
+    assert c["controller_interval"](c=state, out=interval) == 1
+    ramp = python._interval()[4]
+    assert (ramp > 0) == warped
+    assert interval[3] == ramp
+    assert interval[2] == python.stretch

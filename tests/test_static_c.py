@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gradflow_codegen.codegen.render import CONTROLLER_API, STATIC_C
+from gradflow_codegen.codegen.render import STATIC_C
 from gradflow_codegen.runtime.constants import (BADARG, MIN_EPSILON, MIN_LIMIT, OK,
                                                 SETTING_FIELDS)
+from gradflow_codegen.runtime.interface import CONTROLLER_API
 
 from .conftest import ROOT, assert_close
 
@@ -25,6 +26,7 @@ STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"
 SOURCES = sorted(STATIC_C.glob("*.[ch]"))
 FIELD = {name: code for code, (name, _) in enumerate(SETTING_FIELDS)}
+API_NAMES = [function.name for function in CONTROLLER_API]
 pytestmark = pytest.mark.skipif(GCC is None, reason="needs gcc")
 
 
@@ -96,14 +98,14 @@ def test_the_controller_object_exports_only_its_typed_api(model, generated, tmp_
                                 str(folder_of(package) / f"{model}_controller.c"), "-o", str(obj)],
                                capture_output=True, text=True)
         assert build.returncode == 0, build.stderr
-        assert defined_symbols(obj) == {f"{model}_{name}_{real}" for name in CONTROLLER_API}
+        assert defined_symbols(obj) == {f"{model}_{name}_{real}" for name in API_NAMES}
 
 
 def test_the_library_exports_no_toolkit_and_no_casadi_helpers(generated):
     package = generated(UNICYCLE)
     library = next(folder_of(package).glob("lib*.so"))
     exported = defined_symbols(library, dynamic=True)
-    assert {f"unicycle_stabilize_{name}_double" for name in CONTROLLER_API} <= exported
+    assert {f"unicycle_stabilize_{name}_double" for name in API_NAMES} <= exported
     assert {"unicycle_stabilize_simulate", "unicycle_stabilize_F"} <= exported
     internal = ("freeze", "schedule", "sample_law", "time_law", "dithers", "holds", "copy",
                 "sq", "solve_coefficients", "frozen_controls", "initial_phase")
@@ -175,23 +177,15 @@ def test_a_float_and_a_double_controller_link_into_one_program(generated, tmp_pa
 def c_settings(package, p, gamma, eps, t0, options=None) -> tuple[int, int, int]:
     """The C controller's verdict on these settings: (status, field, index)."""
     runtime = package._RUNTIME
-    library = ctypes.CDLL(str(runtime._library_path))
-    check = library.unicycle_stabilize_check_settings_double
-    check.restype = ctypes.c_int
-    check.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_double,
-                      ctypes.c_void_p, ctypes.c_void_p]
+    c = runtime.c
     where = np.zeros(2, dtype=np.intc)
     p = np.ascontiguousarray(p, dtype=np.float64)
     structure = None if options is None else options.structure(runtime.options_type)
-    status = check(p.ctypes.data, gamma, eps, t0,
-                   None if structure is None else ctypes.addressof(structure), where.ctypes.data)
-    init = library.unicycle_stabilize_controller_init_double
-    init.restype = ctypes.c_int
-    init.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
-                     ctypes.c_double, ctypes.c_void_p]
-    state = ctypes.create_string_buffer(runtime.c["controller_size"]())
-    refused = init(state, p.ctypes.data, gamma, eps, t0,
-                   None if structure is None else ctypes.addressof(structure))
+    status = c["check_settings"](p=p, gamma=gamma, eps=eps, t0=t0, options=structure,
+                                 where=where)
+    state = ctypes.create_string_buffer(c["controller_size"]())
+    refused = c["controller_init"](c=state, p=p, gamma=gamma, eps=eps, t0=t0,
+                                   options=structure)
     assert refused == status  # init refuses exactly what check_settings refuses
     return status, int(where[0]), int(where[1])
 

@@ -14,7 +14,7 @@ import pytest
 
 from gradflow_codegen.cli import main
 
-from .conftest import ROOT
+from .conftest import ROOT, error_lines
 
 UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"
 
@@ -73,7 +73,7 @@ def test_damaged_folders_and_links_are_refused_before_generating(study, tmp_path
     os.symlink(victim, study / "sweep.csv")
     assert main(sweep_args(study, build)) == 2
     assert victim.read_text() == "keep me"
-    errors = capsys.readouterr().err.strip().splitlines()
+    errors = error_lines(capsys.readouterr().err)
     assert "chunks is missing or not a folder" in errors[0]
     assert "sweep.csv is a link or not a file" in errors[1]
     assert "sweep.csv is a link or not a file" in errors[2]
@@ -186,3 +186,25 @@ def test_heatmaps_use_fixed_and_log_scales_and_annotate_every_cell():
     assert "7e-03" in [text.get_text() for text in distance.texts] or \
         "0.007" in [text.get_text() for text in distance.texts]
     plt.close(figure)
+
+
+def test_a_study_is_planned_at_the_substeps_the_package_runs():
+    """A degree-4 model without substeps runs 16 RK4 steps per period of its fastest tone,
+    many more than 50: a horizon that fits at 50 but not at the package's rule is refused
+    before anything is generated, as simulate would refuse it."""
+    from gradflow_codegen.derivation.derive import derive
+    from gradflow_codegen.errors import UsageError
+    from gradflow_codegen.frontend.model import load_model
+    from gradflow_codegen.runtime.constants import DEFAULT_SUBSTEPS, MAX_STEPS
+    from gradflow_codegen.studies.grid import plan
+
+    model = load_model(str(ROOT / "models" / "chained_form_5.yaml"))
+    assert model.substeps is None
+    substeps = derive(model).substeps
+    assert substeps > 2 * DEFAULT_SUBSTEPS
+    t_final = model.epsilon * MAX_STEPS / ((substeps + DEFAULT_SUBSTEPS) / 2)
+    x0 = np.zeros((1, 5))
+    with pytest.raises(UsageError, match="RK4 steps"):
+        plan(model, {"t_final": [t_final]}, x0)
+    study = plan(model, {"t_final": [t_final / 2]}, x0, substeps=substeps)
+    assert study.substeps == substeps

@@ -21,12 +21,13 @@ def run(args) -> int:
     from ..derivation.derive import derive
 
     model = load(args.model)
-    _check_nominal_run(args, model)  # refused before anything is derived or written
     print_warnings(model)
     with removed_on_failure(args.outdir, model.name):
         # one budget for all of it, and one derivation: the report's and the package's
         with derivation_budget(model.file):
             derivation = derive(model)
+            # refused before anything is written, at the substeps the package will run
+            _check_nominal_run(args, model, derivation.substeps)
             print(check_text(derivation))
             result = generate_model(model, args.outdir, derivation)
         return _feasibility(args, model, import_package(result.path))
@@ -66,15 +67,16 @@ def _feasibility(args, model, package) -> int:
     return 0
 
 
-def _check_nominal_run(args, model) -> None:
-    """The runtime's own checks of the nominal run (the model's horizon, steps and output
-    size), asked before generating: a run that simulate would refuse leaves -o as it was."""
+def _check_nominal_run(args, model, substeps: int) -> None:
+    """The runtime's own checks of the nominal run (the model's horizon, the package's
+    ``substeps`` and the output size), asked before generating: a run that simulate would
+    refuse leaves -o as it was."""
     from ..runtime.errors import ArgumentError
     from ..runtime.simulation import check_horizon, check_output
 
     try:
-        intervals = check_horizon(model.t0, model.t_final, model.epsilon, model.planned_substeps)
-        check_output(intervals * model.planned_substeps + 1, 1, 1 + model.n + model.m, "all")
+        intervals = check_horizon(model.t0, model.t_final, model.epsilon, substeps)
+        check_output(intervals * substeps + 1, 1, 1 + model.n + model.m, "all")
     except ArgumentError as error:
         raise UsageError(f"the nominal run is refused: {error}", file=args.model,
                          field="simulation") from None

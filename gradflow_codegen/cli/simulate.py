@@ -33,14 +33,20 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from ..codegen.pipeline import import_package
+    from ..budget import derivation_budget
+    from ..codegen.pipeline import import_package, package_substeps
 
     start = time.perf_counter()
     model = load(args.model)
-    settings = _run_settings(args, model)  # checked before anything is written
+    settings = _run_settings(args, model)  # checked before anything is derived or written
     _check_simulate_outputs(args, model)
+    substeps, derivation = settings["substeps"], None
+    if substeps is None:  # the model's, else the package's own choice
+        with derivation_budget(model.file):
+            substeps, derivation = package_substeps(model, args.outdir)
+    _check_horizon(args, model, settings, substeps)
     with removed_on_failure(args.outdir, model.name):
-        package = import_package(generated(model, args.outdir).path)
+        package = import_package(generated(model, args.outdir, derivation).path)
         trajectories, unlimited = _run_modes(package, args, settings)
     potentials = {mode: package.potential(tr.x, tr.t) for mode, tr in trajectories.items()}
     for mode, trajectory in trajectories.items():
@@ -148,32 +154,41 @@ def _run_settings(args, model) -> dict:
 
 
 def _check_run(args, model, settings: dict) -> None:
-    """The runtime's own checks of the run, asked before anything is generated (a refused
-    run leaves the output folder as it was), naming the option that made it."""
+    """The runtime's own checks of eps and gamma, asked before anything is derived or
+    generated (a refused run leaves the output folder as it was), naming the option."""
     from ..runtime.arguments import epsilon as checked_epsilon, positive
-    from ..runtime.errors import ArgumentError
-    from ..runtime.simulation import check_horizon, check_output
-
-    def value(name):
-        if settings[name] is not None:
-            return settings[name]
-        return model.planned_substeps if name == "substeps" else getattr(model, name)
 
     slowed = args.slow_down is not None
-    steps = [("--slow-down" if slowed else "--epsilon",
-              lambda: checked_epsilon(value("epsilon"), model.epsilon)),
-             ("--slow-down" if slowed else "--gamma",
-              lambda: positive(value("gamma"), model.gamma, "gamma")),
-             ("--slow-down" if slowed else "--t-final" if args.substeps is None
-              else "--substeps", lambda: check_output(
-                  check_horizon(model.t0, value("t_final"), value("epsilon"),
-                                value("substeps")) * value("substeps") + 1,
-                  1, 1 + model.n + model.m, "all"))]
-    for option, check in steps:
-        try:
-            check()
-        except ArgumentError as error:
-            raise UsageError(str(error), file=args.model, field=option) from None
+    _refused(args, "--slow-down" if slowed else "--epsilon",
+             lambda: checked_epsilon(_value(model, settings, "epsilon"), model.epsilon))
+    _refused(args, "--slow-down" if slowed else "--gamma",
+             lambda: positive(_value(model, settings, "gamma"), model.gamma, "gamma"))
+
+
+def _check_horizon(args, model, settings: dict, substeps: int) -> None:
+    """The run's horizon and output size at the ``substeps`` it will take (the package's
+    rule when neither the option nor the model gives them), before anything is written."""
+    from ..runtime.simulation import check_horizon, check_output
+
+    t_final, epsilon = _value(model, settings, "t_final"), _value(model, settings, "epsilon")
+    option = "--slow-down" if args.slow_down is not None else \
+        "--t-final" if args.substeps is None else "--substeps"
+    _refused(args, option, lambda: check_output(
+        check_horizon(model.t0, t_final, epsilon, substeps) * substeps + 1, 1,
+        1 + model.n + model.m, "all"))
+
+
+def _value(model, settings: dict, name: str):
+    return settings[name] if settings[name] is not None else getattr(model, name)
+
+
+def _refused(args, option: str, check) -> None:
+    from ..runtime.errors import ArgumentError
+
+    try:
+        check()
+    except ArgumentError as error:
+        raise UsageError(str(error), file=args.model, field=option) from None
 
 
 def csv_header(model) -> list[str]:

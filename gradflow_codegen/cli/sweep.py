@@ -51,6 +51,8 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     """gradflow-gen sweep: a study over a grid of run-time inputs and initial states."""
+    from ..budget import derivation_budget
+    from ..codegen.pipeline import package_substeps
     from ..studies.engines import engine
     from ..studies.grid import OPTION_NAMES, box_states, file_states, parse_assignments, plan
     from ..studies.outputs import check_outdir, prepare_outdir, write_outputs
@@ -76,16 +78,18 @@ def run(args) -> int:
 
             x0 = np.array([model.x0])
         robot = robot_options(args, model)
+        with derivation_budget(model.file):
+            substeps, derivation = package_substeps(model, args.build)
         study = plan(model, grid, x0, seed=args.seed, mode=args.mode, noise=args.noise,
                      plant=plant, limits=robot.pop("limits"), chunk=args.chunk,
-                     allow_huge=args.yes, names=OPTION_NAMES, robot=robot)
+                     allow_huge=args.yes, names=OPTION_NAMES, robot=robot, substeps=substeps)
         outdir = Path(args.outdir or f"sweeps/{model.name}")
         check_outdir(study, outdir)  # a foreign or damaged OUTDIR: before --build is written
         runner = engine(args.scheduler)  # before anything is written
     except UsageError as error:
         raise error.located(**located) from None
     try:
-        package_path = str(generated(model, args.build).path)
+        package_path = str(generated(model, args.build, derivation).path)
         prepare_outdir(study, outdir)
         start = time.perf_counter()
         try:

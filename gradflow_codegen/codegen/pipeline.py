@@ -79,6 +79,25 @@ def generate_model(model: Model, outdir: str | os.PathLike = "build",
     return emit_package(derivation, functions, outdir)
 
 
+def package_substeps(model: Model, outdir: str | os.PathLike = "build"):
+    """(substeps, derivation): the RK4 steps per interval the model's package runs (the
+    model's own, else the package's rule for its fastest dither tone), for the checks made
+    before anything is generated. The derivation is the one made to learn it (None when the
+    model gives substeps or its package in OUTDIR is current): pass it on to
+    :func:`generate_model`, which then does not derive again."""
+    if model.substeps is not None:
+        return model.substeps, None
+    reused = reused_package(model, outdir)
+    if reused is not None:
+        from ..runtime.spec import ControllerSpec
+
+        return ControllerSpec.load(reused.path).simulation["substeps"], None
+    from ..derivation.derive import derive
+
+    derivation = derive(model)
+    return derivation.substeps, derivation
+
+
 def import_package(path: str | os.PathLike) -> ModuleType:
     """Import a generated package from its folder, registered under its own name.
 

@@ -14,13 +14,14 @@ from pathlib import Path
 import casadi
 import jinja2
 
-from ..derivation.basis import entry_degree, entry_inputs
 from ..derivation.derive import Derivation
-from ..runtime import constants
+from ..runtime import constants, interface
+from ..runtime.spec import SPEC_FILE, ControllerSpec
 from ..version import __version__
-from .files import BUILD_KEY_FILE, HASH_FILE, MODEL_FILE, RUNTIME_FOLDER, library_name
+from .files import BUILD_KEY_FILE, HASH_FILE, MODEL_FILE, RUNTIME_FOLDER
 from .functions import (CONTROLLER_FUNCTIONS, FUNCTION_NAMES, LIBRARY_FUNCTIONS, PYTHON_FUNCTIONS,
                         Functions)
+from .spec import controller_spec
 
 #: gradflow_codegen's folder.
 PACKAGE = Path(__file__).resolve().parent.parent
@@ -61,41 +62,25 @@ def c_literal(value) -> str:
 
 def render_sources(derivation: Derivation, functions: Functions, key: str) -> dict[str, bytes]:
     """Every source file of the package, by name (pure: nothing is written)."""
-    model, basis = derivation.model, derivation.basis
-    name = model.name
+    spec = controller_spec(derivation, key)
+    model, name = derivation.model, spec.name
     library_functions = [short for short in FUNCTION_NAMES if short in LIBRARY_FUNCTIONS]
     casadi_c = _casadi_code(name, [functions[short] for short in library_functions])
     controller_c = _casadi_code(f"{name}_controller",
                                 [functions[short] for short in CONTROLLER_FUNCTIONS])
     environment = template_environment()
-    values = _loop_values(derivation, functions)
+    values = _c_values(spec, functions)
     init = environment.get_template("package_init.py.j2").render(
-        name=name, version=__version__, description=_docstring_safe(model.description or ""),
-        states=list(model.states), controls=list(model.controls), time=model.time,
-        parameters=dict(model.parameters), basis=basis.names(model.controls),
-        gamma=model.gamma, epsilon=model.epsilon,
-        simulation={"x0": list(model.x0), "t0": model.t0, "t_final": model.t_final,
-                    "substeps": derivation.substeps},
-        s1=tuple(basis.fields), kappa=tuple(basis.kappa),
-        brackets=tuple(entry_inputs(entry)[:2] for entry in basis.brackets),
-        degrees=tuple(values["degrees"]), signs=tuple(values["signs"]),
-        model_hash=model.hash, library=library_name(name, key), function_names=PYTHON_FUNCTIONS,
-        build_key=key,
-        limits=values["limits"], rate_limits=values["rate_limits"], hold=model.robot.hold,
-        smooth=model.robot.smooth, actuators=values["actuator_names"],
-        units={"states": dict(model.robot.units[0]), "controls": dict(model.robot.units[1])},
-        angles=list(model.angles),
-        workspace=model.obstacles is not None and model.obstacles.workspace is not None,
-        target=None if model.target is None else list(model.target_values),
-        has_feedforward=values["has_feedforward"], angle_indices=tuple(values["angles"]))
+        spec=spec, description=_docstring_safe(spec.description))
     normalized = {"tool": f"gradflow-codegen {__version__}", "hash": model.hash,
-                  "basis": basis.names(model.controls), "model": json.loads(model.normalized)}
+                  "basis": spec.basis, "model": json.loads(model.normalized)}
 
     def render(template: str, **extra) -> bytes:
         return environment.get_template(template).render(values, **extra).encode()
 
     files = {
         "__init__.py": init.encode(),
+        SPEC_FILE: spec.to_json().encode(),
         **runtime_sources(),
         **static_c_sources(),
         f"{name}_model.h": render("model.h.j2"),
@@ -143,45 +128,36 @@ def _work_sizes(functions: list, prefix: str = "") -> dict:
             f"{prefix}sz_w": max(f.sz_w() for f in functions) + 1}
 
 
-def _loop_values(derivation: Derivation, functions: Functions) -> dict:
-    """The values the C templates fill in (sizes, the basis as indices, work arrays, the
-    runtime's shared numbers)."""
-    model, basis = derivation.model, derivation.basis
-    library = [functions[short] for short in LIBRARY_FUNCTIONS]
-    robot = model.robot
-    limits, rate_limits = robot.bounds
-    rows = list(model.controls) + [a.name for a in robot.actuators]
-    degrees = [entry_degree(entry) for entry in basis.brackets]
+def _c_values(spec: ControllerSpec, functions: Functions) -> dict:
+    """The values the C templates fill in: the spec's sizes, basis and defaults as C
+    literals, CasADi's work array sizes, the runtime's shared numbers."""
+    rows = spec.rows
     return {
-        "controls": list(model.controls), "actuator_names": [a.name for a in robot.actuators],
-        "n_actuators": len(robot.actuators), "nr": len(rows),
-        "n_obstacles": 0 if model.obstacles is None else
-        len(model.obstacles.disks) + (model.obstacles.workspace is not None),
-        "n_positions": 0 if model.obstacles is None else len(model.obstacles.coordinates),
-        "positions": [] if model.obstacles is None else list(model.obstacles.coordinates),
-        "moving_obstacles": model.obstacles is not None and model.obstacles.moving,
-        "limits": limits, "rate_limits": rate_limits,
-        "default_limits": [_c_bound(limits.get(row)) for row in rows],
-        "default_rate_limits": [_c_bound(rate_limits.get(row)) for row in rows],
-        "default_hold": c_double(robot.hold or 0.0), "default_smooth": int(robot.smoothing),
+        "prefix": spec.name, "PREFIX": spec.name.upper(),
+        "n": spec.n, "m": spec.m, "nb": len(spec.brackets), "n_params": len(spec.parameters),
+        "states": list(spec.states), "controls": list(spec.controls),
+        "parameter_names": list(spec.parameters), "actuator_names": list(spec.actuators),
+        "n_actuators": len(spec.actuators), "nr": len(rows),
+        "n_obstacles": spec.obstacles, "n_positions": len(spec.positions),
+        "positions": list(spec.positions), "moving_obstacles": spec.moving_obstacles,
+        "default_limits": [_c_bound(spec.limits.get(row)) for row in rows],
+        "default_rate_limits": [_c_bound(spec.rate_limits.get(row)) for row in rows],
+        "default_hold": c_double(spec.hold or 0.0),
+        "default_smooth": constants.SMOOTH_AUTO if spec.smooth is None else int(spec.smooth),
         "ramps": [c_double(value) for value in constants.RAMPS],
-        "states": list(model.states),
-        "default_gamma": c_double(model.gamma), "default_epsilon": c_double(model.epsilon),
-        "default_parameters": [c_double(value) for _, value in model.parameters],
-        "api_functions": CONTROLLER_API,
-        "prefix": model.name, "PREFIX": model.name.upper(),
-        "n": model.n, "m": model.m, "nb": len(basis.brackets),
-        "n_params": len(model.parameters),
-        "parameter_names": [key for key, _ in model.parameters],
-        "s1": list(basis.fields), "kappa": list(basis.kappa),
-        "first": [entry_inputs(entry)[0] for entry in basis.brackets],
-        "second": [entry_inputs(entry)[1] for entry in basis.brackets],
-        "signs": [entry_inputs(entry)[2] for entry in basis.brackets],
-        "degrees": degrees, **_second_waveforms(degrees),
-        "has_feedforward": any(expr != 0 for expr in model.feedforward),
-        "angles": [model.states.index(name) for name in model.angles],
-        "angle_names": list(model.angles),
-        **_work_sizes(library),
+        "default_gamma": c_double(spec.gamma), "default_epsilon": c_double(spec.epsilon),
+        "default_parameters": [c_double(value) for value in spec.parameters.values()],
+        "api_functions": [function.name for function in interface.CONTROLLER_API],
+        "options_fields": interface.options_declaration(spec.name, len(rows)),
+        "prototype": lambda function: interface.prototype(spec.name, function),
+        "s1": list(spec.fields), "kappa": list(spec.kappa),
+        "first": [first for first, _ in spec.brackets],
+        "second": [second for _, second in spec.brackets],
+        "signs": list(spec.signs), "degrees": list(spec.degrees),
+        **_second_waveforms(spec.degrees),
+        "has_feedforward": spec.feedforward,
+        "angles": list(spec.angle_indices), "angle_names": list(spec.angles),
+        **_work_sizes([functions[short] for short in LIBRARY_FUNCTIONS]),
         **_work_sizes([functions[short] for short in CONTROLLER_FUNCTIONS], "controller_"),
         "constants": [(name, c_literal(value)) for name, value in constants.C_CONSTANTS],
         "min_limit": f"{constants.MIN_LIMIT:g}", "min_epsilon": f"{constants.MIN_EPSILON:g}",
@@ -194,15 +170,6 @@ def _loop_values(derivation: Derivation, functions: Functions) -> dict:
                     "b": [c_double(v) for v in constants.DP_B],
                     "e": [c_double(v) for v in constants.DP_E]},
     }
-
-
-#: The controller's C functions (their symbols carry the real type: _float or _double): its
-#: whole API, what the controller object exports.
-CONTROLLER_API = (
-    "options_default", "check_options", "check_settings", "controller_init",
-    "controller_reset", "controller_step", "controller_interval", "controller_size",
-    "coefficients_checked", "controller_set_tick", "controller_tick",
-)
 
 
 def _second_waveforms(degrees) -> dict:

@@ -29,8 +29,8 @@ from ..errors import BasisError
 from ..frontend.basis_entries import bracket_label
 from ..frontend.model import Model
 from ..runtime.constants import SINGULAR_TOL
-from .frequencies import MAX_DEFAULT_CANDIDATES, default_frequencies, entry_degree, entry_inputs, resonance
-from .numeric import matrix_evaluator
+from .entries import entry_degree, entry_inputs
+from .frequencies import MAX_DEFAULT_CANDIDATES, default_frequencies, resonance
 from ..runtime.linalg import is_singular
 
 #: Most candidate bases scored when choosing.
@@ -447,6 +447,8 @@ def _first_dependent_column(columns, values) -> int | None:
 
 def _column_evaluator(model: Model, fields, brackets, x):
     """A numeric function (x, t, params) -> (fields array (n, m), {pair: bracket (n,)})."""
+    from .numeric import matrix_evaluator  # CasADi: loaded when a basis is chosen, not on import
+
     pairs = list(brackets)
     stacked = sympy.Matrix.hstack(fields, *[brackets[pair] for pair in pairs])
     evaluate = matrix_evaluator(stacked, list(x), model.time_symbol, model.parameter_symbols)

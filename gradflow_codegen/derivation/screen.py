@@ -29,7 +29,7 @@ from functools import lru_cache
 from sympy.polys.domains import QQ_I
 
 from ..runtime.constants import SECOND_WAVEFORMS
-from .frequencies import entry_degree, entry_inputs
+from .entries import entry_degree, entry_inputs
 
 #: Terms this small or smaller are the method's own error (order 1/2): not screened.
 ERROR_SIZE = Fraction(3, 2)

@@ -94,12 +94,6 @@ class Model:
         return len(self.controls)
 
     @property
-    def planned_substeps(self) -> int:
-        """The substeps the checks before generation assume: the given ones, else
-        DEFAULT_SUBSTEPS (the package may choose more for fast dithers)."""
-        return self.substeps or DEFAULT_SUBSTEPS
-
-    @property
     def state_symbols(self) -> tuple[sympy.Symbol, ...]:
         return tuple(sympy.Symbol(name, real=True) for name in self.states)
 

@@ -2,8 +2,9 @@
 
 Every number that both sides need is defined here once. The C headers are rendered from
 :data:`C_CONSTANTS` (the code generator writes one ``#define`` per entry) and the compiled
-library reports the values it was built with (``<name>_constants``), which the suite
-compares with this table. The runtime reads them from here; nothing is typed twice.
+library reports the values it was built with (``<name>_constants``), which a package
+compares with its ``spec.json`` when it loads the library (and the suite with this table).
+The runtime reads them from here.
 """
 
 from __future__ import annotations
@@ -46,6 +47,9 @@ SAFE_FRACTION = 0.5
 #: limits each interval takes the ramp that needs the smallest stretch (about 0.2 when the
 #: dithers' rates dominate).
 RAMPS = (0.5, 0.4, 0.3, 0.25, 0.2, 0.15, 0.1, 0.05)
+#: The options' ``smooth`` that warps the intervals when any rate limit is finite (the
+#: default of a model that does not declare ``smooth``; 0 and 1 are off and on).
+SMOOTH_AUTO = -1
 
 #: The second dither waveform of a bracket entry of each degree, as (kind, ((harmonic,
 #: coefficient), ...)) in W tau, W = 2 pi k / eps: sin(W tau) at degree 2, cos(2 W tau) at
@@ -121,7 +125,7 @@ SETTING_FIELDS = (
     ("limits", "a limit NaN or below GRADFLOW_MIN_LIMIT (INFINITY: none)"),
     ("rate_limits", "a rate limit NaN or below GRADFLOW_MIN_LIMIT (INFINITY: none)"),
     ("hold", "hold not finite and >= 0"),
-    ("smooth", "smooth not 0 or 1"),
+    ("smooth", "smooth not 0, 1 or GRADFLOW_SMOOTH_AUTO (-1)"),
 )
 
 #: The kinds of run, in the C loop's mode order.
@@ -147,6 +151,7 @@ def _c_constants() -> tuple[tuple[str, float], ...]:
         ("GRADFLOW_MIN_EPSILON", MIN_EPSILON),
         ("GRADFLOW_MIN_LIMIT", MIN_LIMIT),
         ("GRADFLOW_MAX_SUBSTEPS", MAX_SUBSTEPS),
+        ("GRADFLOW_SMOOTH_AUTO", SMOOTH_AUTO),
     ]
     scalars += [(f"GRADFLOW_STATUS_{name}", code)
                 for code, (name, _, _) in enumerate(STATUS_CODES)]

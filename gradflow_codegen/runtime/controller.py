@@ -12,7 +12,7 @@ from .arguments import finite
 from .constants import SAMPLE_TOLERANCE, STATUS
 from .core import Runtime
 from .errors import ArgumentError
-from .library import address
+from .interface import Pinned
 from .options import slowed
 
 
@@ -43,30 +43,32 @@ class SampledController:
         rt = self.runtime
         library = rt.c
         self.params = dict(params or {})
-        self.gamma = rt.gamma(slowed(gamma, rt.spec.gamma, slow_down, True))
-        self.epsilon = rt.epsilon(slowed(epsilon, rt.spec.epsilon, slow_down, False))
         self.t0 = finite(t0, "t0")
         self._p = rt.params(params)
         self.options = rt.options(limits, rate_limits, hold, smooth)
+        self.gamma, self.epsilon = rt.settings(
+            self._p, slowed(gamma, rt.spec.gamma, slow_down, True),
+            slowed(epsilon, rt.spec.epsilon, slow_down, False), self.t0, self.options)
         self._options = self.options.structure(rt.options_type)
         self._state = ctypes.create_string_buffer(library["controller_size"]())
-        status = library["controller_init"](self._state, address(self._p), self.gamma,
-                                            self.epsilon, self.t0,
-                                            ctypes.addressof(self._options))
+        self._x, self._u = Pinned(np.empty(rt.n)), Pinned(np.empty(rt.m))
+        status = library["controller_init"](c=self._state, p=self._p, gamma=self.gamma,
+                                            eps=self.epsilon, t0=self.t0,
+                                            options=self._options)
         if status:
             raise ArgumentError(f"the controller refused its settings: {STATUS[status]}")
         self.reset()
 
     def reset(self) -> None:
         """Forget the frozen coefficients: the next call samples again."""
-        self.runtime.c["controller_reset"](self._state)
+        self.runtime.c["controller_reset"](c=self._state)
         self._t_last = -math.inf
 
     def _interval(self) -> tuple | None:
         """(t_sample, next sample, stretch, a, ramp, holding) of the current interval, None
         before the first sample: the C controller's own."""
         out = np.empty(5 + self.runtime.n)
-        if not self.runtime.c["controller_interval"](self._state, address(out)):
+        if not self.runtime.c["controller_interval"](c=self._state, out=out):
             return None
         return float(out[0]), float(out[1]), float(out[2]), out[5:], float(out[3]), \
             bool(out[4])
@@ -113,8 +115,8 @@ class SampledController:
             raise ArgumentError(f"t = {t:g} is before t0 = {self.t0:g} or before the previous "
                                 f"call (t = {self._t_last:g}); call reset() to start over")
         self._t_last = t
-        u = np.empty(rt.m)
-        status = rt.c["controller_step"](self._state, address(x), t, address(u))
+        self._x.array[:] = x
+        status = rt.c["controller_step"](c=self._state, x=self._x, t=t, u=self._u)
         if status:
             raise rt.fault(status, t, x)
-        return u
+        return self._u.array.copy()

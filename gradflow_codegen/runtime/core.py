@@ -1,7 +1,9 @@
 """One generated package's functions: its model functions (over CasADi) and, through its
 compiled library, the coefficients, the control law and the closed-loop simulations.
 
-The law and the loop exist once, in the generated C. Without a compiled library (no C
+The law and the loops are the static C (``runtime/c`` of the tool, copied into the package)
+compiled with the model's generated code; Python reads the results and asks that C about
+every setting (:meth:`Runtime.settings`). Without a compiled library (no C
 compiler when the package was made) the model functions still work through CasADi's
 serialized functions; ``coefficients``, ``control``, ``simulate``, ``simulate_batch`` and
 the sampled controller raise :class:`NotCompiledError` naming what to install.
@@ -10,18 +12,19 @@ the sampled controller raise :class:`NotCompiledError` naming what to install.
 from __future__ import annotations
 
 import ctypes
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import simulation
 from .arguments import epsilon as checked_epsilon
-from .arguments import finite, positive
-from .constants import COLLISION, STATUS
+from .arguments import finite
+from .constants import COLLISION, MIN_EPSILON, MIN_LIMIT, SETTING_FIELDS, STATUS
 from .errors import ArgumentError, NotCompiledError, SimulationError
-from .library import address, bind_library
-from .options import Options, checked_options, options_type
+from .interface import options_type
+from .library import bind_library, library_constants
+from .spec import ControllerSpec
+from .options import Options, checked_options
 from .trajectory import Trajectory, TrajectoryBatch
 
 #: The most CasADi maps (one per function and stack size) a package keeps.
@@ -31,43 +34,15 @@ _MAPS_KEPT = 64
 _MAP_POINTS = 8192
 
 
-@dataclass(frozen=True)
-class Spec:
-    """What a runtime needs to know of its model (the generated ``__init__``'s constants)."""
-
-    name: str
-    states: list
-    controls: list
-    time: str
-    parameters: dict
-    gamma: float
-    epsilon: float
-    simulation: dict
-    fields: tuple        # S1 as indices into the controls
-    brackets: tuple      # per bracket entry: (first input, second input) of its dithers
-    kappa: tuple
-    functions: tuple     # the short names of the CasADi functions Python calls
-    library: str         # the file name of the compiled library
-    limits: dict = field(default_factory=dict)   # control name -> U
-    build_key: str = ""                          # what build.key must say (torn imports)
-    angles: tuple = ()                           # the 2 pi-periodic states, as indices
-    degrees: tuple = ()                          # per bracket entry: 2, 3 or 4
-    signs: tuple = ()                            # per entry: -1 for [f_i, [f_j, f_i]]
-    feedforward: bool = False                    # whether the model has a feedforward
-    rate_limits: dict = field(default_factory=dict)  # control or actuator name -> A
-    actuators: tuple = ()                        # the actuators' names (rows after the controls)
-    hold: float | None = None                    # the model's hold distance
-    smooth: bool | None = None                   # as declared (None: on when rates are bounded)
-    has_target: bool = False                     # whether the model declares a target
-    workspace: bool = False                      # whether the obstacles have a workspace
-
-
 class Runtime:
     """The functions of one generated package (see the module's docstring)."""
 
-    def __init__(self, spec: Spec, folder: Path):
+    def __init__(self, spec: ControllerSpec, folder: Path, build_key: str | None = None):
         self.spec = spec
         self._folder = folder
+        if build_key is not None and spec.build_key != build_key:
+            raise ImportError(f"{folder} changed while it was being imported (its spec.json "
+                              "is another build's); import it again")
         self._check_build(folder)
         self.n, self.m, self.nb = len(spec.states), len(spec.controls), len(spec.brackets)
         self.kappa = np.asarray(spec.kappa, dtype=np.float64)
@@ -88,7 +63,7 @@ class Runtime:
             stored = (folder / "build.key").read_text().strip()
         except OSError:
             stored = None
-        if self.spec.build_key and stored != self.spec.build_key:
+        if stored != self.spec.build_key:
             raise ImportError(f"{folder} changed while it was being imported (another build "
                               "was installed there); import it again")
 
@@ -107,8 +82,9 @@ class Runtime:
             raise ImportError(f"{self.spec.name}: cannot load {path} ({error}): regenerate "
                               "the package") from None
         dimensions = np.zeros(4, dtype=np.intc)
-        bound["dimensions"](address(dimensions))
-        if tuple(dimensions) != (self.n, self.m, self.nb, len(self.spec.parameters)):
+        bound["dimensions"](dims=dimensions)
+        if tuple(dimensions) != (self.n, self.m, self.nb, len(self.spec.parameters)) \
+                or library_constants(bound) != tuple(self.spec.constants):
             raise ImportError(f"{path} does not match this package: regenerate it")
         return bound
 
@@ -161,18 +137,50 @@ class Runtime:
 
     def options(self, limits=None, rate_limits=None, hold=None, smooth=None) -> Options:
         """The bounds of a run or a controller (see :mod:`.options`; None: the model's)."""
-        return checked_options(self, limits, rate_limits, hold, smooth)
+        return checked_options(self.spec, limits, rate_limits, hold, smooth)
 
     def actuator_matrix(self, params: dict | None = None) -> np.ndarray:
         """M of the actuators y = M u at these parameters, an array (actuators, m)."""
         return self.call("actuator_map", self.params(params)).reshape(
             len(self.spec.actuators), self.m)
 
-    def gamma(self, gamma) -> float:
-        return positive(gamma, self.spec.gamma, "gamma")
+    def settings(self, p: np.ndarray, gamma=None, epsilon=None, t0=0.0,
+                 options: Options | None = None) -> tuple[float, float]:
+        """(gamma, epsilon) (None: the model's), checked with p, t0 and the options by the C
+        controller's ``check_settings`` (the one rule of what a setting may be): an
+        ArgumentError names the first it refuses. A package without a compiled library
+        checks epsilon alone, against the same MIN_EPSILON (its CasADi control law)."""
+        gamma = self.spec.gamma if gamma is None else finite(gamma, "gamma")
+        epsilon = self.spec.epsilon if epsilon is None else finite(epsilon, "epsilon")
+        if not self.compiled:
+            return gamma, checked_epsilon(epsilon, self.spec.epsilon)
+        where = np.zeros(2, dtype=np.intc)
+        structure = None if options is None else options.structure(self.options_type)
+        if self.c["check_settings"](p=p, gamma=gamma, eps=epsilon, t0=t0, options=structure,
+                                    where=where):
+            raise ArgumentError(self._refused(SETTING_FIELDS[where[0]][0], int(where[1]), p,
+                                              gamma, epsilon, t0, options))
+        return gamma, epsilon
 
-    def epsilon(self, epsilon) -> float:
-        return checked_epsilon(epsilon, self.spec.epsilon)
+    def _refused(self, field: str, index: int, p, gamma, epsilon, t0, options) -> str:
+        """What the setting the C refused must be, for the error."""
+        def at_least(what: str, value: float, low: float) -> str:
+            rule = "be positive" if not value > 0 else f"be at least {low:g}"
+            return f"{what} must {rule}, got {value!r}"
+
+        if field == "epsilon":
+            return at_least("epsilon", epsilon, MIN_EPSILON)
+        if field == "gamma":
+            return f"gamma must be positive, got {gamma!r}"
+        if field == "parameters":
+            return f"parameter {list(self.spec.parameters)[index]} must be finite, got {p[index]!r}"
+        if field in ("limits", "rate_limits"):
+            row = (list(self.spec.controls) + list(self.spec.actuators))[index]
+            value = float(getattr(options, field)[index])
+            return at_least(f"{field}[{row!r}]", value, MIN_LIMIT)
+        if field == "hold":
+            return f"hold must be a distance >= 0 (0: none), got {options.hold!r}"
+        return f"the C controller refused {field} (t0 = {t0!r})"
 
     def fault(self, status: int, time: float, state, obstacle: int = -1) -> SimulationError:
         described = ", ".join(f"{name} = {value:.6g}"
@@ -290,15 +298,17 @@ class Runtime:
         Computed by the compiled controller's own solve. Raises SimulationError where F is
         singular or ill-conditioned (for a stack: at the first such row).
         """
-        x, t, stacked = self.points(x, t)
-        p, gamma = self.params(params), self.gamma(gamma)
-        if not stacked:
-            return self._coefficients(x, t, p, gamma)
-        return np.array([self._coefficients(row, time, p, gamma) for row, time in zip(x, t)])
+        x, t, _ = self.points(x, t)
+        p = self.params(params)
+        gamma, _ = self.settings(p, gamma)
+        return self._coefficients(x, t, p, gamma)
 
-    def _coefficients(self, x: np.ndarray, t: float, p: np.ndarray, gamma: float):
+    def _coefficients(self, x: np.ndarray, t, p: np.ndarray, gamma: float) -> np.ndarray:
+        """a at checked points: one state (n,), or a stack (N, n) with times (N,)."""
+        if x.ndim == 2:
+            return np.array([self._coefficients(row, time, p, gamma) for row, time in zip(x, t)])
         a = np.empty(self.n)
-        status = self.c["coefficients_checked"](address(x), t, address(p), gamma, address(a))
+        status = self.c["coefficients_checked"](x=x, t=t, p=p, gamma=gamma, a=a)
         if status:
             raise self.fault(status, t, x)
         return a
@@ -306,10 +316,11 @@ class Runtime:
     def control(self, x, t: float = 0.0, params: dict | None = None,
                 gamma: float | None = None, epsilon: float | None = None) -> np.ndarray:
         """The classical feedback u^eps(a(x, t), t), an array (m,) (paper eqs. (4), (6))."""
-        epsilon = self.epsilon(epsilon)
-        a = self.coefficients(x, t, params, gamma)  # raises where F is singular
-        _, t, _ = self.points(x, t)
-        return self._law(a, t, t, self.params(params), epsilon)
+        x, t, _ = self.points(x, t)
+        p = self.params(params)
+        gamma, epsilon = self.settings(p, gamma, epsilon)
+        a = self._coefficients(x, t, p, gamma)  # raises where F is singular
+        return self._law(a, t, t, p, epsilon)
 
     def control_law(self, a, t: float, t_sample: float, epsilon: float | None = None,
                     params: dict | None = None) -> np.ndarray:
@@ -321,7 +332,8 @@ class Runtime:
         holds from phase 0 at each sampling instant). ``t_sample`` is at most t. ``a`` has one entry per column of F,
         as :func:`coefficients` returns it; a stack (N, n) with times (N,) gives (N, m)."""
         a, t, stacked = self.points(a, t, "a")
-        epsilon = self.epsilon(epsilon)
+        p = self.params(params)
+        _, epsilon = self.settings(p, None, epsilon)
         if stacked:
             t_sample = np.broadcast_to(np.asarray(t_sample, dtype=np.float64), t.shape)
             if not np.all(np.isfinite(t_sample)):
@@ -331,7 +343,7 @@ class Runtime:
         if np.any(t_sample > t):
             raise ArgumentError("t_sample must not be after t: a is frozen at t_sample and "
                                 "used after it")
-        return self._law(a, t, t - t_sample, self.params(params), epsilon)
+        return self._law(a, t, t - t_sample, p, epsilon)
 
     def _law(self, a, t, tau, p: np.ndarray, epsilon: float) -> np.ndarray:
         """control_law at checked arguments (one point, or a stack with times (N,))."""

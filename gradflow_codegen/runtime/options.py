@@ -2,31 +2,21 @@
 limits per row (the controls, then the actuators), the hold distance and the smoothing.
 
 The model file's values are the defaults (the package's LIMITS, RATE_LIMITS, HOLD, SMOOTH);
-every simulate, simulate_batch and SampledController call may override them.
+every simulate, simulate_batch and SampledController call may override them. Here the
+values are read (names, numbers); whether they are good is the C controller's to say
+(``<name>_check_settings``, asked by :meth:`.core.Runtime.settings`).
 """
 
 from __future__ import annotations
 
 import ctypes
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from .arguments import finite, positive
-from .constants import MIN_LIMIT
+from .constants import SMOOTH_AUTO
 from .errors import ArgumentError
-
-if TYPE_CHECKING:
-    from .core import Runtime
-
-
-def options_type(rows: int) -> type[ctypes.Structure]:
-    """The ctypes layout of ``<name>_options`` for a model with ``rows`` bound rows (double
-    builds: the simulation library and Python's controller are double precision)."""
-    return type(f"Options{rows}", (ctypes.Structure,), {"_fields_": [
-        ("limits", ctypes.c_double * rows), ("rate_limits", ctypes.c_double * rows),
-        ("hold", ctypes.c_double), ("smooth", ctypes.c_int)]})
+from .spec import ControllerSpec
 
 
 @dataclass(frozen=True)
@@ -37,7 +27,7 @@ class Options:
     limits: np.ndarray
     rate_limits: np.ndarray
     hold: float
-    smooth: bool
+    smooth: bool | None  # None: on when any rate limit is finite (the C's SMOOTH_AUTO)
 
     @property
     def limited(self) -> bool:
@@ -47,14 +37,13 @@ class Options:
     def structure(self, kind: type[ctypes.Structure]) -> ctypes.Structure:
         return kind((ctypes.c_double * len(self.limits))(*self.limits),
                     (ctypes.c_double * len(self.rate_limits))(*self.rate_limits),
-                    self.hold, int(self.smooth))
+                    self.hold, SMOOTH_AUTO if self.smooth is None else int(self.smooth))
 
 
-def checked_options(runtime: Runtime, limits=None, rate_limits=None, hold=None,
+def checked_options(spec: ControllerSpec, limits=None, rate_limits=None, hold=None,
                     smooth=None) -> Options:
     """The options of a call (None: the model's default for each)."""
-    spec = runtime.spec
-    rows = list(spec.controls) + list(spec.actuators)
+    rows = list(spec.rows)
     bounds = bound_rows(spec.limits if limits is None else limits, rows, "limits")
     rates = bound_rows(spec.rate_limits if rate_limits is None else rate_limits, rows,
                        "rate_limits")
@@ -64,15 +53,13 @@ def checked_options(runtime: Runtime, limits=None, rate_limits=None, hold=None,
         hold = 0.0
     else:
         hold = finite(hold, "hold")
-        if hold < 0:
-            raise ArgumentError(f"hold must be a distance >= 0 (0: none), got {hold!r}")
     if hold > 0 and not spec.has_target:
         raise ArgumentError("hold needs the model's target: declare target in the model file")
     if smooth is None:
-        smooth = spec.smooth if spec.smooth is not None else bool(np.any(np.isfinite(rates)))
+        smooth = spec.smooth
     elif not isinstance(smooth, (bool, np.bool_)):
         raise ArgumentError(f"smooth must be True or False, got {smooth!r}")
-    return Options(bounds, rates, float(hold), bool(smooth))
+    return Options(bounds, rates, float(hold), None if smooth is None else bool(smooth))
 
 
 def bound_rows(chosen, rows: list, what: str) -> np.ndarray:
@@ -85,11 +72,7 @@ def bound_rows(chosen, rows: list, what: str) -> np.ndarray:
         if key not in rows:
             raise ArgumentError(f"{what}: unknown control {key!r}; the controls and "
                                 f"actuators are {rows}")
-        bound = positive(value, None, f"{what}[{key!r}]")
-        if bound < MIN_LIMIT:
-            raise ArgumentError(f"{what}[{key!r}] must be at least {MIN_LIMIT:g}, got "
-                                f"{value!r}")
-        bounds[rows.index(key)] = bound
+        bounds[rows.index(key)] = finite(value, f"{what}[{key!r}]")
     return bounds
 
 

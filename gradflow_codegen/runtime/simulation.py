@@ -9,7 +9,6 @@ where a bracket coefficient changes sign.
 
 from __future__ import annotations
 
-import ctypes
 import math
 import os
 import warnings
@@ -22,7 +21,6 @@ from .arguments import finite, whole
 from .constants import (KEEP, MAX_OUTPUT_BYTES, MAX_STEPS, MAX_SUBSTEPS, MAX_THREADS, MODES, OK,
                         STEPS_PER_TONE, fastest_tone)
 from .errors import ArgumentError, SimulationError
-from .library import address
 from .options import Options, slowed
 from .trajectory import Trajectory, TrajectoryBatch
 
@@ -48,10 +46,6 @@ class Run:
     @property
     def limited(self) -> bool:
         return self.options.limited
-
-    @property
-    def address(self) -> int:
-        return ctypes.addressof(self.structure)
 
     def rows(self, intervals: int | None = None) -> int:
         """Rows of output for ``intervals`` intervals (default: the unlimited run's)."""
@@ -81,8 +75,11 @@ def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=Non
         t_final = t0 + (simulation["t_final"] - simulation["t0"]) * slowed(
             None, 1.0, slow_down, False)
     t_final = finite(simulation["t_final"] if t_final is None else t_final, "t_final")
-    epsilon = runtime.epsilon(slowed(epsilon, runtime.spec.epsilon, slow_down, False))
-    gamma = runtime.gamma(slowed(gamma, runtime.spec.gamma, slow_down, True))
+    p = runtime.params(params)
+    options = runtime.options(limits, rate_limits, hold, smooth)
+    gamma, epsilon = runtime.settings(
+        p, slowed(gamma, runtime.spec.gamma, slow_down, True),
+        slowed(epsilon, runtime.spec.epsilon, slow_down, False), t0, options)
     substeps = simulation["substeps"] if substeps is None else substeps
     intervals = check_horizon(t0, t_final, epsilon, substeps)
     fastest = fastest_tone(runtime.degrees, runtime.spec.kappa)
@@ -90,9 +87,8 @@ def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=Non
         warnings.warn(f"{runtime.spec.name}: the step eps/{substeps} is coarse for the fastest "
                       f"dither tone ({fastest} periods per interval); use substeps >= "
                       f"{STEPS_PER_TONE * fastest}", RuntimeWarning, stacklevel=4)
-    options = runtime.options(limits, rate_limits, hold, smooth)
-    return Run(t0, intervals, int(substeps), epsilon, gamma, runtime.params(params), mode,
-               keep, options, options.structure(runtime.options_type))
+    return Run(t0, intervals, int(substeps), epsilon, gamma, p, mode, keep, options,
+               options.structure(runtime.options_type))
 
 
 def check_horizon(t0: float, t_final: float, epsilon: float, substeps) -> int:
@@ -165,10 +161,10 @@ def simulate(runtime: Runtime, x0=None, t0: float | None = None,
     u_end = np.full((run.intervals + 1, m), np.nan)
     used, fault = np.zeros(1, dtype=np.int_), np.empty(n + 2)
     status = library["simulate"](
-        address(x0), run.t0, run.intervals, run.substeps, run.epsilon, run.gamma,
-        address(run.p), run.address, MODES.index(mode), KEEP.index(keep),
-        address(t), address(x), address(u), address(t_samples), address(stretch),
-        address(u_end), address(used), address(fault))
+        x0=x0, t0=run.t0, intervals=run.intervals, substeps=run.substeps, eps=run.epsilon,
+        gamma=run.gamma, p=run.p, options=run.structure, mode=MODES.index(mode),
+        keep=KEEP.index(keep), t_out=t, x_out=x, u_out=u, t_samples=t_samples,
+        stretch=stretch, u_end=u_end, used=used, fault=fault)
     if status:
         raise runtime.fault(status, float(fault[0]), fault[1:n + 1], int(fault[n + 1]))
     j = int(used[0])
@@ -220,11 +216,12 @@ def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
     out = _BatchOutputs.empty(run, B, runtime.n, runtime.m, own_clock, controls)
     plant, noise = _robustness(runtime, run, B, params, plant_params, noise)
     library["simulate_batch"](
-        B, address(X0), run.t0, run.intervals, run.substeps, run.epsilon, run.gamma,
-        address(run.p), run.address, address(plant), address(noise),
-        address(out.effort), MODES.index(mode), KEEP.index(keep), threads, int(own_clock),
-        address(out.t), address(out.x), address(out.u), address(out.t_samples),
-        address(out.stretch), address(out.used), address(out.status), address(out.fault))
+        B=B, X0=X0, t0=run.t0, intervals=run.intervals, substeps=run.substeps,
+        eps=run.epsilon, gamma=run.gamma, p=run.p, options=run.structure, plant_p=plant,
+        noise=noise, effort=out.effort, mode=MODES.index(mode), keep=KEEP.index(keep),
+        threads=threads, t_per_member=int(own_clock), t_out=out.t, x_out=out.x, u_out=out.u,
+        t_samples=out.t_samples, stretch=out.stretch, used=out.used, status=out.status,
+        fault=out.fault)
     members = [int(b) for b in np.flatnonzero(out.status)]
     if members and not own_clock:  # member 0 writes the shared grid, and it may have failed
         out.t = np.where(np.isnan(out.t), _grid(run), out.t)

@@ -178,6 +178,7 @@ class Study:
     model: object
     grid: dict
     x0: np.ndarray
+    substeps: int  # what the package runs where the grid does not set them
     seed: int = 0
     mode: str = "pi"
     noise: float = 0.0
@@ -215,7 +216,7 @@ class Study:
             params = {**parameters, **{k: v for k, v in inputs.items() if k not in SETTINGS}}
             intervals = interval_count(model.t0, settings["t_final"], settings["epsilon"])
             # what a chunk keeps while its metrics are computed (see run_chunk)
-            rows = intervals * (settings["substeps"] or model.planned_substeps) + 1 \
+            rows = intervals * (settings["substeps"] or self.substeps) + 1 \
                 if model.obstacles is not None \
                 else intervals + 1
             size = max(1, min(self.chunk, CHUNK_BYTES // max(per_state * rows, 1)))
@@ -248,9 +249,16 @@ OPTION_NAMES = {"grid": "--set {name}", "grid size": "--set", "x0": "--x0-box",
 def plan(model, grid: Mapping[str, Sequence[float]], x0, *, seed: int = 0, mode: str = "pi",
          noise: float = 0.0, plant: Mapping[str, float] | None = None, limits=None,
          chunk: int = CHUNK_RUNS, allow_huge: bool = False,
-         names: Mapping[str, str] = PYTHON_NAMES, robot: Mapping | None = None) -> Study:
+         names: Mapping[str, str] = PYTHON_NAMES, robot: Mapping | None = None,
+         substeps: int | None = None) -> Study:
     """Check a study's inputs against the model (UsageError naming the input as ``names``
-    spells it: the Python arguments by default, the options from the command line)."""
+    spells it: the Python arguments by default, the options from the command line).
+    ``substeps``: what the model's package runs where the grid does not set them
+    (:func:`~gradflow_codegen.codegen.pipeline.package_substeps`; None: derived here)."""
+    if substeps is None:
+        from ..derivation.derive import derive
+
+        substeps = model.substeps or derive(model).substeps
     if mode not in MODES:
         raise UsageError(f"expected one of {list(MODES)}, got {mode!r}", field=names["mode"])
     parameters = dict(model.parameters)
@@ -275,17 +283,17 @@ def plan(model, grid: Mapping[str, Sequence[float]], x0, *, seed: int = 0, mode:
     if not (isinstance(chunk, int) and chunk >= 1):
         raise UsageError(f"expected a chunk size >= 1, got {chunk!r}", field=names["chunk"])
     check_seed(seed, names["seed"])
-    _check_horizons(model, checked, names["grid"])
+    _check_horizons(model, checked, names["grid"], substeps)
     robot = {key: value for key, value in (robot or {}).items() if value is not None}
-    study = Study(model, checked, x0, int(seed), mode, float(noise), plant, limits, chunk,
-                  robot)
+    study = Study(model, checked, x0, substeps, int(seed), mode, float(noise), plant, limits,
+                  chunk, robot)
     if study.runs > MAX_RUNS and not allow_huge:
         raise UsageError(f"the grid has {study.runs:,} runs, more than {MAX_RUNS:,}; give "
                          f"{names['huge']} to run it anyway", field=names["grid size"])
     return study
 
 
-def _check_horizons(model, grid: dict, field: str) -> None:
+def _check_horizons(model, grid: dict, field: str, substeps: int) -> None:
     """Every grid point's run fits the runtime's limits and has at least one interval:
     refused here, before anything is generated or written, naming the swept input."""
     def extreme(name, pick, default):
@@ -299,7 +307,7 @@ def _check_horizons(model, grid: dict, field: str) -> None:
     shortest = extreme("t_final", min, model.t_final) - model.t0
     finest, coarsest = extreme("epsilon", min, model.epsilon), extreme("epsilon", max,
                                                                        model.epsilon)
-    substeps = extreme("substeps", max, model.planned_substeps)
+    substeps = extreme("substeps", max, substeps)
     if substeps > MAX_SUBSTEPS:
         raise UsageError(f"{substeps:g} substeps is more than {MAX_SUBSTEPS}",
                          field=where("substeps"))

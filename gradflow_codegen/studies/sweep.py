@@ -177,17 +177,19 @@ def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
     ModelError
         A bad model file.
     """
-    from ..codegen.pipeline import cached_outdir, generate_model
+    from ..codegen.pipeline import cached_outdir, generate_model, package_substeps
     from ..frontend.model import Model, load_model
 
     model = model_or_path if isinstance(model_or_path, Model) else load_model(str(model_or_path))
     x0 = np.array([model.x0]) if x0 is None else x0
+    build = build or cached_outdir(model)
+    substeps, derivation = package_substeps(model, build)
     study = plan(model, grid, x0, seed=seed, mode=mode, noise=noise, plant=plant,
-                 limits=limits, chunk=chunk,
+                 limits=limits, chunk=chunk, substeps=substeps,
                  robot={"rate_limits": rate_limits, "hold": hold, "smooth": smooth})
     if outdir is not None:
         check_outdir(study, Path(outdir))  # a foreign or damaged folder: before generating
-    package_path = str(generate_model(model, build or cached_outdir(model)).path)
+    package_path = str(generate_model(model, build, derivation).path)
     runner = engine(scheduler)  # an unreachable scheduler fails before anything is written
     try:
         return _run(study, package_path, outdir, runner, progress)

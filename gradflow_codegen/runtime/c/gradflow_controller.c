@@ -34,13 +34,17 @@ static int first_bad_option(const options_t* options, int* where) {
     return GRADFLOW_STATUS_BADARG;
   }
   if (!real_finite(options->hold) || options->hold < 0) where[0] = GRADFLOW_FIELD_HOLD;
-  else if (options->smooth != 0 && options->smooth != 1) where[0] = GRADFLOW_FIELD_SMOOTH;
+  else if (options->smooth != 0 && options->smooth != 1 && options->smooth != GRADFLOW_SMOOTH_AUTO)
+    where[0] = GRADFLOW_FIELD_SMOOTH;
   else return GRADFLOW_STATUS_OK;
   return GRADFLOW_STATUS_BADARG;
 }
 
-int GRADFLOW_PUBLIC(check_options)(const options_t* options) {
-  int where[2] = {GRADFLOW_FIELD_NONE, 0};
+int GRADFLOW_PUBLIC(check_options)(const options_t* options, int* where) {
+  int ignored[2];
+  if (!where) where = ignored;
+  where[0] = GRADFLOW_FIELD_NONE;
+  where[1] = 0;
   return first_bad_option(options, where);
 }
 

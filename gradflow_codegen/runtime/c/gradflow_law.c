@@ -190,20 +190,22 @@ static real_t needed_stretch(const options_t* options, const real_t* value,
  * smallest c >= 1 for which bounds B (of |y_r|) and B' (of |dy_r/dtheta|) of the nominal
  * interval give |y_r| <= s'max B / c <= limits[r] and (s''max B / eps + s'max^2 B') / c^2
  * <= rate_limits[r]; with options->smooth (and warp allowed), the ramp among
- * GRADFLOW_RAMPS that needs the smallest c. */
+ * GRADFLOW_RAMPS that needs the smallest c. smooth GRADFLOW_SMOOTH_AUTO warps when any
+ * rate limit is finite. */
 GRADFLOW_INTERNAL void schedule(frozen_t* frozen, const options_t* options,
                                 const real_t* actuators, const real_t* ff_bound,
                                 const real_t* ff_rate, real_t eps, int warp) {
   real_t value[NR], rate[NR], row[NU + 1];
-  int r, i, rated = 0;
+  int r, i, rated = 0, smooth;
   for (r = 0; r < NR; ++r) {
     row_of(actuators, r, row);
     row_bounds(frozen, row, ff_bound, ff_rate, eps, &value[r], &rate[r]);
     rated |= real_finite(options->rate_limits[r]);
   }
+  smooth = options->smooth == GRADFLOW_SMOOTH_AUTO ? rated : options->smooth;
   frozen->ramp = 0;
   frozen->stretch = needed_stretch(options, value, rate, eps, 0);
-  if (warp && options->smooth) {
+  if (warp && smooth) {
     /* Without rate limits the gentlest warp; with them the ramp that costs least (ties:
      * the gentler one, tried first). */
     frozen->ramp = RAMPS[0];

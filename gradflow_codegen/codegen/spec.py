@@ -1,0 +1,45 @@
+"""The one place that reads the model and the basis for the package: the derivation as a
+:class:`~gradflow_codegen.runtime.spec.ControllerSpec` (written as ``spec.json``; the
+templates, the package's constants and its runtime read that)."""
+
+from __future__ import annotations
+
+from ..derivation.basis import entry_degree, entry_inputs
+from ..derivation.derive import Derivation
+from ..runtime.constants import c_table
+from ..runtime.spec import ControllerSpec
+from ..version import __version__
+from .files import library_name
+from .functions import PYTHON_FUNCTIONS
+
+
+def controller_spec(derivation: Derivation, key: str) -> ControllerSpec:
+    """The package's spec for the build ``key``."""
+    model, basis = derivation.model, derivation.basis
+    robot, obstacles = model.robot, model.obstacles
+    limits, rate_limits = robot.bounds
+    return ControllerSpec(
+        name=model.name, version=__version__, model_hash=model.hash, build_key=key,
+        library=library_name(model.name, key), description=model.description or "",
+        states=tuple(model.states), controls=tuple(model.controls), time=model.time,
+        parameters=dict(model.parameters), gamma=model.gamma, epsilon=model.epsilon,
+        simulation={"x0": list(model.x0), "t0": model.t0, "t_final": model.t_final,
+                    "substeps": derivation.substeps},
+        basis=basis.names(model.controls), fields=tuple(basis.fields),
+        brackets=tuple(entry_inputs(entry)[:2] for entry in basis.brackets),
+        kappa=tuple(basis.kappa),
+        degrees=tuple(entry_degree(entry) for entry in basis.brackets),
+        signs=tuple(entry_inputs(entry)[2] for entry in basis.brackets),
+        functions=PYTHON_FUNCTIONS, constants=c_table(),
+        limits=dict(limits), rate_limits=dict(rate_limits),
+        actuators=tuple(actuator.name for actuator in robot.actuators), hold=robot.hold,
+        smooth=robot.smooth,
+        units={"states": dict(robot.units[0]), "controls": dict(robot.units[1])},
+        angles=tuple(model.angles),
+        target=None if model.target is None else tuple(model.target_values),
+        feedforward=any(expr != 0 for expr in model.feedforward),
+        workspace=obstacles is not None and obstacles.workspace is not None,
+        obstacles=0 if obstacles is None else
+        len(obstacles.disks) + (obstacles.workspace is not None),
+        positions=() if obstacles is None else tuple(obstacles.coordinates),
+        moving_obstacles=obstacles is not None and obstacles.moving)
