@@ -72,7 +72,9 @@ def main() -> None:
             f"averaged over {CALLS} calls of `<name>_controller_tick` (the tick clock: no "
             "double arithmetic per call). Before the tick clock (the double clock of "
             "`controller_step`): unicycle 1,414 between samples and 3,099 at a sample, car "
-            "4,009 and 5,195.", "",
+            "4,009 and 5,195. The templated C before the static C of issue 32 (same law, "
+            "between / at a sample): unicycle 339 / 1,230, car 681 / 2,120, car_mujoco "
+            "553 / 3,064, diffdrive 413 / 2,683, car_trailer_park 1,149 / 3,070.", "",
             "| model | between samples | at a sample | goal (between / at a sample) |",
             "|---|---|---|---|", *rows, ""]
     print(replace_section("firmware", "\n".join(body)))

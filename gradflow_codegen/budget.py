@@ -3,7 +3,9 @@
 A valid but enormous model must not run for minutes silently. The command line runs the
 derivation (basis search, brackets, F, its inverse, the translation to CasADi, the C code)
 inside :func:`derivation_budget`; each stage is marked with :func:`stage`. A stage that
-takes longer than :data:`PROGRESS_AFTER` seconds gets a progress line on stderr, and when
+takes longer than :data:`PROGRESS_AFTER` seconds gets a progress line on stderr when stderr
+is a terminal or progress lines were asked for (``--progress``: :data:`PROGRESS`), never
+mixed into the one line of an error otherwise; and when
 the budget ($GRADFLOW_DERIVE_SECONDS, default :data:`DERIVE_SECONDS`) runs out the stage is
 interrupted with :class:`~.errors.BudgetExceeded` naming it (exit 2). The C compiler has
 its own limit (:func:`compile_seconds`). Outside a budget (the Python API), :func:`stage`
@@ -29,6 +31,9 @@ DERIVE_SECONDS = 120.0
 COMPILE_SECONDS = 300.0
 #: A stage that runs longer than this gets a progress line.
 PROGRESS_AFTER = 2.0
+#: Whether stages print progress lines: None for "when stderr is a terminal" (the command
+#: line's ``--progress`` sets True).
+PROGRESS: bool | None = None
 
 _active: "_Budget | None" = None
 
@@ -36,6 +41,7 @@ _active: "_Budget | None" = None
 class _Budget:
     def __init__(self, file: str, seconds: float, stream) -> None:
         self.file, self.seconds, self.stream = file, seconds, stream
+        self.progress = PROGRESS if PROGRESS is not None else _is_terminal(stream)
         self.stage = "the derivation"
         self.deadline = time.monotonic() + seconds
 
@@ -106,15 +112,23 @@ def stage(name: str):
     start = time.monotonic()
     timer = threading.Timer(PROGRESS_AFTER, budget.say, (f"{name} ...",))
     timer.daemon = True
-    timer.start()
+    if budget.progress:
+        timer.start()
     try:
         yield
     finally:
         timer.cancel()
         elapsed = time.monotonic() - start
-        if elapsed > PROGRESS_AFTER:
+        if budget.progress and elapsed > PROGRESS_AFTER:
             budget.say(f"{name}: done in {elapsed:.1f} s")
         budget.stage = outer
+
+
+def _is_terminal(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # no isatty, or a closed stream
+        return False
 
 
 def compile_seconds() -> float:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import re
 import sys
 from pathlib import Path
 
@@ -105,12 +104,3 @@ def clean_env() -> dict:
 
 PYTHON = sys.executable
 
-
-#: A progress line of a slow stage (budget.stage): "gradflow-gen: FILE: STAGE ..." and
-#: "gradflow-gen: FILE: STAGE: done in 2.4 s". A busy machine prints them for any stage.
-_PROGRESS = re.compile(r"^gradflow-gen: [^:]*: [^:;]*(?: \.\.\.|: done in [0-9.]+ s)$")
-
-
-def error_lines(err: str) -> list[str]:
-    """The lines of stderr that are not progress lines."""
-    return [line for line in err.strip().splitlines() if not _PROGRESS.match(line)]

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import csv
+import io
 import re
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -12,7 +14,7 @@ import sympy
 
 from gradflow_codegen.cli import main
 
-from .conftest import MODEL_IDS, MODELS, PYTHON, ROOT, clean_env, error_lines
+from .conftest import MODEL_IDS, MODELS, PYTHON, ROOT, clean_env
 
 
 @pytest.mark.parametrize("path", MODELS, ids=MODEL_IDS)
@@ -85,7 +87,7 @@ def test_simulation_faults_exit_2(tmp_path, capsys):
                    str(tmp_path)])
     err = capsys.readouterr().err
     assert status == 2 and "singular_at_t1.yaml" in err and "at t = 1" in err
-    assert len(error_lines(err)) == 1
+    assert err.count("\n") == 1
     # the failed run removed the package it imported: its name is still the model's own
     from gradflow_codegen.frontend.model import load_model
 
@@ -111,7 +113,7 @@ def test_simulate_options_override_the_model(tmp_path, capsys):
 def test_usage_errors_exit_2_with_one_line(argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
-    assert message in err and len(error_lines(err)) == 1
+    assert message in err and err.count("\n") == 1
 
 
 def test_console_script_runs(tmp_path):
@@ -171,7 +173,7 @@ DIFFDRIVE = ROOT / "models" / "diffdrive.yaml"
 def test_bad_run_options_exit_2_and_write_nothing(options, field, message, tmp_path, capsys):
     out = tmp_path / "out"
     status = main(["simulate", str(DIFFDRIVE), "-o", str(out), *options])
-    err = error_lines(capsys.readouterr().err)
+    err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1
     assert "diffdrive.yaml" in err[0] and field in err[0] and message in err[0], err[0]
     assert not out.exists()
@@ -337,7 +339,7 @@ def test_check_refuses_a_nominal_run_the_package_refuses_with_exit_2(tmp_path, c
     err = capsys.readouterr().err
     assert status == 2, err
     assert "long.yaml: simulation: the nominal run is refused: " in err
-    assert len(error_lines(err)) == 1
+    assert err.count("\n") == 1
 
 
 @pytest.mark.parametrize("value", ["abc", "nan", "-1", "inf", "0"])
@@ -386,7 +388,7 @@ def test_an_unwritable_standard_output_is_one_line_and_exit_2(command, stdout):
     result = subprocess.run(["bash", "-c", line], capture_output=True, text=True, cwd=ROOT,
                             env=clean_env(), timeout=120)
     assert result.returncode == 2, result.stderr
-    assert len(error_lines(result.stderr)) == 1 and "gradflow-gen: stdout: " in result.stderr
+    assert result.stderr.count("\n") == 1 and "gradflow-gen: stdout: " in result.stderr
 
 
 @pytest.mark.parametrize("options, field, message", [
@@ -413,7 +415,7 @@ def test_check_refuses_a_nominal_run_simulate_would_refuse_before_writing(tmp_pa
         "t_final: 6, substeps: 50", "t_final: 100000, substeps: 10000"))
     out = tmp_path / "out"
     assert main(["check", str(model), "-o", str(out)]) == 2
-    err = error_lines(capsys.readouterr().err)
+    err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "simulation: the nominal run is refused" in err[0]
     assert not out.exists()
 
@@ -456,3 +458,49 @@ def test_a_failed_run_puts_back_the_package_it_replaced(tmp_path, capsys):
     assert "F is singular" in capsys.readouterr().err
     assert digests() == before
     assert not [p.name for p in out.iterdir() if ".kept-" in p.name]
+
+
+class _Stream(io.StringIO):
+    def __init__(self, terminal: bool):
+        super().__init__()
+        self.terminal = terminal
+
+    def isatty(self) -> bool:
+        return self.terminal
+
+
+@pytest.mark.parametrize("terminal, asked, shown", [(False, None, False), (True, None, True),
+                                                    (False, True, True)])
+def test_progress_lines_go_to_a_terminal_or_when_asked(monkeypatch, terminal, asked, shown):
+    """A slow stage says so on a terminal, or with --progress; on a pipe or a file (a test,
+    a script, CI) stderr keeps its one line per error."""
+    from gradflow_codegen import budget
+
+    monkeypatch.setattr(budget, "PROGRESS_AFTER", 0.0)
+    monkeypatch.setattr(budget, "PROGRESS", asked)
+    stream = _Stream(terminal)
+    with budget.derivation_budget("m.yaml", stream=stream):
+        with budget.stage("a slow stage"):
+            time.sleep(0.2)
+    assert ("a slow stage: done in" in stream.getvalue()) == shown
+
+
+def test_the_progress_option_is_read_by_every_command(tmp_path, capsys, monkeypatch):
+    from gradflow_codegen import budget
+
+    seen = []
+    monkeypatch.setattr(budget, "derivation_budget", _recording(budget.derivation_budget, seen))
+    path = ROOT / "models" / "unicycle_stabilize.yaml"
+    assert main(["check", str(path), "-o", str(tmp_path), "--progress"]) == 0
+    assert seen == [True]
+    assert main(["check", str(path), "-o", str(tmp_path)]) == 0
+    assert seen == [True, None]
+
+
+def _recording(function, seen):
+    def recorded(*args, **kwargs):
+        from gradflow_codegen import budget
+
+        seen.append(budget.PROGRESS)
+        return function(*args, **kwargs)
+    return recorded

@@ -13,7 +13,7 @@ from gradflow_codegen.derivation.frequencies import default_frequencies, resonan
 from gradflow_codegen.errors import ModelError
 from gradflow_codegen.frontend.model import load_model
 
-from .conftest import ROOT, assert_close, error_lines, slope
+from .conftest import ROOT, assert_close, slope
 
 MODELS = ROOT / "models"
 CHAINED, CAR = MODELS / "chained_form_4.yaml", MODELS / "car_stabilize.yaml"
@@ -187,7 +187,7 @@ def test_bad_or_resonant_frequencies_exit_2(kappa, field, message, tmp_path, cap
     path = tmp_path / "system_235.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     assert main([str(path), "-o", str(tmp_path / "out")]) == 2
-    err = error_lines(capsys.readouterr().err)
+    err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and field in err[0] and message in err[0], err
     assert not (tmp_path / "out").exists()
 

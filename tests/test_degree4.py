@@ -281,18 +281,21 @@ def test_degree_4_under_limits_rate_limits_and_smoothing(generated, smooth):
         assert np.all(run.u[::substeps] == 0)
 
 
-def test_a_default_search_that_finds_nothing_stops_and_says_so(tmp_path, capsys):
+def test_a_default_search_that_finds_nothing_stops_and_says_so(tmp_path, capsys,
+                                                               monkeypatch):
     """Four degree-4 entries on a ring of four inputs: no family among the first
     MAX_DEFAULT_CANDIDATES passes; the search stops there (exit 2 naming basis.brackets)
-    instead of running out of the derivation budget."""
+    instead of running out of the derivation budget. The budget is wall-clock by design, so
+    the test gives it room (a loaded machine must not fail it) and bounds the CPU time."""
     import resource
 
     from gradflow_codegen.cli import main
 
+    monkeypatch.setenv("GRADFLOW_DERIVE_SECONDS", "1200")
     before = resource.getrusage(resource.RUSAGE_SELF).ru_utime
     assert main([str(ROOT / "tests" / "models" / "many_quads.yaml"), "-o",
                  str(tmp_path / "out")]) == 2
-    assert resource.getrusage(resource.RUSAGE_SELF).ru_utime - before < 60  # budget: 120 s
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_utime - before < 60  # default: 120 s
     err = capsys.readouterr().err
     assert "basis.brackets: none of the first 400 frequency families" in err and "give kappa" in err
     assert not (tmp_path / "out").exists()

@@ -16,7 +16,7 @@ from gradflow_codegen.cli import main
 from gradflow_codegen.codegen.pipeline import generate
 from gradflow_codegen.errors import UsageError
 
-from .conftest import PYTHON, ROOT, assert_close, clean_env, error_lines
+from .conftest import PYTHON, ROOT, assert_close, clean_env
 
 UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"
 
@@ -174,7 +174,7 @@ def test_unusable_output_locations_exit_2(layout, message, tmp_path, capsys):
     assert main([str(UNICYCLE), "-o", str(outdir)]) == 2
     err = capsys.readouterr().err
     assert re.search(message, err), err
-    assert "unicycle_stabilize.yaml" in err and len(error_lines(err)) == 1
+    assert "unicycle_stabilize.yaml" in err and err.count("\n") == 1
     assert not (tmp_path / "nope").exists()
 
 

@@ -23,7 +23,7 @@ import pytest
 
 from gradflow_codegen.codegen.pipeline import generate
 
-from .conftest import PYTHON, ROOT, clean_env, error_lines
+from .conftest import PYTHON, ROOT, clean_env
 
 HOSTILE = ROOT / "tests" / "hostile"
 #: CPU seconds (user + system) one refusal may take: the slowest file takes about 1 s,
@@ -152,7 +152,7 @@ def test_every_hostile_file_is_refused_cleanly(tmp_path):
     failures, slowest = [], 0.0
     for path, status, stdout, stderr, seconds, workdir in results:
         field, message = expectations(path.read_text(errors="replace")[:400])
-        lines = error_lines(stderr)
+        lines = stderr.strip().splitlines()
         problems = []
         if status != 2:
             problems.append(f"exit {status}")

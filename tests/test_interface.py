@@ -145,3 +145,17 @@ def test_python_asks_the_c_controller_about_every_setting(generated, monkeypatch
         with pytest.raises(package.ArgumentError, match="epsilon must be at least 1e-09"):
             call(1e-10)
         assert asked[-1] == 1e-10
+
+
+def test_the_kept_rows_of_the_checks_before_a_package_are_the_c_loop_s(generated):
+    """kept_rows (the command line's and the study planner's checks, made before any C
+    exists) and <name>_rows (what every run asks) give one answer."""
+    from gradflow_codegen.runtime.constants import KEEP
+    from gradflow_codegen.runtime.simulation import kept_rows
+
+    c = generated(UNICYCLE)._RUNTIME.c
+    for intervals in (0, 1, 7, 10 ** 6):
+        for substeps in (1, 50, 999):
+            for code, keep in enumerate(KEEP):
+                assert kept_rows(intervals, substeps, keep) == c["rows"](
+                    intervals=intervals, substeps=substeps, keep=code)

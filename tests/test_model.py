@@ -15,7 +15,7 @@ from gradflow_codegen.cli import main
 from gradflow_codegen.errors import ModelError
 from gradflow_codegen.frontend.model import load_model
 
-from .conftest import PYTHON, ROOT, clean_env, error_lines
+from .conftest import PYTHON, ROOT, clean_env
 
 BASE = {
     "name": "bad_model",
@@ -181,7 +181,7 @@ def test_bad_model_exits_2_naming_file_and_field(case, text, field, message, tmp
     status = main([str(path), "-o", str(tmp_path / "out")])
     cpu_seconds = time.process_time() - start
     captured = capsys.readouterr()
-    lines = error_lines(captured.err)
+    lines = captured.err.strip().splitlines()
     assert status == 2, captured.err
     assert len(lines) == 1, captured.err
     assert "bad.yaml" in lines[0]
@@ -199,7 +199,7 @@ def test_bad_model_from_a_real_process_has_no_traceback(tmp_path):
     result = subprocess.run([PYTHON, "-m", "gradflow_codegen.cli", "check", str(path)],
                             capture_output=True, text=True, env=clean_env(), cwd=ROOT)
     assert result.returncode == 2
-    assert len(error_lines(result.stderr)) == 1 and "Traceback" not in result.stderr
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
     assert "bad.yaml:" in result.stderr and "vector_fields.f1[0]" in result.stderr
 
 
@@ -246,7 +246,7 @@ def test_the_load_budget_cannot_be_swallowed(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("GRADFLOW_LOAD_SECONDS", "0.000001")
     status = main([str(ROOT / "models" / "unicycle_track_kitty_feasible.yaml"), "-o",
                    str(tmp_path / "out")])
-    err = error_lines(capsys.readouterr().err)
+    err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1 and "loading took longer than" in err[0], err
     assert not (tmp_path / "out").exists()
 

@@ -216,12 +216,13 @@ def test_the_derivation_budget_stops_a_costly_stage_with_its_name(tmp_path):
     env = {**os.environ, "GRADFLOW_DERIVE_SECONDS": "10"}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     result = subprocess.run([sys.executable, "-m", "gradflow_codegen.cli", str(path), "-o",
-                             str(tmp_path / "out")], capture_output=True, text=True, env=env,
-                            timeout=120, cwd=ROOT)
+                             str(tmp_path / "out"), "--progress"], capture_output=True,
+                            text=True, env=env, timeout=120, cwd=ROOT)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     lines = result.stderr.strip().splitlines()
     assert result.returncode == 2, result.stderr
-    # the progress line after 2 s (on a busy machine an earlier stage may print one too)
+    # the progress line after 2 s, asked for (stderr is a pipe here; on a busy machine an
+    # earlier stage may print one too)
     assert any(line.endswith("det F and F^-1 ...") for line in lines[:-1]), lines
     assert "derivation: det F and F^-1 ran out of the derivation budget of 10 s" in lines[-1]
     assert "GRADFLOW_DERIVE_SECONDS" in lines[-1]

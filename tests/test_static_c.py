@@ -204,7 +204,7 @@ def test_the_c_controller_refuses_what_python_refuses(generated):
     bad[1] = math.nan
     assert c_settings(package, bad, 1.0, 0.1, 0.0) == (BADARG, FIELD["parameters"], 1)
     runtime = package._RUNTIME
-    options = runtime.options({"f2": 3.0}, None, None, None)
+    options = runtime.options(package._runtime.options.Bounds(limits={"f2": 3.0}))
     assert c_settings(package, p, 1.0, 0.1, 0.0, options)[0] == OK
     tiny = type(options)(np.array([np.inf, 5e-324]), options.rate_limits, 0.0, False)
     assert c_settings(package, p, 1.0, 0.1, 0.0, tiny) == (BADARG, FIELD["limits"], 1)

@@ -14,7 +14,7 @@ import pytest
 
 from gradflow_codegen.cli import main
 
-from .conftest import ROOT, error_lines
+from .conftest import ROOT
 
 UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"
 
@@ -73,7 +73,7 @@ def test_damaged_folders_and_links_are_refused_before_generating(study, tmp_path
     os.symlink(victim, study / "sweep.csv")
     assert main(sweep_args(study, build)) == 2
     assert victim.read_text() == "keep me"
-    errors = error_lines(capsys.readouterr().err)
+    errors = capsys.readouterr().err.strip().splitlines()
     assert "chunks is missing or not a folder" in errors[0]
     assert "sweep.csv is a link or not a file" in errors[1]
     assert "sweep.csv is a link or not a file" in errors[2]

@@ -23,7 +23,7 @@ from gradflow_codegen.studies.grid import box_states, parse_values, plan
 from gradflow_codegen.studies.metrics import columns
 from gradflow_codegen.studies.sweep import sweep
 
-from .conftest import ROOT, error_lines
+from .conftest import ROOT
 
 MODELS = ROOT / "models"
 UNICYCLE = MODELS / "unicycle_stabilize.yaml"
@@ -276,7 +276,7 @@ def test_bad_study_inputs_exit_2_naming_the_option(tmp_path, arguments, option, 
                    str(tmp_path / "build")])
     stderr = capsys.readouterr().err
     assert status == 2, stderr
-    line = error_lines(stderr)[-1]
+    line = stderr.strip().splitlines()[-1]
     assert f"unicycle_stabilize.yaml: {option}: " in line, line
     assert message in line, line
     assert not outdir.exists() and not (tmp_path / "build").exists()
@@ -418,7 +418,7 @@ def test_a_listener_that_is_not_a_scheduler_is_refused_within_the_connect_budget
     finally:
         fake.close()
     assert result.returncode == 2, result.stderr
-    line = error_lines(result.stderr)[-1]
+    line = result.stderr.strip().splitlines()[-1]
     assert "--scheduler: " in line
     assert ("not a Dask scheduler" if behaviour == "huge" else "no Dask handshake") in line
     assert not (tmp_path / "study").exists() and not (tmp_path / "build").exists()
@@ -432,7 +432,7 @@ def test_addresses_that_are_not_tcp_or_local_exit_2_naming_the_option(tmp_path, 
 
     status = main(["sweep", str(UNICYCLE), "--set", "gamma=1", "--scheduler", address,
                    "-o", str(tmp_path / "study"), "--build", str(tmp_path / "build")])
-    line = error_lines(capsys.readouterr().err)[-1]
+    line = capsys.readouterr().err.strip().splitlines()[-1]
     assert status == 2 and "--scheduler: expected" in line, line
 
 
@@ -446,7 +446,7 @@ def test_an_x0_file_that_is_a_fifo_or_repeats_a_column_is_refused(tmp_path, caps
     for path, message in ((fifo, "is not a regular file"), (repeated, "more than once")):
         status = main(["sweep", str(UNICYCLE), "--set", "gamma=1", "--x0-file", str(path),
                        "-o", str(tmp_path / "study"), "--build", str(tmp_path / "build")])
-        line = error_lines(capsys.readouterr().err)[-1]
+        line = capsys.readouterr().err.strip().splitlines()[-1]
         assert status == 2 and "--x0-file: " in line and message in line, line
 
 
@@ -469,5 +469,5 @@ def test_run_settings_are_checked_before_anything_is_written(tmp_path, arguments
     err = capsys.readouterr().err
     line = err.strip().splitlines()[-1]
     assert status == 2 and f": {option}: " in line and message in line, line
-    assert len(error_lines(err)) == 1  # no numpy warning on the way
+    assert err.count("\n") == 1  # no numpy warning on the way
     assert not (tmp_path / "study").exists() and not (tmp_path / "build").exists()

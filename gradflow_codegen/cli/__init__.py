@@ -19,6 +19,7 @@ import argparse
 import os
 import sys
 
+from .. import budget
 from ..errors import BudgetExceeded, CompileError, ModelError, UsageError, printable
 from . import check, generate, report, simulate, sweep
 
@@ -38,11 +39,19 @@ def _parser(command: str | None) -> argparse.ArgumentParser:
             "gradflow-gen simulate|check|report|sweep MODEL.yaml, gradflow-gen schema "
             "(each has --help)."))
         generate.add_arguments(parser)
+        _add_progress(parser)
         return parser
     parser = _Parser(prog=f"gradflow-gen {command}")
     if command != "schema":  # schema prints the model file's JSON Schema; no arguments
         _COMMANDS[command].add_arguments(parser)
+        _add_progress(parser)
     return parser
+
+
+def _add_progress(parser) -> None:
+    parser.add_argument("--progress", action="store_true",
+                        help="print a progress line for each slow stage on stderr even when "
+                             "it is not a terminal (on a terminal they are always printed)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -54,6 +63,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         args = _parser(command).parse_args(argv[1:] if command else argv)
+        budget.PROGRESS = True if getattr(args, "progress", False) else None
         if getattr(args, "outdir", None) == "":
             raise UsageError("-o needs a folder (give . for the current one)", field="-o")
         status = _run(command, args)
@@ -62,8 +72,8 @@ def main(argv: list[str] | None = None) -> int:
     except ModelError as error:
         print(f"gradflow-gen: {error.render()}", file=sys.stderr)
         return 2
-    except BudgetExceeded as budget:
-        print(f"gradflow-gen: {budget.error.render()}", file=sys.stderr)
+    except BudgetExceeded as exceeded:
+        print(f"gradflow-gen: {exceeded.error.render()}", file=sys.stderr)
         return 2
     except CompileError as error:  # generated code rejected: a bug, not the user's input
         print(f"gradflow-gen: {printable(str(error))}", file=sys.stderr)

@@ -72,11 +72,11 @@ def _check_nominal_run(args, model, substeps: int) -> None:
     ``substeps`` and the output size), asked before generating: a run that simulate would
     refuse leaves -o as it was."""
     from ..runtime.errors import ArgumentError
-    from ..runtime.simulation import check_horizon, check_output
+    from ..runtime.simulation import check_horizon, check_output, kept_rows
 
     try:
         intervals = check_horizon(model.t0, model.t_final, model.epsilon, substeps)
-        check_output(intervals * substeps + 1, 1, 1 + model.n + model.m, "all")
+        check_output(kept_rows(intervals, substeps, "all"), 1, 1 + model.n + model.m, "all")
     except ArgumentError as error:
         raise UsageError(f"the nominal run is refused: {error}", file=args.model,
                          field="simulation") from None

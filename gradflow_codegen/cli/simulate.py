@@ -168,13 +168,13 @@ def _check_run(args, model, settings: dict) -> None:
 def _check_horizon(args, model, settings: dict, substeps: int) -> None:
     """The run's horizon and output size at the ``substeps`` it will take (the package's
     rule when neither the option nor the model gives them), before anything is written."""
-    from ..runtime.simulation import check_horizon, check_output
+    from ..runtime.simulation import check_horizon, check_output, kept_rows
 
     t_final, epsilon = _value(model, settings, "t_final"), _value(model, settings, "epsilon")
     option = "--slow-down" if args.slow_down is not None else \
         "--t-final" if args.substeps is None else "--substeps"
     _refused(args, option, lambda: check_output(
-        check_horizon(model.t0, t_final, epsilon, substeps) * substeps + 1, 1,
+        kept_rows(check_horizon(model.t0, t_final, epsilon, substeps), substeps, "all"), 1,
         1 + model.n + model.m, "all"))
 
 

@@ -5,6 +5,7 @@ serialized functions and the normalized model."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import tempfile
@@ -173,24 +174,21 @@ def _c_values(spec: ControllerSpec, functions: Functions) -> dict:
 
 
 def _second_waveforms(degrees) -> dict:
-    """The table of each degree's second dither waveform (constants.SECOND_WAVEFORMS) for
-    the C (indexed by the degree, each with the same number of terms), and per entry its
-    bounds: peak, rate (units of W), swing of its integral (units of 1 / W)."""
-    terms = max(len(harmonics) for _, harmonics in constants.SECOND_WAVEFORMS.values())
-    top = max(constants.SECOND_WAVEFORMS)
-    kind, harmonic, coefficient = [0] * (top + 1), [], []
-    for degree in range(top + 1):
-        waveform, pairs = constants.SECOND_WAVEFORMS.get(degree, ("cos", ()))
-        kind[degree] = int(waveform == "sin")
-        padded = list(pairs) + [(0, 0)] * (terms - len(pairs))
-        harmonic.append([h for h, _ in padded])
-        coefficient.append([c for _, c in padded])
+    """Per bracket entry, its second dither waveform (constants.SECOND_WAVEFORMS) for the
+    C: sine or cosine, its number of terms and per term the angle factor (harmonic times
+    2 pi, radians per turn) and the weight, padded to the most terms this model's degrees
+    have; and its bounds: peak, rate (units of W), swing of its integral (units of 1 / W)."""
+    waveforms = [constants.SECOND_WAVEFORMS[d] for d in degrees]
+    terms = max((len(pairs) for _, pairs in waveforms), default=1)
+    padded = [list(pairs) + [(0, 0)] * (terms - len(pairs)) for _, pairs in waveforms]
 
     def bound(degree, weight):
         return c_double(sum(abs(c) * weight(h) for h, c in constants.SECOND_WAVEFORMS[degree][1]))
 
-    return {"wave_terms": terms, "wave_kind": kind, "wave_harmonic": harmonic,
-            "wave_coefficient": coefficient,
+    return {"wave_terms": terms, "wave_kind": [int(kind == "sin") for kind, _ in waveforms],
+            "wave_count": [len(pairs) for _, pairs in waveforms],
+            "wave_angle": [[c_double(h * (2.0 * math.pi)) for h, _ in row] for row in padded],
+            "wave_weight": [[c_double(c) for _, c in row] for row in padded],
             "second_peak": [bound(d, lambda h: 1) for d in degrees],
             "second_rate": [bound(d, lambda h: h) for d in degrees],
             "second_reach": [bound(d, lambda h: 1 / h) for d in degrees]}

@@ -13,7 +13,7 @@ from .constants import SAMPLE_TOLERANCE, STATUS
 from .core import Runtime
 from .errors import ArgumentError
 from .interface import Pinned
-from .options import slowed
+from .options import Bounds, slowed
 
 
 class SampledController:
@@ -45,7 +45,7 @@ class SampledController:
         self.params = dict(params or {})
         self.t0 = finite(t0, "t0")
         self._p = rt.params(params)
-        self.options = rt.options(limits, rate_limits, hold, smooth)
+        self.options = rt.options(Bounds(limits, rate_limits, hold, smooth))
         self.gamma, self.epsilon = rt.settings(
             self._p, slowed(gamma, rt.spec.gamma, slow_down, True),
             slowed(epsilon, rt.spec.epsilon, slow_down, False), self.t0, self.options)

@@ -24,7 +24,7 @@ from .errors import ArgumentError, NotCompiledError, SimulationError
 from .interface import options_type
 from .library import bind_library, library_constants
 from .spec import ControllerSpec
-from .options import Options, checked_options
+from .options import Bounds, Options, checked_options
 from .trajectory import Trajectory, TrajectoryBatch
 
 #: The most CasADi maps (one per function and stack size) a package keeps.
@@ -135,9 +135,9 @@ class Runtime:
             values[key] = finite(value, f"parameter {key}")
         return np.array(list(values.values()), dtype=np.float64)
 
-    def options(self, limits=None, rate_limits=None, hold=None, smooth=None) -> Options:
+    def options(self, bounds: Bounds = Bounds()) -> Options:
         """The bounds of a run or a controller (see :mod:`.options`; None: the model's)."""
-        return checked_options(self.spec, limits, rate_limits, hold, smooth)
+        return checked_options(self.spec, bounds)
 
     def actuator_matrix(self, params: dict | None = None) -> np.ndarray:
         """M of the actuators y = M u at these parameters, an array (actuators, m)."""
@@ -363,8 +363,8 @@ class Runtime:
                  smooth: bool | None = None, slow_down: float | None = None) -> Trajectory:
         return simulation.simulate(self, x0, t0, t_final, mode=mode, params=params,
                                    gamma=gamma, epsilon=epsilon, substeps=substeps,
-                                   keep=keep, limits=limits, rate_limits=rate_limits,
-                                   hold=hold, smooth=smooth, slow_down=slow_down)
+                                   keep=keep, bounds=Bounds(limits, rate_limits, hold, smooth),
+                                   slow_down=slow_down)
 
     def simulate_batch(self, X0, t0: float | None = None, t_final: float | None = None, *,
                        mode: str = "pi", params: dict | None = None,
@@ -377,9 +377,9 @@ class Runtime:
                        slow_down: float | None = None) -> TrajectoryBatch:
         return simulation.simulate_batch(
             self, X0, t0, t_final, mode=mode, params=params, gamma=gamma, epsilon=epsilon,
-            substeps=substeps, threads=threads, keep=keep, controls=controls, limits=limits,
+            substeps=substeps, threads=threads, keep=keep, controls=controls,
             plant_params=plant_params, noise=noise, failures=failures,
-            rate_limits=rate_limits, hold=hold, smooth=smooth, slow_down=slow_down)
+            bounds=Bounds(limits, rate_limits, hold, smooth), slow_down=slow_down)
 
     simulate.__doc__ = simulation.simulate.__doc__
     simulate_batch.__doc__ = simulation.simulate_batch.__doc__

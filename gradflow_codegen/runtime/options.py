@@ -20,6 +20,18 @@ from .spec import ControllerSpec
 
 
 @dataclass(frozen=True)
+class Bounds:
+    """What a call asks for, as given (None: the model's own): limits and rate limits by
+    control or actuator name (``{}`` for none), the hold distance (0 or False: none) and the
+    smoothing. :meth:`.core.Runtime.options` reads it into :class:`Options`."""
+
+    limits: dict | None = None
+    rate_limits: dict | None = None
+    hold: float | bool | None = None
+    smooth: bool | None = None
+
+
+@dataclass(frozen=True)
 class Options:
     """One run's bounds, checked: arrays (rows,) with inf for none; rows are the controls,
     then the actuators."""
@@ -40,9 +52,10 @@ class Options:
                     self.hold, SMOOTH_AUTO if self.smooth is None else int(self.smooth))
 
 
-def checked_options(spec: ControllerSpec, limits=None, rate_limits=None, hold=None,
-                    smooth=None) -> Options:
+def checked_options(spec: ControllerSpec, bounds: Bounds) -> Options:
     """The options of a call (None: the model's default for each)."""
+    limits, rate_limits, hold, smooth = (bounds.limits, bounds.rate_limits, bounds.hold,
+                                         bounds.smooth)
     rows = list(spec.rows)
     bounds = bound_rows(spec.limits if limits is None else limits, rows, "limits")
     rates = bound_rows(spec.rate_limits if rate_limits is None else rate_limits, rows,

@@ -21,7 +21,7 @@ from .arguments import finite, whole
 from .constants import (KEEP, MAX_OUTPUT_BYTES, MAX_STEPS, MAX_SUBSTEPS, MAX_THREADS, MODES, OK,
                         STEPS_PER_TONE, fastest_tone)
 from .errors import ArgumentError, SimulationError
-from .options import Options, slowed
+from .options import Bounds, Options, slowed
 from .trajectory import Trajectory, TrajectoryBatch
 
 if TYPE_CHECKING:
@@ -42,15 +42,17 @@ class Run:
     keep: str
     options: Options     # the bounds, the hold and the smoothing
     structure: object    # options as the C struct (kept alive while the call runs)
+    count_rows: object   # the C's <name>_rows (keyword call): the one rule of kept rows
 
     @property
     def limited(self) -> bool:
         return self.options.limited
 
     def rows(self, intervals: int | None = None) -> int:
-        """Rows of output for ``intervals`` intervals (default: the unlimited run's)."""
+        """Rows of output for ``intervals`` intervals (default: the unlimited run's), as the
+        C loop counts them."""
         j = self.intervals if intervals is None else intervals
-        return {"all": j * self.substeps + 1, "samples": j + 1, "final": 1}[self.keep]
+        return self.count_rows(intervals=j, substeps=self.substeps, keep=KEEP.index(self.keep))
 
 
 def interval_count(t0: float, t_final: float, epsilon: float) -> int:
@@ -60,8 +62,8 @@ def interval_count(t0: float, t_final: float, epsilon: float) -> int:
 
 
 def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=None,
-             substeps=None, mode="pi", keep="all", params=None, limits=None,
-             rate_limits=None, hold=None, smooth=None, slow_down=None) -> Run:
+             substeps=None, mode="pi", keep="all", params=None, bounds: Bounds = Bounds(),
+             slow_down=None) -> Run:
     """A run's settings, checked (defaults from the model's ``simulation``). ``slow_down``
     C runs the whole controller C times slower: C eps, gamma / C and, unless t_final is
     given, a horizon C times longer."""
@@ -76,7 +78,7 @@ def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=Non
             None, 1.0, slow_down, False)
     t_final = finite(simulation["t_final"] if t_final is None else t_final, "t_final")
     p = runtime.params(params)
-    options = runtime.options(limits, rate_limits, hold, smooth)
+    options = runtime.options(bounds)
     gamma, epsilon = runtime.settings(
         p, slowed(gamma, runtime.spec.gamma, slow_down, True),
         slowed(epsilon, runtime.spec.epsilon, slow_down, False), t0, options)
@@ -88,7 +90,7 @@ def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=Non
                       f"dither tone ({fastest} periods per interval); use substeps >= "
                       f"{STEPS_PER_TONE * fastest}", RuntimeWarning, stacklevel=4)
     return Run(t0, intervals, int(substeps), epsilon, gamma, p, mode, keep, options,
-               options.structure(runtime.options_type))
+               options.structure(runtime.options_type), runtime.c["rows"])
 
 
 def check_horizon(t0: float, t_final: float, epsilon: float, substeps) -> int:
@@ -110,6 +112,12 @@ def check_horizon(t0: float, t_final: float, epsilon: float, substeps) -> int:
     return interval_count(t0, t_final, epsilon)
 
 
+def kept_rows(intervals: int, substeps: int, keep: str) -> int:
+    """The rows a run of ``intervals`` keeps, for the checks made before a package (and its
+    C ``<name>_rows``, which a run asks) exists; the suite holds the two to one answer."""
+    return {"all": intervals * substeps + 1, "samples": intervals + 1, "final": 1}[keep]
+
+
 def check_output(rows: int, members: int, width: int, keep: str) -> None:
     """Refuse, before allocating, a run whose outputs would not fit MAX_OUTPUT_BYTES."""
     size = 8.0 * rows * members * width
@@ -122,9 +130,7 @@ def check_output(rows: int, members: int, width: int, keep: str) -> None:
 def simulate(runtime: Runtime, x0=None, t0: float | None = None,
              t_final: float | None = None, *, mode: str = "pi", params: dict | None = None,
              gamma: float | None = None, epsilon: float | None = None,
-             substeps: int | None = None, keep: str = "all",
-             limits: dict | None = None, rate_limits: dict | None = None,
-             hold: float | None = None, smooth: bool | None = None,
+             substeps: int | None = None, keep: str = "all", bounds: Bounds = Bounds(),
              slow_down: float | None = None) -> Trajectory:
     """Integrate the closed loop in compiled code on the grid of steps h = eps / substeps.
 
@@ -151,8 +157,8 @@ def simulate(runtime: Runtime, x0=None, t0: float | None = None,
     library = runtime.c
     x0 = runtime.state(runtime.spec.simulation["x0"] if x0 is None else x0, "x0")
     run = settings(runtime, t0=t0, t_final=t_final, epsilon=epsilon, gamma=gamma,
-                   substeps=substeps, mode=mode, keep=keep, params=params, limits=limits,
-                   rate_limits=rate_limits, hold=hold, smooth=smooth, slow_down=slow_down)
+                   substeps=substeps, mode=mode, keep=keep, params=params, bounds=bounds,
+                   slow_down=slow_down)
     rows = run.rows()
     n, m = runtime.n, runtime.m
     check_output(rows, 1, 1 + n + m, keep)
@@ -179,9 +185,8 @@ def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
                    params: dict | None = None, gamma: float | None = None,
                    epsilon: float | None = None, substeps: int | None = None,
                    threads: int | None = None, keep: str = "all", controls: bool = True,
-                   limits: dict | None = None, plant_params: dict | None = None,
-                   noise=None, failures: str = "raise", rate_limits: dict | None = None,
-                   hold: float | None = None, smooth: bool | None = None,
+                   plant_params: dict | None = None, noise=None, failures: str = "raise",
+                   bounds: Bounds = Bounds(),
                    slow_down: float | None = None) -> TrajectoryBatch:
     """Simulate from every row of X0 (B, n) on ``threads`` threads (default: all cores).
 
@@ -206,8 +211,8 @@ def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
         raise ArgumentError(f"failures must be 'raise' or 'keep', got {failures!r}")
     X0 = _initial_states(X0, runtime.n)
     run = settings(runtime, t0=t0, t_final=t_final, epsilon=epsilon, gamma=gamma,
-                   substeps=substeps, mode=mode, keep=keep, params=params, limits=limits,
-                   rate_limits=rate_limits, hold=hold, smooth=smooth, slow_down=slow_down)
+                   substeps=substeps, mode=mode, keep=keep, params=params, bounds=bounds,
+                   slow_down=slow_down)
     threads = min(os.cpu_count() or 1, MAX_THREADS) if threads is None \
         else whole(threads, "threads", 1, MAX_THREADS)
     own_clock = run.limited and mode == "pi"

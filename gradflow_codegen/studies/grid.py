@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..runtime.constants import MAX_STEPS, MAX_SUBSTEPS, MIN_EPSILON, MODES
-from ..runtime.simulation import interval_count
+from ..runtime.simulation import interval_count, kept_rows
 
 #: Run-time settings a study may sweep besides the model's parameters.
 SETTINGS = ("epsilon", "gamma", "substeps", "t_final")
@@ -216,9 +216,8 @@ class Study:
             params = {**parameters, **{k: v for k, v in inputs.items() if k not in SETTINGS}}
             intervals = interval_count(model.t0, settings["t_final"], settings["epsilon"])
             # what a chunk keeps while its metrics are computed (see run_chunk)
-            rows = intervals * (settings["substeps"] or self.substeps) + 1 \
-                if model.obstacles is not None \
-                else intervals + 1
+            rows = kept_rows(intervals, settings["substeps"] or self.substeps,
+                             "all" if model.obstacles is not None else "samples")
             size = max(1, min(self.chunk, CHUNK_BYTES // max(per_state * rows, 1)))
             for first in range(0, len(self.x0), size):
                 states = self.x0[first:first + size]

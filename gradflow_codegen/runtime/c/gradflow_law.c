@@ -28,9 +28,10 @@ static const real_t RAMPS[] = TABLE_RAMPS;
 #define NRAMPS ((int)(sizeof RAMPS / sizeof RAMPS[0]))
 /* The second waveform of each degree (index: the degree): a sum of sines (KIND 1) or
  * cosines (KIND 0) of HARMONIC W tau with integer COEFFICIENTs (0: no term). */
-static const int WAVE_KIND[] = TABLE_WAVE_KIND;
-static const int WAVE_HARMONIC[][WAVE_TERMS] = TABLE_WAVE_HARMONIC;
-static const int WAVE_COEFFICIENT[][WAVE_TERMS] = TABLE_WAVE_COEFFICIENT;
+static const int WAVE_KIND[NB + 1] = TABLE_WAVE_KIND;
+static const int WAVE_COUNT[NB + 1] = TABLE_WAVE_COUNT;  /* terms of each entry's waveform */
+static const real_t WAVE_ANGLE[NB + 1][WAVE_TERMS + 1] = TABLE_WAVE_ANGLE;
+static const real_t WAVE_WEIGHT[NB + 1][WAVE_TERMS + 1] = TABLE_WAVE_WEIGHT;
 
 /* a = -gamma F(x, t)^-1 g from F and g (F column-major, as CasADi stores it): Gaussian
  * elimination with partial pivoting; F is singular when a pivot is at most
@@ -343,15 +344,13 @@ GRADFLOW_INTERNAL void feedforward_bounds(work_t* work, const real_t* p, real_t 
   }
 }
 
-/* The second waveform of a degree at `turns` periods of W tau. */
-static real_t second_waveform(int degree, real_t turns) {
+/* The second waveform of bracket entry b at `turns` periods of W tau. */
+static real_t second_waveform(int b, real_t turns) {
   real_t value = 0;
   int q;
-  for (q = 0; q < WAVE_TERMS; ++q) {
-    const int coefficient = WAVE_COEFFICIENT[degree][q];
-    const real_t angle = (real_t)(WAVE_HARMONIC[degree][q] * TWO_PI) * turns;
-    if (coefficient == 0) continue;
-    value += (real_t)coefficient * (WAVE_KIND[degree] ? real_sin(angle) : real_cos(angle));
+  for (q = 0; q < WAVE_COUNT[b]; ++q) {  /* in the real type: no double arithmetic in floats */
+    const real_t angle = WAVE_ANGLE[b][q] * turns;
+    value += WAVE_WEIGHT[b][q] * (WAVE_KIND[b] ? real_sin(angle) : real_cos(angle));
   }
   return value;
 }
@@ -367,7 +366,7 @@ GRADFLOW_INTERNAL void dithers(const real_t* phase0, real_t tau, real_t eps, rea
   for (b = 0; b < NB; ++b) {
     const real_t turns = real_fmod(phase0[b] + KAPPA[b] * tau / eps, (real_t)1);
     firsts[b] = real_cos((real_t)TWO_PI * turns);
-    seconds[b] = second_waveform(DEGREE[b], turns);
+    seconds[b] = second_waveform(b, turns);
   }
 }
 
