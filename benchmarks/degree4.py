@@ -34,7 +34,8 @@ SCREEN = """
 import ast, sys, time
 from gradflow_codegen.derivation.frequencies import default_frequencies
 from gradflow_codegen.derivation.screen import screen
-entries = ast.literal_eval(sys.argv[1])
+from gradflow_codegen.frontend.basis_entries import Bracket
+entries = tuple(Bracket(fields) for fields in ast.literal_eval(sys.argv[1]))
 start = time.perf_counter()
 kappa = default_frequencies(entries)
 search = time.perf_counter() - start
@@ -80,8 +81,8 @@ def main() -> None:
     nominal = interleaved({"car": lambda: car.simulate(t_final=10.0, keep="final"),
                            "trailer": lambda: trailer.simulate(t_final=10.0, keep="final")})
     generation = {name: cold_generation(name, out) for name in (CAR, TRAILER)}
-    car_screen = screen_times("[(0, 1), (0, (0, 1))]")
-    trailer_screen = screen_times("[(0, 1), (0, (0, 1)), (0, (0, (0, 1)))]")
+    car_screen = screen_times("[(0, 1), (0, 0, 1)]")
+    trailer_screen = screen_times("[(0, 1), (0, 0, 1), (0, 0, 0, 1)]")
     steps = {"car": car.SIMULATION["substeps"], "trailer": trailer.SIMULATION["substeps"]}
     tones = {name: fastest_tone([degree(entry) for entry in package.BASIS["brackets"]],
                                 package.BASIS["kappa"])

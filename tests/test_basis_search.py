@@ -9,6 +9,7 @@ import pytest
 import sympy
 
 from gradflow_codegen.derivation.basis import resolve_basis
+from gradflow_codegen.frontend.basis_entries import Bracket
 from gradflow_codegen.frontend.model import load_model
 
 
@@ -42,5 +43,5 @@ def test_a_wide_system_finds_its_brackets_quickly(tmp_path, m, extra, seconds):
     spent = time.process_time() - start
     assert spent < seconds, spent
     assert basis.fields == tuple(range(m))
-    expected = {(k, m - 1) for k in range(m - extra - 1, m - 1)}
+    expected = {Bracket((k, m - 1)) for k in range(m - extra - 1, m - 1)}
     assert set(basis.brackets) == expected and basis.score > 0

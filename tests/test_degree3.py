@@ -10,6 +10,7 @@ import yaml
 from scipy.integrate import solve_ivp
 
 from gradflow_codegen.derivation.frequencies import default_frequencies, resonance
+from gradflow_codegen.frontend.basis_entries import Bracket
 from gradflow_codegen.errors import ModelError
 from gradflow_codegen.frontend.model import load_model
 
@@ -113,7 +114,7 @@ def test_the_c_loop_runs_the_symbolic_degree_3_law_and_the_controller_matches_it
 # -- the basis rules --------------------------------------------------------------------
 
 def test_the_screen_rederives_the_degree_3_defaults():
-    pair, first, second = (0, 1), (0, (0, 1)), (1, (0, 1))
+    pair, first, second = Bracket((0, 1)), Bracket((0, 0, 1)), Bracket((1, 0, 1))
     # the car and the chained form: (1, 2) resonates (kappa + kappa = k3 on [[f_i,f_j],f_j])
     assert default_frequencies((pair, first)) == (1, 3)
     clash = resonance((pair, first), (1, 2))

@@ -17,13 +17,14 @@ from sympy.polys.domains import QQ_I
 import gradflow_codegen.derivation.basis as basis_module
 from gradflow_codegen.derivation import screen as screen_module
 from gradflow_codegen.derivation.frequencies import default_frequencies, resonance
+from gradflow_codegen.frontend.basis_entries import Bracket
 from gradflow_codegen.derivation.screen import Integrals, Letter, letters, screen
 
 from .conftest import ROOT, assert_close, slope
 
 MODELS = ROOT / "models"
 TRAILER, CHAINED = MODELS / "car_trailer_park.yaml", MODELS / "chained_form_5.yaml"
-PAIR, CUBE, QUAD = (0, 1), (0, (0, 1)), (0, (0, (0, 1)))
+PAIR, CUBE, QUAD = Bracket((0, 1)), Bracket((0, 0, 1)), Bracket((0, 0, 0, 1))
 
 
 def orders(errors) -> list[float]:
@@ -75,7 +76,8 @@ def test_the_screen_finds_the_design_verdicts():
 def test_the_defaults_are_the_slowest_resonance_free_family():
     assert default_frequencies([PAIR, CUBE, QUAD]) == (1, 16, 3)   # fastest tone 32 (< 45)
     assert default_frequencies([PAIR, QUAD]) == (1, 3)
-    assert default_frequencies([(1, 0), (1, (1, 0)), (1, (1, (1, 0)))]) == (1, 16, 3)  # relabelled
+    assert default_frequencies([Bracket((1, 0)), Bracket((1, 1, 0)),
+                                Bracket((1, 1, 1, 0))]) == (1, 16, 3)  # relabelled
     assert resonance([PAIR, CUBE, QUAD], default_frequencies([PAIR, CUBE, QUAD])) is None
 
 

@@ -89,7 +89,7 @@ def test_brackets_gradient_F_and_a_match_finite_differences(path, derived, rng):
             if not np.all(np.isfinite(gradient(x, t, p))) or not np.isfinite(potential(x, t, p)):
                 continue  # outside the domain of P
         f = fields(x, t, p)
-        fd_brackets = [fd_bracket(entry, lambda y: fields(y, t, p))(x)
+        fd_brackets = [fd_bracket(entry.nested(), lambda y: fields(y, t, p))(x)
                        for entry in basis.brackets]
         fd_F = np.column_stack([f[:, i] for i in basis.fields] + fd_brackets)
         fd_gradient = central_jacobian(lambda y: potential(y, t, p)[0, 0], x)
@@ -129,13 +129,13 @@ def test_brackets_match_casadi_automatic_differentiation(path, derived, rng):
     symbols[d.t] = t
     fields = matrix_to_casadi(d.fields, symbols)
 
-    def field(entry):  # a control index, a pair (a, b) or a triple (i, (a, b)), by AD
+    def field(entry):  # a control index, a pair [a, b] or a triple [i, [a, b]], by AD
         if isinstance(entry, int):
             return fields[:, entry]
         f, g = field(entry[0]), field(entry[1])
         return ca.mtimes(ca.jacobian(g, x), f) - ca.mtimes(ca.jacobian(f, x), g)
 
-    columns = [field(entry) for entry in d.basis.brackets]
+    columns = [field(entry.nested()) for entry in d.basis.brackets]
     if not columns:
         pytest.skip("fully actuated: no brackets")
     ad = ca.Function("ad", [x, t, p], [ca.horzcat(*columns)])

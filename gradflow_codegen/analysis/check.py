@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import sympy
 
-from ..derivation.basis import entry_degree, entry_label, sample_points
+from ..derivation.basis import sample_points
 from ..derivation.derive import Derivation
 from ..derivation.numeric import matrix_evaluator, potential_and_gradient
 from ..errors import printable
@@ -18,7 +18,7 @@ def check_text(derivation: Derivation) -> str:
     """The check report: n, m, basis, det F, where F is singular, sigma_min of F."""
     model, basis = derivation.model, derivation.basis
     names = basis.names(model.controls)
-    columns = names["fields"] + [entry_label(entry, model.controls) for entry in basis.brackets]
+    columns = names["fields"] + [entry.label(model.controls) for entry in basis.brackets]
     lines = [
         f"model: {model.name} ({printable(model.file)})",
         f"n = {model.n} states, m = {model.m} inputs"
@@ -59,8 +59,8 @@ def check_text(derivation: Derivation) -> str:
 def dither_lines(derivation: Derivation) -> list[str]:
     """The frequency screen's verdict, and the steps the fastest dither tone needs."""
     model, basis = derivation.model, derivation.basis
-    labels = [entry_label(entry, model.controls) for entry in basis.brackets]
-    degrees = [entry_degree(entry) for entry in basis.brackets]
+    labels = [entry.label(model.controls) for entry in basis.brackets]
+    degrees = [entry.degree for entry in basis.brackets]
     fastest = fastest_tone(degrees, basis.kappa)
     wanted = STEPS_PER_TONE * fastest
     substeps = derivation.substeps

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import sympy
 
-from ..derivation.basis import entry_label
 from ..derivation.derive import EPSILON, GAMMA, PHASE, Derivation
 from .check import dither_lines
 
@@ -26,7 +25,7 @@ def report_markdown(derivation: Derivation) -> str:
     """Brackets, F, F^-1 (when small), grad P, a and u as Markdown."""
     model, basis = derivation.model, derivation.basis
     names = basis.names(model.controls)
-    labels = [entry_label(entry, model.controls) for entry in basis.brackets]
+    labels = [entry.label(model.controls) for entry in basis.brackets]
     a_labels = ([f"a_{{{name}}}" for name in names["fields"]]
                 + ["a_{" + label.replace("[", "").replace("]", "").replace(", ", "") + "}"
                    for label in labels])

@@ -4,7 +4,6 @@ templates, the package's constants and its runtime read that)."""
 
 from __future__ import annotations
 
-from ..derivation.basis import entry_degree, entry_inputs
 from ..derivation.derive import Derivation
 from ..runtime.constants import c_table
 from ..runtime.spec import ControllerSpec
@@ -26,10 +25,10 @@ def controller_spec(derivation: Derivation, key: str) -> ControllerSpec:
         simulation={"x0": list(model.x0), "t0": model.t0, "t_final": model.t_final,
                     "substeps": derivation.substeps},
         basis=basis.names(model.controls), fields=tuple(basis.fields),
-        brackets=tuple(entry_inputs(entry)[:2] for entry in basis.brackets),
+        brackets=tuple(entry.inputs()[:2] for entry in basis.brackets),
         kappa=tuple(basis.kappa),
-        degrees=tuple(entry_degree(entry) for entry in basis.brackets),
-        signs=tuple(entry_inputs(entry)[2] for entry in basis.brackets),
+        degrees=tuple(entry.degree for entry in basis.brackets),
+        signs=tuple(entry.inputs()[2] for entry in basis.brackets),
         functions=PYTHON_FUNCTIONS, constants=c_table(),
         limits=dict(limits), rate_limits=dict(rate_limits),
         actuators=tuple(actuator.name for actuator in robot.actuators), hold=robot.hold,

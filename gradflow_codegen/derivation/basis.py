@@ -26,10 +26,9 @@ import numpy as np
 import sympy
 
 from ..errors import BasisError
-from ..frontend.basis_entries import bracket_label
+from ..frontend.basis_entries import Bracket
 from ..frontend.model import Model
 from ..runtime.constants import SINGULAR_TOL
-from .entries import entry_degree, entry_inputs
 from .frequencies import MAX_DEFAULT_CANDIDATES, default_frequencies, resonance
 from ..runtime.linalg import is_singular
 
@@ -46,7 +45,7 @@ class Basis:
     in F's column order), one frequency number each, and how it was made."""
 
     fields: tuple[int, ...]
-    brackets: tuple[tuple, ...]
+    brackets: tuple[Bracket, ...]
     kappa: tuple[int, ...]
     chosen: bool                 # True when the tool chose it (no basis in the model)
     score: float                 # worst sigma_min / sigma_max of F over the samples
@@ -54,7 +53,8 @@ class Basis:
     def names(self, controls: tuple[str, ...]) -> dict:
         """The basis with control names, as the generated package's ``BASIS``."""
         return {"fields": [controls[i] for i in self.fields],
-                "brackets": [entry_names(entry, controls) for entry in self.brackets],
+                "brackets": [entry.renamed(controls.__getitem__).nested()
+                             for entry in self.brackets],
                 "kappa": list(self.kappa)}
 
     def summary(self, controls: tuple[str, ...]) -> str:
@@ -64,7 +64,7 @@ class Basis:
     @property
     def degree(self) -> int:
         """The highest bracket degree used (1: fully actuated)."""
-        return max((entry_degree(entry) for entry in self.brackets), default=1)
+        return max((entry.degree for entry in self.brackets), default=1)
 
 
 def names_summary(names: dict) -> str:
@@ -78,22 +78,6 @@ def names_summary(names: dict) -> str:
     for level in range(2, max(highest, 2) + 1):
         text += f", S{level} = {[e for e in names['brackets'] if degree(e) == level]}"
     return text + f", kappa = {names['kappa']}" + (f" (degree {highest})" if highest > 2 else "")
-
-
-def entry_label(entry, controls) -> str:
-    """``[a, b]``, ``[i, [a, b]]`` or ``[i, [i, [a, b]]]`` of an entry of control indices, as
-    the model file writes it."""
-    return bracket_label(_named(entry, controls))
-
-
-def _named(entry, controls):
-    return tuple(_named(item, controls) if isinstance(item, tuple) else controls[item]
-                 for item in entry)
-
-
-def entry_names(entry, controls) -> list:
-    return [entry_names(item, controls) if isinstance(item, tuple) else controls[item]
-            for item in entry]
 
 
 def lie_bracket(f: sympy.Matrix, g: sympy.Matrix, x: sympy.Matrix) -> sympy.Matrix:
@@ -111,14 +95,16 @@ def lie_bracket(f: sympy.Matrix, g: sympy.Matrix, x: sympy.Matrix) -> sympy.Matr
     return g.jacobian(x) * f - f.jacobian(x) * g
 
 
-def entry_field(entry, fields: sympy.Matrix, x: sympy.Matrix, inner: dict) -> sympy.Matrix:
+def entry_field(entry: Bracket, fields: sympy.Matrix, x: sympy.Matrix,
+                inner: dict) -> sympy.Matrix:
     """The vector field of a bracket entry (``inner`` caches the degree-2 brackets)."""
-    first, second = entry
-    if not isinstance(second, tuple):
-        if entry not in inner:
-            inner[entry] = lie_bracket(fields[:, first], fields[:, second], x)
-        return inner[entry]
-    return lie_bracket(fields[:, first], entry_field(second, fields, x, inner), x)
+    a, b = entry.pair
+    if entry.pair not in inner:
+        inner[entry.pair] = lie_bracket(fields[:, a], fields[:, b], x)
+    field = inner[entry.pair]
+    for outer in reversed(entry.fields[:-2]):
+        field = lie_bracket(fields[:, outer], field, x)
+    return field
 
 
 def sample_points(model: Model) -> list[tuple]:
@@ -201,9 +187,9 @@ def _given_basis(model: Model, evaluated, samples) -> tuple[Basis, dict]:
     """The model's own basis, checked: sizes, resonances, F nonsingular along the path."""
     index = {name: k for k, name in enumerate(model.controls)}
     s1 = tuple(index[name] for name in model.basis.fields)
-    s2 = tuple(_indexed(entry, index) for entry in model.basis.brackets)
+    s2 = tuple(entry.renamed(index.__getitem__) for entry in model.basis.brackets)
     if len(s1) + len(s2) != model.n:
-        sizes = [sum(entry_degree(entry) == degree for entry in s2) for degree in (2, 3, 4)]
+        sizes = [sum(entry.degree == degree for entry in s2) for degree in (2, 3, 4)]
         raise BasisError(f"|S1| + |S2| + |S3| + |S4| = {len(s1)} + {' + '.join(map(str, sizes))}"
                          f" = {len(s1) + len(s2)}, expected n = {model.n}", file=model.file,
                          field="basis")
@@ -216,7 +202,7 @@ def _given_basis(model: Model, evaluated, samples) -> tuple[Basis, dict]:
                          file=model.file, field="basis.brackets")
     clash = resonance(s2, kappa)
     if clash is not None:
-        labels = [entry_label(entry, model.controls) for entry in s2]
+        labels = [entry.label(model.controls) for entry in s2]
         culprit = max(letter.entry for letter in clash.letters)
         raise BasisError(f"these frequencies resonate: {clash.describe(labels, kappa, model.controls)}"
                          "; choose another kappa, or leave kappa out for the screen's own "
@@ -235,9 +221,9 @@ def _chosen_basis(model: Model, evaluated, samples) -> tuple[Basis, dict]:
     """The best-conditioned basis of degree 2, else with as few degree-3 brackets as needed,
     else with degree-4 ones."""
     m = model.m
-    pairs = [(i, j) for i in range(m) for j in range(i + 1, m)]
-    triples = [(i, (i, j)) for i in range(m) for j in range(m) if i != j]
-    quads = [(i, (i, (i, j))) for i in range(m) for j in range(m) if i != j]
+    pairs = [Bracket((i, j)) for i in range(m) for j in range(i + 1, m)]
+    triples = [Bracket((i, i, j)) for i in range(m) for j in range(m) if i != j]
+    quads = [Bracket((i, i, i, j)) for i in range(m) for j in range(m) if i != j]
     stages = ([], triples, triples + quads)
     greedy = _exhaustive_size(model, pairs) > MAX_CANDIDATES  # too many to score them all
     scored, capped = 0, False
@@ -272,11 +258,6 @@ def _chosen_basis(model: Model, evaluated, samples) -> tuple[Basis, dict]:
         file=model.file, field="vector_fields")
 
 
-def _indexed(entry, index: dict):
-    return tuple(_indexed(item, index) if isinstance(item, tuple) else index[item]
-                 for item in entry)
-
-
 def _choose(model: Model, pairs, higher, matrices):
     """(basis, how many candidates were scored, whether a cap cut the search): the best
     conditioned candidate that is nonsingular at every sample point and has resonance-free
@@ -284,7 +265,7 @@ def _choose(model: Model, pairs, higher, matrices):
     4), at least one of its highest degree (the lower ones were tried first); None when
     there is none."""
     m, n = model.m, model.n
-    top = max((entry_degree(entry) for entry in higher), default=2)
+    top = max((entry.degree for entry in higher), default=2)
     scored, capped = 0, False
     for size in range(min(m, n), -1, -1):
         needed = n - size
@@ -293,7 +274,7 @@ def _choose(model: Model, pairs, higher, matrices):
                 continue  # the degree-2 choices were tried on their own first
             best, seen = None, 0
             for s1, square, cube in _candidates(m, size, pairs, needed - count, higher, count):
-                if higher and all(entry_degree(entry) < top for entry in cube):
+                if higher and all(entry.degree < top for entry in cube):
                     continue
                 seen += 1
                 if seen > MAX_CANDIDATES:
@@ -353,7 +334,7 @@ def _greedy(model: Model, pairs, higher, matrices) -> Basis | None:
                     continue
                 trial_fields = s1 + [column] if is_field else s1
                 trial_entries = s2 if is_field else s2 + [column]
-                if not is_field and entry_degree(column) > 2 and \
+                if not is_field and column.degree > 2 and \
                         default_frequencies(tuple(trial_entries)) is None:
                     continue
                 value = score(tuple(trial_fields), tuple(trial_entries))
@@ -401,7 +382,7 @@ def _why_no_basis(model: Model, pairs, higher, values, samples) -> str | None:
             return [np.column_stack([f[:, i] for i in s1] + [b[entry] for entry in s2])
                     for f, b in values[1:]]
         found = next((basis for basis in (_choose(model, pairs, pool, matrices)[0] for pool in
-                      ([], [e for e in higher if entry_degree(e) == 3], higher))
+                      ([], [e for e in higher if e.degree == 3], higher))
                       if basis is not None), None)
         if found is not None:
             return ("F is singular at x0 for every choice of basis (it is nonsingular at the "
@@ -413,7 +394,7 @@ def _why_no_basis(model: Model, pairs, higher, values, samples) -> str | None:
 def _singular_reason(model: Model, s1, s2, brackets, values, samples, singular) -> str:
     """What is wrong with a given basis that is singular at x0 or at every sample point."""
     names = model.controls
-    labels = [names[i] for i in s1] + [entry_label(entry, names) for entry in s2]
+    labels = [names[i] for i in s1] + [entry.label(names) for entry in s2]
     shown = "{" + ", ".join(labels) + "}"
     everywhere = len(singular) == len(samples)
     if everywhere:
@@ -421,7 +402,7 @@ def _singular_reason(model: Model, s1, s2, brackets, values, samples, singular) 
             if all(np.allclose(b[pair], 0.0) for _, b in values) and \
                     all(sympy.simplify(entry) == 0 for entry in brackets[pair]):
                 return (f"F is singular everywhere for the basis {shown}: the bracket "
-                        f"{entry_label(pair, names)} is identically zero")
+                        f"{pair.label(names)} is identically zero")
         dependent = _first_dependent_column(list(s1) + list(s2), values)
         if dependent is not None:
             return (f"F is singular everywhere for the basis {shown}: {labels[dependent]} "

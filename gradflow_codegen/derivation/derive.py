@@ -15,7 +15,7 @@ import sympy
 from ..budget import stage
 from ..frontend.model import Model
 from ..runtime.constants import SECOND_WAVEFORMS, default_substeps
-from .basis import Basis, entry_degree, entry_inputs, resolve_basis
+from .basis import Basis, resolve_basis
 
 #: Largest n for which a symbolic inverse (and determinant) is attempted.
 MAX_SYMBOLIC_INVERSE_N = 4
@@ -62,7 +62,7 @@ class Derivation:
     @property
     def substeps(self) -> int:
         """RK4 steps per interval: the model's, else enough for the fastest dither tone."""
-        degrees = [entry_degree(entry) for entry in self.basis.brackets]
+        degrees = [entry.degree for entry in self.basis.brackets]
         return self.model.substeps or default_substeps(degrees, self.basis.kappa)
 
     def controls(self) -> sympy.Matrix | None:
@@ -113,10 +113,10 @@ def control_law(model: Model, basis: Basis, a: sympy.Matrix) -> sympy.Matrix:
     offset = len(basis.fields)
     for position, (entry, kappa) in enumerate(zip(basis.brackets, basis.kappa)):
         coefficient = a[offset + position]
-        first, second, sign = entry_inputs(entry)
+        first, second, sign = entry.inputs()
         clock = model.time_symbol if basis.degree == 2 else PHASE
         phase = 2 * sympy.pi * kappa * clock / EPSILON
-        degree = entry_degree(entry)
+        degree = entry.degree
         second_wave = waveform(SECOND_WAVEFORMS[degree], phase)
         if degree == 2:
             amplitude = sympy.sqrt(sympy.Abs(coefficient)) / sympy.sqrt(EPSILON) \

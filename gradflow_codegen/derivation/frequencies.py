@@ -7,7 +7,6 @@ import functools
 import itertools
 
 from ..runtime.constants import fastest_tone
-from .entries import entry_degree
 from .screen import screen
 
 
@@ -35,13 +34,8 @@ def _canonical(entries):
     """The entries with their inputs renumbered by first appearance (the screen depends
     only on this shape)."""
     numbers: dict = {}
-
-    def renumbered(item):
-        if isinstance(item, tuple):
-            return tuple(renumbered(part) for part in item)
-        return numbers.setdefault(item, len(numbers))
-
-    return tuple(renumbered(entry) for entry in entries)
+    return tuple(entry.renamed(lambda field: numbers.setdefault(field, len(numbers)))
+                 for entry in entries)
 
 
 @functools.lru_cache(maxsize=256)
@@ -50,14 +44,14 @@ def _default_frequencies(entries) -> tuple[int, ...] | None:
     higher = []
     square = 0
     for index, entry in enumerate(entries):
-        if entry_degree(entry) == 2:
+        if entry.degree == 2:
             square += 1
             kappa[index] = square
         else:
             higher.append(index)
     if not higher:
         return tuple(kappa)
-    degrees = [entry_degree(entries[index]) for index in higher]
+    degrees = [entries[index].degree for index in higher]
     ranges = [range(1, MAX_DEFAULT_TONE // fastest_tone([d], [1]) + 1) for d in degrees]
     candidates = sorted(itertools.product(*ranges), key=lambda ks: (
         fastest_tone(degrees, ks), sum(ks), ks))

@@ -15,8 +15,8 @@ every coefficient is zero. A slow part (an S1 field's a, the feedforward) is a l
 size eps: with a dither of degree >= 3 it is below eps^(3/2), and their area is the mean of
 the dither's integral, which must be zero as well.
 
-An entry is ``(j1, j2)`` (degree 2), ``(i, (a, b))`` (degree 3) or ``(i, (i, (a, b)))``
-(degree 4), as in :mod:`.frequencies`.
+An entry is a :class:`~gradflow_codegen.frontend.basis_entries.Bracket` of control
+indices: its degree and the inputs of its two dithers are all the screen reads.
 """
 
 from __future__ import annotations
@@ -29,7 +29,6 @@ from functools import lru_cache
 from sympy.polys.domains import QQ_I
 
 from ..runtime.constants import SECOND_WAVEFORMS
-from .entries import entry_degree, entry_inputs
 
 #: Terms this small or smaller are the method's own error (order 1/2): not screened.
 ERROR_SIZE = Fraction(3, 2)
@@ -71,8 +70,8 @@ def letters(entries, kappa) -> list[Letter]:
     """Both dither components of every entry, with their tones."""
     result = []
     for index, (entry, k) in enumerate(zip(entries, kappa)):
-        degree = entry_degree(entry)
-        first_input, second_input, _ = entry_inputs(entry)
+        degree = entry.degree
+        first_input, second_input, _ = entry.inputs()
         for part, (kind, harmonics) in enumerate(waveforms(degree)):
             tones: dict = {}
             for harmonic, coefficient in harmonics:

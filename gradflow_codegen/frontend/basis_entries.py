@@ -14,31 +14,67 @@ from .yamlsafe import FieldPath
 _BASIS_KEYS = schema.keys("basis")
 
 
+@dataclass(frozen=True, order=True)
+class Bracket:
+    """A bracket entry of the basis, by its fields from the outside in (control names or
+    indices into the controls; the innermost pair last): ``(a, b)`` is [f_a, f_b] (degree 2),
+    ``(i, a, b)`` is [f_i, [f_a, f_b]] (degree 3) and ``(i, i, a, b)`` is
+    [f_i, [f_i, [f_a, f_b]]] (degree 4), with i one of a, b."""
+
+    fields: tuple
+
+    @property
+    def degree(self) -> int:
+        return len(self.fields)
+
+    @property
+    def pair(self) -> tuple:
+        """The innermost pair (a, b)."""
+        return self.fields[-2:]
+
+    def inputs(self) -> tuple:
+        """(first input, second input, sign) of its dithers: for [f_j1, f_j2] the cosine goes
+        to j1 and the sine to j2 (sign 1); for the higher degrees the cos(W t) to the outer
+        field i and the second waveform to the other field j, with sign -1 when the innermost
+        pair is [f_j, f_i] (the bracket is minus [f_i, ... [f_i, f_j]])."""
+        if self.degree == 2:
+            return self.fields[0], self.fields[1], 1
+        first, (a, b) = self.fields[0], self.pair
+        return (first, b, 1) if a == first else (first, a, -1)
+
+    def renamed(self, rename) -> Bracket:
+        """The same bracket with each field replaced by ``rename(field)`` (names <-> indices)."""
+        return Bracket(tuple(rename(field) for field in self.fields))
+
+    def negated(self) -> Bracket:
+        """The same bracket with its sign flipped: the innermost pair swapped."""
+        return Bracket(self.fields[:-2] + (self.pair[1], self.pair[0]))
+
+    def nested(self) -> list:
+        """As the model file writes it: ``[a, b]``, ``[i, [a, b]]``, ``[i, [i, [a, b]]]``."""
+        value = list(self.pair)
+        for outer in reversed(self.fields[:-2]):
+            value = [outer, value]
+        return value
+
+    def label(self, controls: tuple | None = None) -> str:
+        """``[a, b]``, ``[i, [a, b]]`` or ``[i, [i, [a, b]]]`` (by name: ``controls`` names
+        the indices)."""
+        named = self if controls is None else self.renamed(controls.__getitem__)
+        text = f"[{named.pair[0]}, {named.pair[1]}]"
+        for outer in reversed(named.fields[:-2]):
+            text = f"[{outer}, {text}]"
+        return text
+
+
 @dataclass(frozen=True)
 class BasisSpec:
-    """The basis as the model file gives it: S1 field names, the bracket entries (pairs
-    ``(a, b)``, ``(i, (a, b))`` and ``(i, (i, (a, b)))`` with i one of a, b), one frequency
-    each."""
+    """The basis as the model file gives it: S1 field names, the bracket entries (by control
+    name), one frequency each."""
 
     fields: tuple[str, ...]
-    brackets: tuple[tuple, ...]
+    brackets: tuple[Bracket, ...]
     kappa: tuple[int, ...] | None
-
-
-def bracket_label(bracket) -> str:
-    """``[a, b]``, ``[i, [a, b]]`` or ``[i, [i, [a, b]]]`` for a bracket of control names."""
-    first, second = bracket
-    inner = bracket_label(second) if isinstance(second, tuple) else second
-    return f"[{first}, {inner}]"
-
-
-def negated(bracket):
-    """The same bracket with its sign flipped, as an entry: [b, a] for [a, b] (the innermost
-    pair swapped)."""
-    first, second = bracket
-    if isinstance(second, tuple):
-        return (first, negated(second))
-    return (second, first)
 
 
 class BasisReader(Reader):
@@ -68,8 +104,8 @@ class BasisReader(Reader):
                                                          "[f_i, [f_i, [f_i, f_j]]]")):
             path = ("basis", "brackets", index)
             bracket = self.bracket(entry, path, controls)
-            if bracket in brackets or negated(bracket) in brackets:
-                raise self.fail(path, f"the bracket {bracket_label(bracket)} is listed twice (up to "
+            if bracket in brackets or bracket.negated() in brackets:
+                raise self.fail(path, f"the bracket {bracket.label()} is listed twice (up to "
                                       "sign)")
             brackets.append(bracket)
         kappa = None
@@ -89,9 +125,10 @@ class BasisReader(Reader):
             kappa = tuple(items)
         return BasisSpec(fields, tuple(brackets), kappa)
 
-    def bracket(self, entry: object, path: FieldPath, controls: tuple[str, ...]):
-        """An S2 pair ``[a, b]`` -> (a, b), a degree-3 entry ``[i, [a, b]]`` -> (i, (a, b)) or a
-        degree-4 entry ``[i, [i, [a, b]]]`` -> (i, (i, (a, b))), with i one of a, b."""
+    def bracket(self, entry: object, path: FieldPath, controls: tuple[str, ...]) -> Bracket:
+        """An S2 pair ``[a, b]`` -> Bracket((a, b)), a degree-3 entry ``[i, [a, b]]`` ->
+        Bracket((i, a, b)) or a degree-4 entry ``[i, [i, [a, b]]]`` -> Bracket((i, i, a, b)),
+        with i one of a, b."""
         shape = ("a pair [f_j1, f_j2] of control names, [f_i, [f_i, f_j]] (degree 3) or "
                  "[f_i, [f_i, [f_i, f_j]]] (degree 4)")
         if not isinstance(entry, list) or len(entry) != 2:
@@ -106,7 +143,7 @@ class BasisReader(Reader):
             if outer == inner:
                 raise self.fail(path, f"[{outer}, {inner}] is identically zero: a bracket "
                                       "needs two different fields")
-            return (outer, inner)
+            return Bracket((outer, inner))
         depth, pair, pair_path = 3, inner, path + (1,)
         if (len(inner) == 2 and not isinstance(inner[0], list) and isinstance(inner[1], list)):
             middle = self.control_name(inner[0], path + (1, 0), controls)
@@ -129,4 +166,4 @@ class BasisReader(Reader):
                                   "[f_i, f_j]]] (the outer field one of the inner pair) have a "
                                   "known averaging law; words of three fields would need "
                                   "dithers of three inputs at once")
-        return (outer, (a, b)) if depth == 3 else (outer, (outer, (a, b)))
+        return Bracket((outer, a, b) if depth == 3 else (outer, outer, a, b))
