@@ -59,8 +59,11 @@ docs: $(STAMP)
 ## firmware: MODEL's controller and plant loop for QEMU's mps2-an386 (Cortex-M4F, float),
 ## in build/firmware/<name>-m4f.elf, run under QEMU
 MODEL ?= models/unicycle_stabilize.yaml
+# MODEL reaches the recipe through the environment, quoted by the shell: a file name with
+# ; or $( ) in it is a name, never a command.
+firmware: export GRADFLOW_FIRMWARE_MODEL = $(MODEL)
 firmware: $(STAMP) cross-compiler
-	$(BIN)/python examples/firmware/build.py $(MODEL) --run
+	$(BIN)/python examples/firmware/build.py "$$GRADFLOW_FIRMWARE_MODEL" --run
 
 ## test: set up if needed and run the whole suite
 test: $(STAMP) cross-compiler browser c-lint

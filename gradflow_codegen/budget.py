@@ -49,8 +49,14 @@ class _Budget:
         print(f"gradflow-gen: {self.file}: {text}", file=self.stream, flush=True)
 
 
+#: The longest budget an environment variable may set: a year (the timers take seconds as
+#: a C time_t and a double; 1e10 s overflowed them).
+MAX_SECONDS = 365 * 86400.0
+
+
 def seconds_from_environment(variable: str, default: float) -> float:
-    """A positive number of seconds from an environment variable (a usage error if bad)."""
+    """A positive number of seconds, at most :data:`MAX_SECONDS`, from an environment
+    variable (a usage error if bad)."""
     text = os.environ.get(variable)
     if text is None:
         return default
@@ -60,6 +66,9 @@ def seconds_from_environment(variable: str, default: float) -> float:
         value = math.nan
     if not (value > 0 and math.isfinite(value)):
         raise UsageError(f"expected a positive number of seconds, got {text!r}", field=variable)
+    if value > MAX_SECONDS:
+        raise UsageError(f"expected at most {MAX_SECONDS:g} seconds (a year), got {text!r}",
+                         field=variable)
     return value
 
 

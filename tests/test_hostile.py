@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -190,3 +191,122 @@ def test_hostile_files_use_bounded_memory(name, tmp_path):
         [PYTHON, "-m", "gradflow_codegen.cli", "check", str(path)], workdir)
     assert status == 2
     assert megabytes < MAX_RSS_MB, f"{megabytes:.0f} MB"
+
+
+def test_make_passes_the_model_to_the_shell_as_a_name(tmp_path):
+    """make firmware MODEL='m;touch PWNED;#.yaml' must not run touch: the recipe quotes the
+    name (it reaches the shell through the environment)."""
+    if shutil.which("make") is None:
+        pytest.skip("no make")
+    hostile = "m;touch PWNED;#.yaml"
+    result = subprocess.run(["make", "-n", "firmware", f"MODEL={hostile}",
+                             f"STAMP={tmp_path / 'stamp'}"], capture_output=True, text=True,
+                            cwd=ROOT, timeout=60)
+    recipe = [line for line in result.stdout.splitlines() if "firmware/build.py" in line]
+    assert recipe and all("touch" not in line for line in recipe), result.stdout
+    assert all('"$GRADFLOW_FIRMWARE_MODEL"' in line for line in recipe), recipe
+
+
+@pytest.mark.parametrize("value", ["inf", "nan", "[20]", "2.5", "True"])
+def test_a_run_refuses_substeps_that_are_not_whole_numbers(generated, value):
+    import ast
+    import math
+
+    package = generated(ROOT / "models" / "unicycle_stabilize.yaml")
+    substeps = {"inf": math.inf, "nan": math.nan}.get(value) or ast.literal_eval(value)
+    with pytest.raises(package.ArgumentError, match="substeps must be a whole number"):
+        package.simulate(substeps=substeps, t_final=1.0)
+
+
+def test_kept_final_runs_still_count_their_schedules(generated):
+    """keep="final" keeps one row, but every member's schedule (sampling instants,
+    stretches) is one entry per interval: 5,000 members of 10^5 intervals is refused."""
+    import numpy as np
+
+    package = generated(ROOT / "models" / "unicycle_stabilize.yaml")
+    with pytest.raises(package.ArgumentError, match="GiB"):
+        package.simulate_batch(np.zeros((5000, 3)), keep="final", substeps=20, t_final=1e4)
+
+
+def test_a_fifo_as_an_output_file_is_refused_without_blocking(tmp_path, capsys):
+    from gradflow_codegen.cli import main
+
+    fifo = tmp_path / "out.csv"
+    os.mkfifo(fifo)
+    for argv in (["simulate", str(ROOT / "models" / "unicycle_stabilize.yaml"), "-o",
+                  str(tmp_path / "build"), "--csv", str(fifo)],
+                 ["report", str(ROOT / "models" / "unicycle_stabilize.yaml"), "-o", str(fifo)]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "not a regular file" in err and err.count("\n") == 1
+    assert not (tmp_path / "build").exists()
+
+
+def test_a_link_planted_at_the_old_predictable_scratch_name_is_not_written(tmp_path):
+    """A study's files (summary.md, study.json) are written through a scratch file under a
+    name nobody can guess, created exclusively, then renamed: a link planted at the old
+    name .<file>.tmp-<pid> is left alone, and the file gets a plain file's permissions."""
+    from gradflow_codegen.studies.outputs import _replace
+
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me\n")
+    target = tmp_path / "summary.md"
+    (tmp_path / f".{target.name}.tmp-{os.getpid()}").symlink_to(victim)
+    _replace(target, b"the summary\n")
+    assert victim.read_text() == "keep me\n"
+    assert target.read_bytes() == b"the summary\n" and not target.is_symlink()
+    assert target.stat().st_mode & 0o777 == 0o666 & ~_umask()
+    leftovers = [p.name for p in tmp_path.iterdir() if p.name.startswith(".summary.md.tmp-")]
+    assert leftovers == [f".{target.name}.tmp-{os.getpid()}"]  # only the planted link
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def test_a_budget_of_more_than_a_year_is_a_usage_error(tmp_path):
+    result = subprocess.run([PYTHON, "-m", "gradflow_codegen.cli",
+                             str(ROOT / "models" / "unicycle_stabilize.yaml"), "-o",
+                             str(tmp_path / "out")], capture_output=True, text=True, cwd=ROOT,
+                            env={**clean_env(), "GRADFLOW_DERIVE_SECONDS": "1e10"}, timeout=120)
+    assert result.returncode == 2, result.stderr
+    assert "GRADFLOW_DERIVE_SECONDS: expected at most" in result.stderr
+    assert result.stderr.count("\n") == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_compiler_that_runs_too_long_is_killed_with_its_children(tmp_path):
+    """A compiler driver past GRADFLOW_COMPILE_SECONDS is killed with its whole process
+    group: the child it started (as gcc starts cc1) does not run on."""
+    import time
+
+    marker = tmp_path / "child.pid"
+    compiler = tmp_path / "slowcc"
+    compiler.write_text("#!/bin/sh\n"
+                        'case "$1" in --version) echo "slowcc 1"; exit 0;; esac\n'
+                        f'sleep 300 & echo $! >> "{marker}"\n'
+                        "sleep 300\n")
+    compiler.chmod(0o755)
+    env = {**clean_env(), "CC": str(compiler), "GRADFLOW_COMPILE_SECONDS": "3"}
+    result = subprocess.run([PYTHON, "-m", "gradflow_codegen.cli",
+                             str(ROOT / "models" / "unicycle_stabilize.yaml"), "-o",
+                             str(tmp_path / "out")], capture_output=True, text=True, cwd=ROOT,
+                            env=env, timeout=120)
+    assert result.returncode == 2, result.stderr
+    assert "ran longer than 3 s" in result.stderr
+    children = [int(line) for line in marker.read_text().split()]
+    assert children
+    time.sleep(0.5)
+    assert not [pid for pid in children if _running(pid)]
+
+
+def _running(pid: int) -> bool:
+    """Whether the process runs (a zombie, killed but not yet reaped by an init that does
+    not reap, does not)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state not in ("Z", "X")

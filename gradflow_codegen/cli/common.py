@@ -187,6 +187,9 @@ def check_output_path(model_file: str, option: str, path: str, suffixes) -> None
         raise fail(f"expected a file name ending in {' or '.join(suffixes)}, got {path!r}")
     if target.is_dir():
         raise fail(f"{path} is a folder; give a file name")
+    if target.exists() and not target.is_file():  # a FIFO would block, a device be replaced
+        raise fail(f"{path} is not a regular file (a pipe, socket or device); give a file "
+                   "name")
     parent = target.parent
     if not parent.is_dir():
         raise fail(f"the folder {parent} does not exist")
@@ -196,9 +199,11 @@ def check_output_path(model_file: str, option: str, path: str, suffixes) -> None
 
 
 def scratch_path(path: str) -> str:
-    """A temporary file next to ``path`` (renamed into place when complete)."""
-    target = Path(path)
-    return str(target.with_name(f".{target.stem}.tmp-{os.getpid()}{target.suffix}"))
+    """A new temporary file next to ``path``, under a name nobody can guess (renamed into
+    place when complete)."""
+    from ..scratch import scratch_file
+
+    return str(scratch_file(Path(path)))
 
 
 def add_robot_arguments(parser) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from ..errors import UsageError
 from .common import check_output_path, derive_model
@@ -23,9 +24,10 @@ def run(args) -> int:
     with derivation_budget(derivation.model.file):
         text = report_markdown(derivation)
     if args.output is not None:
-        try:
-            with open(args.output, "w", encoding="utf-8") as handle:
-                handle.write(text)
+        from ..scratch import replace_with
+
+        try:  # a complete file renamed into place: a link swapped in meanwhile is replaced
+            replace_with(Path(args.output), text.encode("utf-8"))
         except OSError as error:
             raise UsageError(f"cannot write {args.output}: {error.strerror}",
                              file=args.model, field="-o") from None

@@ -210,15 +210,24 @@ def csv_header(model) -> list[str]:
 def _write_csv(path: str, model, trajectories, potentials) -> None:
     import numpy as np
 
+    from ..scratch import scratch_file
+
     header = csv_header(model)
-    try:
-        with open(path, "w", encoding="utf-8") as handle:
-            handle.write(",".join(header) + "\n")
-            for mode, trajectory in trajectories.items():
-                table = np.column_stack([trajectory.t, trajectory.x, trajectory.u,
-                                         potentials[mode]])
-                for row in table:
-                    handle.write(mode + "," + ",".join(f"{value:.17g}" for value in row) + "\n")
+    try:  # a complete file renamed into place: a link swapped in meanwhile is replaced
+        scratch = scratch_file(Path(path))
+        try:
+            with open(scratch, "r+", encoding="utf-8") as handle:
+                handle.write(",".join(header) + "\n")
+                for mode, trajectory in trajectories.items():
+                    table = np.column_stack([trajectory.t, trajectory.x, trajectory.u,
+                                             potentials[mode]])
+                    for row in table:
+                        handle.write(mode + "," + ",".join(f"{value:.17g}" for value in row)
+                                     + "\n")
+            os.replace(scratch, path)
+        except BaseException:
+            scratch.unlink(missing_ok=True)
+            raise
     except OSError as error:
         raise UsageError(f"cannot write {path}: {error.strerror}", file=model.file,
                          field="--csv") from None

@@ -7,6 +7,7 @@ from __future__ import annotations
 import functools
 import os
 import shutil
+import signal
 import subprocess
 import time
 from pathlib import Path
@@ -77,7 +78,9 @@ def compile_library(folder: Path, name: str, key: str, model_file: str) -> tuple
 
 def _run_compiler(compiler: str, folder: Path, name: str, key: str, seconds: float):
     """One object per source, compiled side by side (each at its own level: -O1 for large
-    ones), then a link. The completed process of the first failing step, or of the link."""
+    ones), then a link. The completed process of the first failing step, or of the link.
+    Each compiler runs in its own process group, killed whole when time runs out or a step
+    fails (a compiler driver's children, cc1 and as, would run on)."""
     deadline = time.monotonic() + seconds
     flags = [flag for flag in COMPILE_FLAGS if flag != "-shared"]
     objects, running = [], []
@@ -87,24 +90,43 @@ def _run_compiler(compiler: str, folder: Path, name: str, key: str, seconds: flo
                 else flags[0]
             objects.append(source[:-2] + ".o")
             command = [compiler, level, *flags[1:], "-c", "-o", objects[-1], source]
-            running.append((command, subprocess.Popen(command, cwd=folder, text=True,
-                                                      stdout=subprocess.PIPE,
-                                                      stderr=subprocess.PIPE)))
+            running.append((command, _started(command, folder)))
         for command, process in running:
-            stdout, stderr = process.communicate(timeout=max(deadline - time.monotonic(), 0.1))
-            if process.returncode != 0:
-                return subprocess.CompletedProcess(command, process.returncode, stdout, stderr)
+            result = _finished(command, process, deadline)
+            if result.returncode != 0:
+                return result
+        link = [compiler, *COMPILE_FLAGS, "-o", library_name(name, key), *objects, "-lm"]
+        running.append((link, _started(link, folder)))
+        return _finished(link, running[-1][1], deadline)
     finally:
         for _, process in running:
             if process.poll() is None:
-                process.kill()
-                process.wait()
-    result = subprocess.run([compiler, *COMPILE_FLAGS, "-o", library_name(name, key),
-                             *objects, "-lm"], cwd=folder, capture_output=True, text=True,
-                            timeout=max(deadline - time.monotonic(), 0.1))
-    for item in objects:
-        (folder / item).unlink(missing_ok=True)
-    return result
+                _kill_group(process)
+        for item in objects:
+            (folder / item).unlink(missing_ok=True)
+
+
+def _started(command: list, folder: Path) -> subprocess.Popen:
+    return subprocess.Popen(command, cwd=folder, text=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, start_new_session=True)
+
+
+def _finished(command: list, process: subprocess.Popen, deadline: float):
+    """The completed process; TimeoutExpired (its group killed) past the deadline."""
+    try:
+        stdout, stderr = process.communicate(timeout=max(deadline - time.monotonic(), 0.1))
+    except subprocess.TimeoutExpired:
+        _kill_group(process)
+        raise
+    return subprocess.CompletedProcess(command, process.returncode, stdout, stderr)
+
+
+def _kill_group(process: subprocess.Popen) -> None:
+    try:
+        os.killpg(process.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    process.communicate()
 
 
 #: What a compiler says when the disk, not the code, is at fault: the generation fails as

@@ -145,7 +145,7 @@ class Runtime:
             len(self.spec.actuators), self.m)
 
     def settings(self, p: np.ndarray, gamma=None, epsilon=None, t0=0.0,
-                 options: Options | None = None) -> tuple[float, float]:
+                 options: Options | None = None, structure=None) -> tuple[float, float]:
         """(gamma, epsilon) (None: the model's), checked with p, t0 and the options by the C
         controller's ``check_settings`` (the one rule of what a setting may be): an
         ArgumentError names the first it refuses. A package without a compiled library
@@ -155,7 +155,8 @@ class Runtime:
         if not self.compiled:
             return gamma, checked_epsilon(epsilon, self.spec.epsilon)
         where = np.zeros(2, dtype=np.intc)
-        structure = None if options is None else options.structure(self.options_type)
+        if structure is None and options is not None:  # (the caller's, when it made one)
+            structure = options.structure(self.options_type)
         if self.c["check_settings"](p=p, gamma=gamma, eps=epsilon, t0=t0, options=structure,
                                     where=where):
             raise ArgumentError(self._refused(SETTING_FIELDS[where[0]][0], int(where[1]), p,

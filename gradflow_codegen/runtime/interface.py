@@ -106,7 +106,7 @@ def options_type(rows: int) -> type[ctypes.Structure]:
     """The ctypes layout of ``<name>_options`` for a model with ``rows`` bound rows."""
     fields = [(name, _SCALARS[ctype] * rows if length == "rows" else _SCALARS[ctype])
               for ctype, name, length, _ in OPTIONS_FIELDS]
-    return type(f"Options{rows}", (ctypes.Structure,), {"_fields_": fields})
+    return type(f"Options{rows}", (ctypes.Structure,), {"_fields_": fields, "OPTIONS": True})
 
 
 def _pointee(ctype: str) -> str | None:
@@ -147,9 +147,9 @@ def _pass_array(dtype: np.dtype):
 def _pass_options(value):
     if value is None:
         return None
-    if not (isinstance(value, ctypes.Structure)
-            and [field[0] for field in value._fields_] == [f[1] for f in OPTIONS_FIELDS]):
-        raise TypeError(f"must be an options structure, got {type(value).__name__}")
+    if not (isinstance(value, ctypes.Structure) and getattr(value, "OPTIONS", False)):
+        raise TypeError(f"must be an options structure (options_type), got "
+                        f"{type(value).__name__}")
     return ctypes.addressof(value)
 
 
@@ -179,8 +179,10 @@ class Bound:
         self._c.argtypes = [ctypes.c_void_p if _pointee(ctype) else _SCALARS[ctype]
                             for ctype, _ in function.arguments]
         self.function = function
-        self._arguments = tuple((name, _passer(ctype)) for ctype, name in function.arguments)
+        self._arguments = tuple((name, _ARRAYS.get(_pointee(ctype) or ""), _passer(ctype))
+                                for ctype, name in function.arguments)
         self._names = frozenset(name for _, name in function.arguments)
+        self._scalars = all(_pointee(ctype) is None for ctype, _ in function.arguments)
 
     def __call__(self, **arguments):
         if arguments.keys() != self._names:
@@ -188,10 +190,14 @@ class Bound:
             unknown = sorted(arguments.keys() - self._names)
             raise TypeError(f"{self.function.name}: missing arguments {missing}, unknown "
                             f"arguments {unknown}")
+        if self._scalars:  # ctypes converts and checks numbers itself
+            return self._c(*[arguments[name] for name, _, _ in self._arguments])
         values = []
-        for name, passer in self._arguments:
+        for name, dtype, passer in self._arguments:
             value = arguments[name]
-            if passer is not None:
+            if type(value) is np.ndarray and value.dtype is dtype and value.flags.c_contiguous:
+                value = value.ctypes.data  # the common case, inline
+            elif passer is not None:
                 try:
                     value = passer(value)
                 except TypeError as error:

@@ -79,9 +79,10 @@ def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=Non
     t_final = finite(simulation["t_final"] if t_final is None else t_final, "t_final")
     p = runtime.params(params)
     options = runtime.options(bounds)
+    structure = options.structure(runtime.options_type)
     gamma, epsilon = runtime.settings(
         p, slowed(gamma, runtime.spec.gamma, slow_down, True),
-        slowed(epsilon, runtime.spec.epsilon, slow_down, False), t0, options)
+        slowed(epsilon, runtime.spec.epsilon, slow_down, False), t0, options, structure)
     substeps = simulation["substeps"] if substeps is None else substeps
     intervals = check_horizon(t0, t_final, epsilon, substeps)
     fastest = fastest_tone(runtime.degrees, runtime.spec.kappa)
@@ -90,7 +91,7 @@ def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=Non
                       f"dither tone ({fastest} periods per interval); use substeps >= "
                       f"{STEPS_PER_TONE * fastest}", RuntimeWarning, stacklevel=4)
     return Run(t0, intervals, int(substeps), epsilon, gamma, p, mode, keep, options,
-               options.structure(runtime.options_type), runtime.c["rows"])
+               structure, runtime.c["rows"])
 
 
 def check_horizon(t0: float, t_final: float, epsilon: float, substeps) -> int:
@@ -98,7 +99,11 @@ def check_horizon(t0: float, t_final: float, epsilon: float, substeps) -> int:
     ArgumentError when the run cannot be made: substeps not a whole number from 1 to
     MAX_SUBSTEPS, t_final before t0, or more than MAX_STEPS RK4 steps. The command line
     asks it before generating anything."""
-    if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+    try:
+        whole_number = not isinstance(substeps, bool) and int(substeps) == substeps
+    except (TypeError, ValueError, OverflowError):  # [20], nan, inf
+        whole_number = False
+    if not whole_number or substeps < 1:
         raise ArgumentError(f"substeps must be a whole number >= 1, got {substeps!r}")
     if t_final < t0:
         raise ArgumentError(f"t_final = {t_final:g} is before t0 = {t0:g}")
@@ -118,9 +123,12 @@ def kept_rows(intervals: int, substeps: int, keep: str) -> int:
     return {"all": intervals * substeps + 1, "samples": intervals + 1, "final": 1}[keep]
 
 
-def check_output(rows: int, members: int, width: int, keep: str) -> None:
-    """Refuse, before allocating, a run whose outputs would not fit MAX_OUTPUT_BYTES."""
-    size = 8.0 * rows * members * width
+def check_output(rows: int, members: int, width: int, keep: str, intervals: int = 0) -> None:
+    """Refuse, before allocating, a run whose outputs would not fit MAX_OUTPUT_BYTES: the
+    kept rows (``width`` numbers each) and the schedules (sampling instants, stretches and
+    the controls that end each interval: 2 + ``width`` numbers per interval, whatever is
+    kept) of every member."""
+    size = 8.0 * members * (rows * width + (intervals + 1) * (2 + width))
     if size > MAX_OUTPUT_BYTES:
         hint = ' (keep="samples" or keep="final" keeps fewer rows)' if keep != "final" else ""
         raise ArgumentError(f"the run's outputs would take {size / 2 ** 30:.1f} GiB, more "
@@ -161,7 +169,7 @@ def simulate(runtime: Runtime, x0=None, t0: float | None = None,
                    slow_down=slow_down)
     rows = run.rows()
     n, m = runtime.n, runtime.m
-    check_output(rows, 1, 1 + n + m, keep)
+    check_output(rows, 1, 1 + n + m, keep, run.intervals)
     t, x, u = np.empty(rows), np.empty((rows, n)), np.empty((rows, m))
     t_samples, stretch = np.empty(run.intervals + 1), np.empty(run.intervals + 1)
     u_end = np.full((run.intervals + 1, m), np.nan)
@@ -217,7 +225,7 @@ def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
         else whole(threads, "threads", 1, MAX_THREADS)
     own_clock = run.limited and mode == "pi"
     B = X0.shape[0]
-    check_output(run.rows(), B, 1 + runtime.n + runtime.m, keep)
+    check_output(run.rows(), B, 1 + runtime.n + runtime.m, keep, run.intervals)
     out = _BatchOutputs.empty(run, B, runtime.n, runtime.m, own_clock, controls)
     plant, noise = _robustness(runtime, run, B, params, plant_params, noise)
     library["simulate_batch"](

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..analysis.feasibility import REACH_TOLERANCE
 from ..errors import UsageError
+from ..scratch import replace_with, scratch_file
 from .grid import Study
 
 
@@ -98,9 +99,7 @@ def prepare_outdir(study: Study, outdir: Path) -> None:
 def _replace(target: Path, data: bytes) -> None:
     """Write a file by renaming a complete temporary one over it (a link is replaced, not
     followed)."""
-    scratch = target.with_name(f".{target.name}.tmp-{os.getpid()}")
-    scratch.write_bytes(data)
-    os.replace(scratch, target)
+    replace_with(target, data)
 
 
 #: The metrics whose medians per grid point the summary shows.
@@ -176,12 +175,10 @@ class _StreamedFile:
 
     def __init__(self, target: Path):
         self.target = target
-        self.scratch = target.with_name(f".{target.name}.tmp-{os.getpid()}")
 
     def __enter__(self):
-        self.scratch.unlink(missing_ok=True)
-        descriptor = os.open(self.scratch, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW,
-                             0o666)
+        self.scratch = scratch_file(self.target)
+        descriptor = os.open(self.scratch, os.O_RDWR | os.O_NOFOLLOW)
         self.file = os.fdopen(descriptor, "w+b" if self.target.suffix == ".parquet" else "w+",
                               newline="" if self.target.suffix != ".parquet" else None)
         return self.file

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UsageError
+from ..scratch import scratch_file
 from .engines import engine, worker_spec
 from .grid import CHUNK_RUNS, Study, plan
 from .outputs import check_outdir, prepare_outdir, write_outputs
@@ -119,9 +120,14 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
     computed = {}
     try:
         for chunk, table in runner.run(package_path, worker_spec(study), todo):
-            scratch = folder / f".{chunk.key}.tmp-{os.getpid()}"
-            table.assign(**{CHUNK_COLUMN: chunk.key}).to_parquet(scratch, index=False)
-            os.replace(scratch, folder / f"{chunk.key}.parquet")
+            target = folder / f"{chunk.key}.parquet"
+            scratch = scratch_file(target)
+            try:
+                table.assign(**{CHUNK_COLUMN: chunk.key}).to_parquet(scratch, index=False)
+                os.replace(scratch, target)
+            except BaseException:
+                scratch.unlink(missing_ok=True)
+                raise
             if collect:
                 computed[chunk.key] = table
             bar.update(len(chunk.states))
