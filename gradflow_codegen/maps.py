@@ -48,18 +48,32 @@ def random_disks(seed: int, count: int, workspace_radius: float = 10.0,
                      f"with gaps of {gap} covering at most {max_cover:.0%}")
 
 
+#: How many random points free_starts draws per start before it gives up (a workspace with
+#: no free room would otherwise be searched forever).
+MAX_DRAWS_PER_START = 10_000
+
+
 def free_starts(seed: int, disks: list[DiskValues], count: int, workspace_radius: float = 10.0,
                 margin: float = 0.5) -> np.ndarray:
     """``count`` unicycle states (x, y, theta) at least ``margin`` from every disk and from
     the workspace's edge, headings uniform in (-pi, pi]."""
+    if not workspace_radius > margin:
+        raise ValueError(f"a workspace of radius {workspace_radius} has no point {margin} "
+                         "from its edge")
     rng = np.random.default_rng(seed)
     starts = []
-    while len(starts) < count:
+    for _ in range(MAX_DRAWS_PER_START * max(count, 1)):
+        if len(starts) == count:
+            break
         p = rng.uniform(-workspace_radius, workspace_radius, 2)
         if math.hypot(*p) > workspace_radius - margin or any(
                 math.hypot(*(p - np.asarray(c))) < r + margin for c, r in disks):
             continue
         starts.append((p[0], p[1], rng.uniform(-math.pi, math.pi)))
+    if len(starts) < count:
+        raise ValueError(f"found {len(starts)} of {count} starts {margin} clear of the disks "
+                         f"and the edge in {MAX_DRAWS_PER_START * count} draws: the free part "
+                         "of the workspace is too small")
     return np.array(starts)
 
 

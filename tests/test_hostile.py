@@ -310,3 +310,19 @@ def _running(pid: int) -> bool:
     except (OSError, IndexError):
         return False
     return state not in ("Z", "X")
+
+
+@pytest.mark.parametrize("call", [
+    lambda maps: maps.free_starts(0, [], 1, workspace_radius=0.4),
+    lambda maps: maps.unicycle_map_model("tiny", [], workspace_radius=0.4),
+    lambda maps: maps.free_starts(0, [((0.0, 0.0), 9.9)], 1, workspace_radius=10.0),
+])
+def test_maps_without_free_room_are_refused_instead_of_searched_forever(call):
+    import time
+
+    from gradflow_codegen import maps
+
+    start = time.process_time()
+    with pytest.raises(ValueError, match="workspace"):
+        call(maps)
+    assert time.process_time() - start < 30  # CPU time, bounded
