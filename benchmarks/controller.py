@@ -57,8 +57,9 @@ def ns_per_call(package: Path, scratch: Path, tick: float, model) -> float:
                     "-o", str(binary), "-lm"], check=True)
     runs = []
     for _ in range(7):
-        arguments = [repr(tick), "200000", str(len(model.parameters)),
-                     *(repr(value) for _, value in model.parameters), *map(repr, model.x0)]
+        arguments = [repr(tick), "200000", str(len(model.plant.parameters)),
+                     *(repr(value) for _, value in model.plant.parameters),
+                     *map(repr, model.simulation.x0)]
         out = subprocess.run(["taskset", "-c", "0", str(binary), *arguments],
                              capture_output=True, text=True, check=True).stdout
         runs.append(float(out.split()[1]))

@@ -35,7 +35,7 @@ CALLS = 60
 def measure(name: str, scratch: Path) -> tuple[float, float]:
     model, result = generate(str(ROOT / "models" / f"{name}.yaml"), scratch / "packages")
     folder = Path(result.path)
-    x0 = "{" + ", ".join(repr(float(v)) for v in model.x0) + "}"
+    x0 = "{" + ", ".join(repr(float(v)) for v in model.simulation.x0) + "}"
     elf = scratch / f"{name}-cost.elf"
     subprocess.run(["arm-none-eabi-gcc", *M4F, "-O2", "-std=c99", f"-DMODEL={name}",
                     f"-DUPPER={name.upper()}", f"-DHEADER=\"{name}_controller.h\"",

@@ -56,15 +56,16 @@ def classical_accuracy(package, path: Path) -> float:
     model = load_model(str(path))
     reference = Reference(derive(model))
     trajectory = package.simulate(mode="classical")
-    samples = trajectory.t[::model.substeps]
+    samples = trajectory.t[::model.simulation.substeps]
 
     def rhs(t, y):
-        a = reference.coefficients(y, t, model.gamma)
-        return reference.fields(y, t) @ reference.law(a, t, model.epsilon)
+        a = reference.coefficients(y, t, model.controller.gamma)
+        return reference.fields(y, t) @ reference.law(a, t, model.controller.epsilon)
 
-    exact = solve_ivp(rhs, (model.t0, samples[-1]), np.asarray(model.x0, dtype=float),
-                      method="DOP853", rtol=1e-11, atol=1e-13, t_eval=samples).y.T
-    return float(np.max(np.abs(trajectory.x[::model.substeps] - exact)))
+    exact = solve_ivp(rhs, (model.simulation.t0, samples[-1]),
+                      np.asarray(model.simulation.x0, dtype=float), method="DOP853",
+                      rtol=1e-11, atol=1e-13, t_eval=samples).y.T
+    return float(np.max(np.abs(trajectory.x[::model.simulation.substeps] - exact)))
 
 
 def reach_table(robots: dict) -> list[str]:

@@ -84,7 +84,8 @@ def main() -> None:
         local_big = statistics.median(a for a, _ in pairs)
         dask_big = statistics.median(b for _, b in pairs)
     body = ["## 10. Studies: the sweep's engines", "",
-            f"`benchmarks/sweep.py`, unicycle_stabilize, t_final = {model.t_final:g}, 50 "
+            "`benchmarks/sweep.py`, unicycle_stabilize, t_final = "
+            f"{model.simulation.t_final:g}, 50 "
             "substeps; medians of 7 (row 1) and 3 (row 2) interleaved rounds.", "",
             "| what | baseline | ratio |", "|---|---|---|",
             f"| local sweep, {study.runs:,} runs, against raw simulate_batch over the same "

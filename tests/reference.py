@@ -16,13 +16,14 @@ class Reference:
         d = derivation
         args = [list(d.x), d.t, list(d.p)]
         self.n, self.m = d.model.n, d.model.m
-        self.params = np.array([value for _, value in d.model.parameters])
+        self.params = np.array([value for _, value in d.model.plant.parameters])
         self._fields = sympy.lambdify(args, d.fields, modules="numpy", dummify=True)
         self._F = sympy.lambdify(args, d.F, modules="numpy", dummify=True)
         # sympy's own derivative (the package differentiates P algorithmically instead)
-        gradient = sympy.Matrix([sympy.diff(d.model.potential, xi) for xi in d.x])
+        gradient = sympy.Matrix([sympy.diff(d.model.objective.potential, xi) for xi in d.x])
         self._gradient = sympy.lambdify(args, gradient, modules="numpy", dummify=True)
-        self._potential = sympy.lambdify(args, d.model.potential, modules="numpy", dummify=True)
+        self._potential = sympy.lambdify(args, d.model.objective.potential, modules="numpy",
+                                         dummify=True)
         self._law = sympy.lambdify([list(d.a), d.t, PHASE, list(d.p), EPSILON], d.control_law,
                                    modules="numpy", dummify=True)
         self._brackets = sympy.lambdify(args, d.brackets, modules="numpy", dummify=True)

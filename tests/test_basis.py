@@ -27,7 +27,7 @@ def model(fields: dict, states=("x1", "x2", "x3", "x4"), basis: str = "",
 def chosen(fields: dict, **options):
     m = model(fields, **options)
     basis = derive(m).basis
-    names = basis.names(m.controls)
+    names = basis.names(m.plant.controls)
     return names["fields"], names["brackets"], names["kappa"]
 
 
@@ -84,6 +84,6 @@ def test_the_sampler_is_deterministic_and_starts_at_x0():
     first, second = sample_points(m), sample_points(m)
     assert len(first) == SAMPLES
     assert all(np.array_equal(p, q) and s == r for (p, s, _), (q, r, _) in zip(first, second))
-    assert np.array_equal(first[0][0], [1, 2, 3, 4]) and first[0][1] == m.t0
+    assert np.array_equal(first[0][0], [1, 2, 3, 4]) and first[0][1] == m.simulation.t0
     times = np.array([time for _, time, _ in first])
-    assert np.all((m.t0 <= times) & (times <= m.t_final))
+    assert np.all((m.simulation.t0 <= times) & (times <= m.simulation.t_final))

@@ -37,7 +37,7 @@ def test_a_wide_system_finds_its_brackets_quickly(tmp_path, m, extra, seconds):
     path.write_text(wide_model(m, extra))
     model = load_model(str(path))
     x = sympy.Matrix(model.state_symbols)
-    fields = sympy.Matrix.hstack(*[sympy.Matrix(column) for column in model.vector_fields])
+    fields = sympy.Matrix.hstack(*[sympy.Matrix(column) for column in model.plant.vector_fields])
     start = time.process_time()  # CPU time: a busy machine does not fail it
     basis, _ = resolve_basis(model, fields, x)
     spent = time.process_time() - start

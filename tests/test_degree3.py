@@ -77,10 +77,10 @@ def test_the_car_parks_sideways(generated):
 def test_the_car_avoids_the_obstacles_with_its_steering_bounded(generated):
     package = generated(OBSTACLES)
     model = load_model(str(OBSTACLES))
-    phi_max = dict(model.parameters)["phi_max"]
+    phi_max = dict(model.plant.parameters)["phi_max"]
     for mode in ("pi", "gradient"):
         trajectory = package.simulate(mode=mode)  # every RK4 step is a row
-        clearance = model.obstacles.clearances(trajectory.x[:, :2])
+        clearance = model.objective.obstacles.clearances(trajectory.x[:, :2])
         assert clearance.min() > 0.2, (mode, clearance.min())
         assert np.max(np.abs(trajectory.x[:, 3])) < 0.5 * phi_max
         assert np.linalg.norm(trajectory.x[-1] - package.TARGET) < 1e-3

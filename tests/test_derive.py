@@ -64,10 +64,10 @@ def fd_bracket(entry, fields):
 def sample(model, rng, count=POINTS):
     """Random (x, t, params) around x0 over the horizon, more than ``count`` of them so that
     points outside the domain of P (inside an obstacle, say) can be skipped."""
-    params = np.array([value for _, value in model.parameters])
+    params = np.array([value for _, value in model.plant.parameters])
     for _ in range(10 * count):
-        x = np.asarray(model.x0) + rng.standard_normal(model.n)
-        t = rng.uniform(model.t0, model.t_final)
+        x = np.asarray(model.simulation.x0) + rng.standard_normal(model.n)
+        t = rng.uniform(model.simulation.t0, model.simulation.t_final)
         yield x, t, params
 
 

@@ -84,7 +84,7 @@ def test_non_lipschitz_parabola_error_grows(generated, mode):
 @pytest.mark.parametrize("mode", ["pi", "classical"])
 def test_obstacles_are_avoided_and_the_target_reached(generated, epsilon, mode):
     package = generated(MODELS / "unicycle_obstacles.yaml")
-    obstacles = load_model(str(MODELS / "unicycle_obstacles.yaml")).obstacles
+    obstacles = load_model(str(MODELS / "unicycle_obstacles.yaml")).objective.obstacles
     trajectory = package.simulate(mode=mode, epsilon=epsilon)  # every RK4 substep
     clearance = obstacles.clearances(trajectory.x[:, list(obstacles.coordinates)])
     assert clearance.min() > 0.2, clearance.min()  # never inside an obstacle nor outside W
@@ -112,7 +112,7 @@ def test_safe_sampling_keeps_the_artificial_potential_out_of_the_obstacles(gener
     barrier). Safe sampling keeps every interval's reach within half the clearance: no RK4
     step enters an obstacle, and the run stays where the potential's barrier holds it."""
     path = ROOT / "tests" / "models" / "unicycle_obstacles_artificial.yaml"
-    package, obstacles = generated(path), load_model(str(path)).obstacles
+    package, obstacles = generated(path), load_model(str(path)).objective.obstacles
     trajectory = package.simulate(mode="pi", epsilon=epsilon)
     clearance = obstacles.clearances(trajectory.x[:, list(obstacles.coordinates)])
     assert clearance.min() > 0

@@ -23,8 +23,8 @@ def time_invariant(path: Path) -> bool:
     model = load_model(str(path))
     t = model.time_symbol
     return not any(t in expr.free_symbols
-                   for expr in (model.potential, *model.feedforward,
-                                *(e for column in model.vector_fields for e in column)))
+                   for expr in (model.objective.potential, *model.controller.feedforward,
+                                *(e for column in model.plant.vector_fields for e in column)))
 
 
 INVARIANT = [path for path in MODELS if time_invariant(path)]

@@ -217,10 +217,11 @@ def test_defaults_and_constant_expressions(tmp_path):
     path = tmp_path / "ok.yaml"
     path.write_text(text)
     model = load_model(str(path))
-    assert model.gamma == 1.0 and model.epsilon == 0.1 and model.substeps is None
-    assert model.x0[2] == pytest.approx(1.5707963267948966)
-    assert dict(model.parameters)["xs3"] == pytest.approx(3.141592653589793)
-    assert model.t_final == 10.0 and model.time == "t"
+    assert model.controller.gamma == 1.0 and model.controller.epsilon == 0.1
+    assert model.simulation.substeps is None
+    assert model.simulation.x0[2] == pytest.approx(1.5707963267948966)
+    assert dict(model.plant.parameters)["xs3"] == pytest.approx(3.141592653589793)
+    assert model.simulation.t_final == 10.0 and model.plant.time == "t"
 
 
 def test_definitions_are_substituted_in_order(tmp_path):
@@ -229,7 +230,7 @@ def test_definitions_are_substituted_in_order(tmp_path):
                             (("potential",), "d2")))
     model = load_model(str(path))
     x1 = model.state_symbols[0]
-    assert model.potential.equals((x1 + 1) ** 2)
+    assert model.objective.potential.equals((x1 + 1) ** 2)
 
 
 def test_shipped_models_load():

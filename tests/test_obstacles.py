@@ -48,7 +48,7 @@ def test_cluttered_maps_are_crossed_by_the_barrier_potential(generated, tmp_path
         assert sum(r * r for _, r in disks) / WORKSPACE ** 2 <= 0.15
     path = _write(tmp_path, "clutter50", unicycle_map_model(
         "clutter50", maps[0], WORKSPACE, parameterized=True))
-    package, obstacles = generated(path), load_model(str(path)).obstacles
+    package, obstacles = generated(path), load_model(str(path)).objective.obstacles
     reached = total = 0
     smallest = math.inf
     for seed, disks in enumerate(maps):
@@ -70,10 +70,10 @@ def test_cluttered_maps_are_crossed_by_the_barrier_potential(generated, tmp_path
 def test_a_moving_obstacle_is_avoided_and_the_target_reached(generated):
     path = MODELS / "unicycle_moving_obstacles.yaml"
     package, model = generated(path), load_model(str(path))
-    assert model.obstacles.moving
+    assert model.objective.obstacles.moving
     for mode in ("pi", "gradient"):
         trajectory = package.simulate(mode=mode)
-        assert _collision_free(model.obstacles, trajectory) > 0.1, mode
+        assert _collision_free(model.objective.obstacles, trajectory) > 0.1, mode
         distance = np.linalg.norm(trajectory.x - package.target(trajectory.t), axis=1)
         assert distance[-1] < 0.05, (mode, distance[-1])
     # the crossing disk does come close: the robot had to give way (without it the path

@@ -20,8 +20,8 @@ def points(model, reference, rng, count=30):
     """Random (x, t) around x0 over the horizon, inside the domain of P."""
     found = 0
     while found < count:
-        x = np.asarray(model.x0) + rng.standard_normal(model.n)
-        t = float(rng.uniform(model.t0, model.t_final))
+        x = np.asarray(model.simulation.x0) + rng.standard_normal(model.n)
+        t = float(rng.uniform(model.simulation.t0, model.simulation.t_final))
         with np.errstate(all="ignore"):
             if not np.isfinite(reference.potential(x, t)):
                 continue
@@ -54,8 +54,8 @@ def test_pi_eps_matches_dop853_at_the_sampling_instants(path, t0, epsilon, gener
     """Against DOP853 of the paper's sampled loop, dithers in absolute time: also when t0 is
     not a multiple of eps (the phase ran from t_j for a while: 3.1e-2 off there)."""
     package, d = generated(path), derived(path)
-    x0, gamma = np.asarray(d.model.x0), d.model.gamma
-    epsilon = epsilon or d.model.epsilon
+    x0, gamma = np.asarray(d.model.simulation.x0), d.model.controller.gamma
+    epsilon = epsilon or d.model.controller.epsilon
     trajectory = package.simulate(x0, t0, t0 + 30 * epsilon, epsilon=epsilon, keep="samples",
                                   substeps=100)
     expected = Reference(d).pi_samples(x0, t0, 30, epsilon, gamma)
@@ -86,17 +86,18 @@ def test_classical_solutions_are_within_1e_7_of_dop853_at_default_settings(path,
     package, reference = generated(path), Reference(derived(path))
     model = derived(path).model
     trajectory = package.simulate(mode="classical")
-    samples = trajectory.t[::model.substeps]
-    a_bracket = package.coefficients(trajectory.x[::model.substeps], samples)[:, -1]
+    samples = trajectory.t[::model.simulation.substeps]
+    a_bracket = package.coefficients(trajectory.x[::model.simulation.substeps], samples)[:, -1]
     assert np.any(np.sign(a_bracket) != np.sign(a_bracket[0])) == crosses
 
     def rhs(t, y):
         return reference.fields(y, t) @ reference.law(
-            reference.coefficients(y, t, model.gamma), t, model.epsilon)
+            reference.coefficients(y, t, model.controller.gamma), t, model.controller.epsilon)
 
-    exact = solve_ivp(rhs, (model.t0, samples[-1]), np.asarray(model.x0, dtype=float),
-                      method="DOP853", rtol=1e-11, atol=1e-13, t_eval=samples).y.T
-    assert np.max(np.abs(trajectory.x[::model.substeps] - exact)) <= 1e-7
+    exact = solve_ivp(rhs, (model.simulation.t0, samples[-1]),
+                      np.asarray(model.simulation.x0, dtype=float), method="DOP853",
+                      rtol=1e-11, atol=1e-13, t_eval=samples).y.T
+    assert np.max(np.abs(trajectory.x[::model.simulation.substeps] - exact)) <= 1e-7
 
 
 def test_trajectory_shapes_and_sampling_instants(generated):

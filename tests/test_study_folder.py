@@ -199,10 +199,10 @@ def test_a_study_is_planned_at_the_substeps_the_package_runs():
     from gradflow_codegen.studies.grid import plan
 
     model = load_model(str(ROOT / "models" / "chained_form_5.yaml"))
-    assert model.substeps is None
+    assert model.simulation.substeps is None
     substeps = derive(model).substeps
     assert substeps > 2 * DEFAULT_SUBSTEPS
-    t_final = model.epsilon * MAX_STEPS / ((substeps + DEFAULT_SUBSTEPS) / 2)
+    t_final = model.controller.epsilon * MAX_STEPS / ((substeps + DEFAULT_SUBSTEPS) / 2)
     x0 = np.zeros((1, 5))
     with pytest.raises(UsageError, match="RK4 steps"):
         plan(model, {"t_final": [t_final]}, x0)

@@ -80,10 +80,11 @@ def test_noise_and_plant_mismatch_change_the_runs_reproducibly(build):
     assert not np.allclose(noisy["final_distance"], other["final_distance"])
     # the car model's fields depend on its wheelbase: a plant with another one drifts
     car = MODELS / "car_stabilize.yaml"
-    parameter = next(iter(load_model(str(car)).parameters))[0]
+    parameter = next(iter(load_model(str(car)).plant.parameters))[0]
     nominal = sweep(car, {"gamma": [1.0]}, build=build(car))
     mismatch = sweep(car, {"gamma": [1.0]}, build=build(car),
-                     plant={parameter: 1.3 * dict(load_model(str(car)).parameters)[parameter]})
+                     plant={parameter: 1.3 * dict(
+                         load_model(str(car)).plant.parameters)[parameter]})
     assert nominal["final_distance"][0] != mismatch["final_distance"][0]
 
 

@@ -33,15 +33,16 @@ def plant_header(model, rate: int, t_final: float, printed: int) -> str:
     u = [sympy.Symbol(f"u[{k}]") for k in range(model.m)]
     substitution = {symbol: x[i] for i, symbol in enumerate(model.state_symbols)}
     substitution.update({symbol: value for symbol, (_, value)
-                         in zip(model.parameter_symbols, model.parameters)})
+                         in zip(model.parameter_symbols, model.plant.parameters)})
     lines = [f"#define PLANT_N {model.n}", f"#define PLANT_M {model.m}",
              f"#define PLANT_RATE {rate}", f"#define PLANT_TICKS {int(rate * t_final)}L",
              f"#define PLANT_PRINTED {printed}L",
              f"static const double PLANT_X0[{model.n}] = {{ "
-             + ", ".join(repr(float(v)) for v in model.x0) + " };",
+             + ", ".join(repr(float(v)) for v in model.simulation.x0) + " };",
              "static void plant(const double* x, const double* u, double* xdot) {"]
     for i in range(model.n):
-        rate_i = sympy.sympify(sum(field[i] * u[k] for k, field in enumerate(model.vector_fields)))
+        rate_i = sympy.sympify(sum(field[i] * u[k]
+                                   for k, field in enumerate(model.plant.vector_fields)))
         lines.append(f"  xdot[{i}] = {sympy.ccode(rate_i.xreplace(substitution))};")
     return "\n".join(lines + ["}", ""])
 
@@ -58,7 +59,7 @@ def build(model_path: str, outdir: Path, rate: int = 1000, t_final: float | None
                          "libnewlib-arm-none-eabi (make cross-compiler does it as root)")
     model, result = generate(model_path, outdir / "packages")
     package = import_package(result.path)
-    horizon = model.t_final - model.t0 if t_final is None else t_final
+    horizon = model.simulation.t_final - model.simulation.t0 if t_final is None else t_final
     (outdir / f"{model.name}-plant.h").write_text(plant_header(model, rate, horizon, printed))
     folder = Path(result.path)
     elf = outdir / f"{model.name}-m4f.elf"

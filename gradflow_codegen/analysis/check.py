@@ -17,14 +17,14 @@ from ..runtime.linalg import is_singular
 def check_text(derivation: Derivation) -> str:
     """The check report: n, m, basis, det F, where F is singular, sigma_min of F."""
     model, basis = derivation.model, derivation.basis
-    names = basis.names(model.controls)
-    columns = names["fields"] + [entry.label(model.controls) for entry in basis.brackets]
+    names = basis.names(model.plant.controls)
+    columns = names["fields"] + [entry.label(model.plant.controls) for entry in basis.brackets]
     lines = [
         f"model: {model.name} ({printable(model.file)})",
         f"n = {model.n} states, m = {model.m} inputs"
         + (" (fully actuated: no brackets, no dithers)" if derivation.fully_actuated else ""),
         f"basis ({'chosen by the tool' if basis.chosen else 'from the model'}): "
-        f"{basis.summary(model.controls)}",
+        f"{basis.summary(model.plant.controls)}",
         f"F = ({' | '.join(columns)})",
     ]
     if not derivation.fully_actuated:
@@ -59,31 +59,31 @@ def check_text(derivation: Derivation) -> str:
 def dither_lines(derivation: Derivation) -> list[str]:
     """The frequency screen's verdict, and the steps the fastest dither tone needs."""
     model, basis = derivation.model, derivation.basis
-    labels = [entry.label(model.controls) for entry in basis.brackets]
+    labels = [entry.label(model.plant.controls) for entry in basis.brackets]
     degrees = [entry.degree for entry in basis.brackets]
     fastest = fastest_tone(degrees, basis.kappa)
     wanted = STEPS_PER_TONE * fastest
     substeps = derivation.substeps
     steps = (f"dithers: the fastest tone makes {fastest} period{'s' * (fastest != 1)} per "
              f"interval; RK4 needs about {STEPS_PER_TONE} steps per period, substeps >= "
-             f"{wanted}: " + (f"{substeps} (the default)" if model.substeps is None else
+             f"{wanted}: " + (f"{substeps} (the default)" if model.simulation.substeps is None else
                 f"the model gives {substeps}" + ("" if substeps >= wanted else
                                                  " (too few: the dithers are under-resolved)")))
-    return [summary(basis.brackets, basis.kappa, model.controls, labels), steps]
+    return [summary(basis.brackets, basis.kappa, model.plant.controls, labels), steps]
 
 
 def angle_warnings(derivation: Derivation) -> list[str]:
     """A warning per declared angle in which P is not 2 pi-periodic at the sample points
     (a controller fed angles in another branch would then steer elsewhere)."""
     model = derivation.model
-    if not model.angles:
+    if not model.plant.angles:
         return []
     def evaluate(point, time, params):
         return potential_and_gradient(model, point, time, params)[0]
 
     warnings = []
-    for name in model.angles:
-        k = model.states.index(name)
+    for name in model.plant.angles:
+        k = model.plant.states.index(name)
         for point, time, params in sample_points(model):
             shifted = np.array(point, dtype=float)
             shifted[k] += 2 * np.pi

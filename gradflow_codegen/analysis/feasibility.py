@@ -99,13 +99,13 @@ def manoeuvre(package, model, **settings):
     too coarse for the dithers is not warned about here: ``check`` says so in its own line.)"""
     import warnings
 
-    span, factor = model.t_final - model.t0, 1
+    span, factor = model.simulation.t_final - model.simulation.t0, 1
     while True:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", ".*: the step eps/", RuntimeWarning)
-            run = package.simulate(t_final=model.t0 + factor * span, **settings)
+            run = package.simulate(t_final=model.simulation.t0 + factor * span, **settings)
         arrived = reach_time(package, run) == reach_time(package, run)  # not NaN
-        steps = 2 * factor * span / (run.epsilon or model.epsilon) * (run.substeps or 1)
+        steps = 2 * factor * span / (run.epsilon or model.controller.epsilon) * (run.substeps or 1)
         if package.TARGET is None or arrived or 2 * factor > MANOEUVRE_HORIZONS \
                 or steps > MANOEUVRE_STEPS:
             return run, arrived
@@ -153,21 +153,25 @@ FLAT_SHARE = 0.01
 def flat_potential_warning(package, model) -> str | None:
     """A warning when |grad P| at x0 is so small that the gradient flow, at that speed,
     would move less than 1 % of the way to the target in t_final - t0."""
-    if model.target is None:
+    if model.objective.target is None:
         return None
-    x0 = np.asarray(model.x0, dtype=float)
-    way = float(distance_to_target(package, x0[None, :], [model.t0])[0])
-    gradient = package.gradient(x0, model.t0)
+    nominal = model.simulation
+    x0 = np.asarray(nominal.x0, dtype=float)
+    way = float(distance_to_target(package, x0[None, :], [nominal.t0])[0])
+    gradient = package.gradient(x0, nominal.t0)
     if not np.all(np.isfinite(gradient)):
-        return (f"warning: grad P is not finite at x0 (P = {package.potential(x0, model.t0):.3g}):"
+        value = package.potential(x0, nominal.t0)
+        return (f"warning: grad P is not finite at x0 (P = {value:.3g}):"
                 " the potential overflows or underflows there (a navigation function's "
                 "product of many obstacle functions does on large maps); use potential: "
                 "{barrier: {target: ...}}")
-    speed = model.gamma * float(np.linalg.norm(gradient))
-    if not (way > 0 and speed * (model.t_final - model.t0) < FLAT_SHARE * way):
+    speed = model.controller.gamma * float(np.linalg.norm(gradient))
+    horizon = nominal.t_final - nominal.t0
+    if not (way > 0 and speed * horizon < FLAT_SHARE * way):
         return None
-    return (f"warning: the potential is flat here: |grad P(x0)| = {speed / model.gamma:.3g}, "
-            f"so the gradient flow would move about {speed * (model.t_final - model.t0):.3g} "
+    return (f"warning: the potential is flat here: |grad P(x0)| = "
+            f"{speed / model.controller.gamma:.3g}, "
+            f"so the gradient flow would move about {speed * horizon:.3g} "
             f"in t_final - t0 of the {way:.3g} to the target (less than {FLAT_SHARE:.0%}); "
             "on a cluttered map use potential: {barrier: {target: ...}} instead of the "
             "navigation function")
@@ -176,14 +180,15 @@ def flat_potential_warning(package, model) -> str | None:
 def jump_warning(package, model, trajectory) -> str | None:
     """A warning when a sampled step eps |a_j| of the pi_eps run is longer than the clearance
     at its sampling instant (the sampled path can jump over an obstacle there)."""
-    if model.obstacles is None or trajectory.mode != "pi" or not len(trajectory.t_samples):
+    if model.objective.obstacles is None or trajectory.mode != "pi" \
+            or not len(trajectory.t_samples):
         return None
     substeps = (len(trajectory.t) - 1) // max(len(trajectory.t_samples) - 1, 1)
     rows = trajectory.x[::substeps][:len(trajectory.t_samples)]
     times = trajectory.t_samples[:len(rows)]
-    steps = model.epsilon * np.linalg.norm(package.coefficients(rows, times), axis=1)
-    position = rows[:, list(model.obstacles.coordinates)]
-    clearance = np.min(model.obstacles.distances(position, times), axis=1)
+    steps = model.controller.epsilon * np.linalg.norm(package.coefficients(rows, times), axis=1)
+    position = rows[:, list(model.objective.obstacles.coordinates)]
+    clearance = np.min(model.objective.obstacles.distances(position, times), axis=1)
     jumps = np.flatnonzero(steps > clearance)
     if not len(jumps):
         return None

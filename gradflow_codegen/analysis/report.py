@@ -24,19 +24,19 @@ def _markdown_text(text: str) -> str:
 def report_markdown(derivation: Derivation) -> str:
     """Brackets, F, F^-1 (when small), grad P, a and u as Markdown."""
     model, basis = derivation.model, derivation.basis
-    names = basis.names(model.controls)
-    labels = [entry.label(model.controls) for entry in basis.brackets]
+    names = basis.names(model.plant.controls)
+    labels = [entry.label(model.plant.controls) for entry in basis.brackets]
     a_labels = ([f"a_{{{name}}}" for name in names["fields"]]
                 + ["a_{" + label.replace("[", "").replace("]", "").replace(", ", "") + "}"
                    for label in labels])
     out = [f"# {model.name}", ""]
-    if model.description:
-        out += [_markdown_text(model.description.strip()), ""]
-    out += [f"States $x = ({', '.join(model.states)})$, time ${model.time}$, "
-            f"inputs ${', '.join(model.controls)}$.", ""]
+    if model.presentation.description:
+        out += [_markdown_text(model.presentation.description.strip()), ""]
+    out += [f"States $x = ({', '.join(model.plant.states)})$, time ${model.plant.time}$, "
+            f"inputs ${', '.join(model.plant.controls)}$.", ""]
     out += ["## Vector fields", ""]
-    for k, name in enumerate(model.controls):
-        out.append(f"$$ {name}(x, {model.time}) = {_latex(derivation.fields[:, k])} $$")
+    for k, name in enumerate(model.plant.controls):
+        out.append(f"$$ {name}(x, {model.plant.time}) = {_latex(derivation.fields[:, k])} $$")
     out += ["", "## Lie brackets $[f, g] = \\frac{\\partial g}{\\partial x} f - "
             "\\frac{\\partial f}{\\partial x} g$", ""]
     if not basis.brackets:
@@ -47,7 +47,7 @@ def report_markdown(derivation: Derivation) -> str:
             f"$S_1 = \\{{{', '.join(names['fields'])}\\}}$, "
             f"brackets $\\{{{', '.join(labels)}\\}}$ (degree {basis.degree}), "
             f"$\\kappa = ({', '.join(map(str, basis.kappa))})$.", "",
-            f"$$ \\mathcal F(x, {model.time}) = {_latex(derivation.F)} $$", ""]
+            f"$$ \\mathcal F(x, {model.plant.time}) = {_latex(derivation.F)} $$", ""]
     if basis.brackets:
         for line in dither_lines(derivation):
             out += [_markdown_text(line[0].upper() + line[1:] + "."), ""]
@@ -60,7 +60,7 @@ def report_markdown(derivation: Derivation) -> str:
                    "$\\mathcal F a = -\\gamma \\nabla_x P$ numerically.")
     out += ["", "## Potential and gradient", ""]
     if derivation.gradient is not None:
-        out += [f"$$ P(x, {model.time}) = {_latex(model.potential)} $$",
+        out += [f"$$ P(x, {model.plant.time}) = {_latex(model.objective.potential)} $$",
                 f"$$ \\nabla_x P = {_latex(derivation.gradient)} $$", ""]
     else:
         out += [_potential_summary(model), ""]
@@ -76,14 +76,14 @@ def report_markdown(derivation: Derivation) -> str:
             "($\\tau = t$):", ""]
     symbols = dict(zip(derivation.a, [sympy.Symbol(label) for label in a_labels]))
     symbols[PHASE] = sympy.Symbol("tau")
-    for name, value in zip(model.controls, derivation.control_law):
+    for name, value in zip(model.plant.controls, derivation.control_law):
         out.append(f"$$ u_{{{name}}} = {_latex(value.subs(symbols))} $$")
     return "\n".join(out) + "\n"
 
 
 def _potential_summary(model) -> str:
     """What a potential too large to print is (an obstacle map, say)."""
-    obstacles = model.obstacles
+    obstacles = model.objective.obstacles
     what = "" if obstacles is None else (
         f" over {len(obstacles.disks)} disk obstacles"
         + (" (moving)" if obstacles.moving else "")

@@ -38,7 +38,8 @@ def _feasibility(args, model, package) -> int:
     from ..analysis.feasibility import flat_potential_warning, jump_warning, manoeuvre
 
     flat = flat_potential_warning(package, model)
-    print(f"feasibility along the nominal pi_eps run without limits (eps = {model.epsilon:g}), "
+    print("feasibility along the nominal pi_eps run without limits (eps = "
+          f"{model.controller.epsilon:g}), "
           "until the target is reached:")
     free = {"limits": {}, "rate_limits": {}, "hold": 0, "smooth": False}
     try:
@@ -75,7 +76,8 @@ def _check_nominal_run(args, model, substeps: int) -> None:
     from ..runtime.simulation import check_horizon, check_output, kept_rows
 
     try:
-        intervals = check_horizon(model.t0, model.t_final, model.epsilon, substeps)
+        intervals = check_horizon(model.simulation.t0, model.simulation.t_final,
+                                  model.controller.epsilon, substeps)
         check_output(kept_rows(intervals, substeps, "all"), 1, 1 + model.n + model.m, "all")
     except ArgumentError as error:
         raise UsageError(f"the nominal run is refused: {error}", file=args.model,

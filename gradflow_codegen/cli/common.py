@@ -127,7 +127,7 @@ def feasibility_lines(package, model, trajectory, settings: dict, unlimited=None
                                         reach_time, schedule_lag, schedule_lines)
 
     limits, rates = settings.get("limits") or {}, settings.get("rate_limits") or {}
-    epsilon = trajectory.epsilon or model.epsilon
+    epsilon = trajectory.epsilon or model.controller.epsilon
     lines = format_statistics(control_statistics(package, trajectory, limits, rates,
                                                  params=settings.get("params")))
     if trajectory.mode == "gradient":
@@ -154,18 +154,18 @@ def feasibility_lines(package, model, trajectory, settings: dict, unlimited=None
 
 def time_varying(model) -> bool:
     t = model.time_symbol
-    expressions = [model.potential, *model.feedforward,
-                   *(e for column in model.vector_fields for e in column)]
+    expressions = [model.objective.potential, *model.controller.feedforward,
+                   *(e for column in model.plant.vector_fields for e in column)]
     return any(t in expr.free_symbols for expr in expressions)
 
 
 def position_states(model):
     """(x index, y index, heading index or None) for drawing the robot, or None."""
-    if model.plot is not None:
-        (first, second), heading, _ = model.plot
+    if model.presentation.plot is not None:
+        (first, second), heading, _ = model.presentation.plot
         return first, second, heading
-    if model.obstacles is not None and len(model.obstacles.coordinates) == 2:
-        first, second = model.obstacles.coordinates
+    if model.objective.obstacles is not None and len(model.objective.obstacles.coordinates) == 2:
+        first, second = model.objective.obstacles.coordinates
         return first, second, None
     return None
 
@@ -228,7 +228,7 @@ def add_robot_arguments(parser) -> None:
 def robot_options(args, model) -> dict:
     """The run's limits, rate limits, hold and smoothing: the model's (limits and rate
     limits dropped by --no-limits), each option over them; exit 2 naming the option."""
-    rows = list(model.controls) + [a.name for a in model.robot.actuators]
+    rows = list(model.plant.controls) + [a.name for a in model.robot.actuators]
     limits, rates = ({}, {}) if args.no_limits else model.robot.bounds
     limits.update(_named_bounds(args, "--limit", args.limit, rows))
     rates.update(_named_bounds(args, "--rate-limit", args.rate_limit, rows))
@@ -237,7 +237,7 @@ def robot_options(args, model) -> dict:
         if not (math.isfinite(args.hold) and args.hold >= 0):
             raise UsageError(f"expected a distance >= 0, got {args.hold:g}", file=args.model,
                              field="--hold")
-        if args.hold > 0 and model.target is None:
+        if args.hold > 0 and model.objective.target is None:
             raise UsageError("a hold needs the model's target: declare target",
                              file=args.model, field="--hold")
         options["hold"] = args.hold

@@ -50,7 +50,7 @@ def run(args) -> int:
         trajectories, unlimited = _run_modes(package, args, settings)
     potentials = {mode: package.potential(tr.x, tr.t) for mode, tr in trajectories.items()}
     for mode, trajectory in trajectories.items():
-        final = ", ".join(f"{s} = {v:.6g}" for s, v in zip(model.states, trajectory.x[-1]))
+        final = ", ".join(f"{s} = {v:.6g}" for s, v in zip(model.plant.states, trajectory.x[-1]))
         print(f"{mode}: {len(trajectory.t)} points on [{trajectory.t[0]:g}, "
               f"{trajectory.t[-1]:g}]; final {final}; P = {potentials[mode][-1]:.6g}")
         for line in feasibility_lines(package, model, trajectory, settings,
@@ -108,8 +108,9 @@ def _write_simulate_outputs(args, model, trajectories: dict, potentials: dict) -
         figure = scratch_path(args.plot)
         position = position_states(model)
         try:
-            plot(Curves(title=f"{model.name}", states=model.states, trajectories=trajectories,
-                        potentials=potentials, obstacles=model.obstacles,
+            plot(Curves(title=f"{model.name}", states=model.plant.states,
+                        trajectories=trajectories,
+                        potentials=potentials, obstacles=model.objective.obstacles,
                         plane=position[:2] if position else (0, 1),
                         units=dict(model.robot.units[0]),
                         time_unit="s" if any(model.robot.units) else ""), figure)
@@ -146,9 +147,11 @@ def _run_settings(args, model) -> dict:
         slow = args.slow_down
         if not (math.isfinite(slow) and slow > 0):
             raise fail("--slow-down", f"expected a positive number, got {slow:g}")
-        settings["t_final"] = (model.t_final if args.t_final is None else args.t_final) * slow
-        settings["epsilon"] = (model.epsilon if args.epsilon is None else args.epsilon) * slow
-        settings["gamma"] = (model.gamma if args.gamma is None else args.gamma) / slow
+        settings["t_final"] = slow * (model.simulation.t_final if args.t_final is None
+                                      else args.t_final)
+        settings["epsilon"] = slow * (model.controller.epsilon if args.epsilon is None
+                                      else args.epsilon)
+        settings["gamma"] = (model.controller.gamma if args.gamma is None else args.gamma) / slow
     _check_run(args, model, settings)
     return settings
 
@@ -160,9 +163,9 @@ def _check_run(args, model, settings: dict) -> None:
 
     slowed = args.slow_down is not None
     _refused(args, "--slow-down" if slowed else "--epsilon",
-             lambda: checked_epsilon(_value(model, settings, "epsilon"), model.epsilon))
+             lambda: checked_epsilon(_value(model, settings, "epsilon"), model.controller.epsilon))
     _refused(args, "--slow-down" if slowed else "--gamma",
-             lambda: positive(_value(model, settings, "gamma"), model.gamma, "gamma"))
+             lambda: positive(_value(model, settings, "gamma"), model.controller.gamma, "gamma"))
 
 
 def _check_horizon(args, model, settings: dict, substeps: int) -> None:
@@ -174,12 +177,17 @@ def _check_horizon(args, model, settings: dict, substeps: int) -> None:
     option = "--slow-down" if args.slow_down is not None else \
         "--t-final" if args.substeps is None else "--substeps"
     _refused(args, option, lambda: check_output(
-        kept_rows(check_horizon(model.t0, t_final, epsilon, substeps), substeps, "all"), 1,
+        kept_rows(check_horizon(model.simulation.t0, t_final, epsilon, substeps), substeps,
+                  "all"), 1,
         1 + model.n + model.m, "all"))
 
 
 def _value(model, settings: dict, name: str):
-    return settings[name] if settings[name] is not None else getattr(model, name)
+    """The run's eps, gamma or t_final: the option's, else the model's."""
+    if settings[name] is not None:
+        return settings[name]
+    return {"epsilon": model.controller.epsilon, "gamma": model.controller.gamma,
+            "t_final": model.simulation.t_final}[name]
 
 
 def _refused(args, option: str, check) -> None:
@@ -195,8 +203,8 @@ def csv_header(model) -> list[str]:
     """The CSV's columns: mode, time, the states, u_<control> and P; a fixed column whose
     name a state already has gets a leading underscore (a state named P keeps "P", the
     potential becomes "_P"), so that every column has its own name."""
-    states = list(model.states) + [model.time]
-    fixed = ["mode", *(f"u_{c}" for c in model.controls), "P"]
+    states = list(model.plant.states) + [model.plant.time]
+    fixed = ["mode", *(f"u_{c}" for c in model.plant.controls), "P"]
     taken = set(states)
     renamed = []
     for name in fixed:
@@ -204,7 +212,7 @@ def csv_header(model) -> list[str]:
             name = "_" + name
         taken.add(name)
         renamed.append(name)
-    return [renamed[0], model.time, *model.states, *renamed[1:]]
+    return [renamed[0], model.plant.time, *model.plant.states, *renamed[1:]]
 
 
 def _write_csv(path: str, model, trajectories, potentials) -> None:

@@ -76,7 +76,7 @@ def run(args) -> int:
         else:
             import numpy as np
 
-            x0 = np.array([model.x0])
+            x0 = np.array([model.simulation.x0])
         robot = robot_options(args, model)
         with derivation_budget(model.file):
             substeps, derivation = package_substeps(model, args.build)

@@ -73,7 +73,7 @@ class _Inputs:
     def of(cls, derivation: Derivation) -> "_Inputs":
         model = derivation.model
         return cls(ca.SX.sym("x", model.n), ca.SX.sym("t"),
-                   ca.SX.sym("p", len(model.parameters)), ca.SX.sym("gamma"),
+                   ca.SX.sym("p", len(model.plant.parameters)), ca.SX.sym("gamma"),
                    ca.SX.sym("eps"), ca.SX.sym("tau"), ca.SX.sym("a", model.n),
                    ca.SX.sym("u", model.m))
 
@@ -106,8 +106,8 @@ def _expressions(derivation: Derivation, inputs: _Inputs) -> dict[str, ca.SX]:
          "potential": translate(derivation.potential_matrix(), "potential"),
          "law": translate(derivation.control_law, "controller"),
          "feedforward": translate(derivation.feedforward, "controller.feedforward"),
-         "target": translate(sympy.Matrix(model.target), "target") if model.target
-         else ca.SX(model.n, 1) + float("nan"),
+         "target": translate(sympy.Matrix(model.objective.target), "target")
+         if model.objective.target else ca.SX(model.n, 1) + float("nan"),
          "actuators": translate(sympy.Matrix(len(actuators), model.m, [
              c for actuator in actuators for c in actuator.coefficients]), "actuators")
          if actuators else ca.SX(0, model.m)}
@@ -116,7 +116,7 @@ def _expressions(derivation: Derivation, inputs: _Inputs) -> dict[str, ca.SX]:
     # products of N - 1 factors. Exact either way (no finite differences).
     e["gradient"] = ca.densify(ca.gradient(e["potential"], inputs.x))
     e["action"] = ca.mtimes(e["fields"], inputs.u)
-    if model.flow == "normalized":
+    if model.objective.flow == "normalized":
         e["descent"] = _normalized_descent(model, inputs, e, translate)
     e["x"] = inputs.x
     e["safety"] = _safety(model, derivation, e, translate)
@@ -128,7 +128,7 @@ def _safety(model, derivation: Derivation, e: dict, translate) -> list[ca.SX]:
     workspace first, when there is one), their gradients in the position coordinates (the
     directions in which each distance grows), and the position rows of F and of the fields.
     Empty for a model without obstacles."""
-    obstacles = model.obstacles
+    obstacles = model.objective.obstacles
     if obstacles is None:
         return [ca.SX(0, 1), ca.SX(0, 0), ca.SX(0, model.n), ca.SX(0, model.m)]
     x = e["x"]
@@ -148,14 +148,14 @@ def _normalized_descent(model, inputs: _Inputs, e: dict, translate) -> ca.SX:
     d = |x - x*| (docs/method.md, obstacles). A navigation function evaluated in log space
     (P = exp(log P)) gives grad log P directly; any other P gives grad P, whose direction is
     the same wherever P > 0."""
-    potential = model.potential
+    potential = model.objective.potential
     if potential.func is sympy.exp:
         log_potential = translate(sympy.Matrix([[potential.args[0]]]), "potential")
         g = ca.densify(ca.gradient(log_potential, inputs.x))
     else:
         g = e["gradient"]
     distance = ca.norm_2(inputs.x - e["target"])
-    return ca.fmin(1, distance / model.rho) * g / (ca.norm_2(g) + _NORM_FLOOR)
+    return ca.fmin(1, distance / model.objective.rho) * g / (ca.norm_2(g) + _NORM_FLOOR)
 
 
 def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:

@@ -85,8 +85,8 @@ def package_substeps(model: Model, outdir: str | os.PathLike = "build"):
     before anything is generated. The derivation is the one made to learn it (None when the
     model gives substeps or its package in OUTDIR is current): pass it on to
     :func:`generate_model`, which then does not derive again."""
-    if model.substeps is not None:
-        return model.substeps, None
+    if model.simulation.substeps is not None:
+        return model.simulation.substeps, None
     reused = reused_package(model, outdir)
     if reused is not None:
         from ..runtime.spec import ControllerSpec

@@ -15,16 +15,19 @@ from .functions import PYTHON_FUNCTIONS
 def controller_spec(derivation: Derivation, key: str) -> ControllerSpec:
     """The package's spec for the build ``key``."""
     model, basis = derivation.model, derivation.basis
-    robot, obstacles = model.robot, model.obstacles
+    robot, obstacles = model.robot, model.objective.obstacles
     limits, rate_limits = robot.bounds
+    plant, objective, design, nominal = (model.plant, model.objective, model.controller,
+                                         model.simulation)
     return ControllerSpec(
         name=model.name, version=__version__, model_hash=model.hash, build_key=key,
-        library=library_name(model.name, key), description=model.description or "",
-        states=tuple(model.states), controls=tuple(model.controls), time=model.time,
-        parameters=dict(model.parameters), gamma=model.gamma, epsilon=model.epsilon,
-        simulation={"x0": list(model.x0), "t0": model.t0, "t_final": model.t_final,
+        library=library_name(model.name, key),
+        description=model.presentation.description or "",
+        states=tuple(plant.states), controls=tuple(plant.controls), time=plant.time,
+        parameters=dict(plant.parameters), gamma=design.gamma, epsilon=design.epsilon,
+        simulation={"x0": list(nominal.x0), "t0": nominal.t0, "t_final": nominal.t_final,
                     "substeps": derivation.substeps},
-        basis=basis.names(model.controls), fields=tuple(basis.fields),
+        basis=basis.names(plant.controls), fields=tuple(basis.fields),
         brackets=tuple(entry.inputs()[:2] for entry in basis.brackets),
         kappa=tuple(basis.kappa),
         degrees=tuple(entry.degree for entry in basis.brackets),
@@ -34,9 +37,9 @@ def controller_spec(derivation: Derivation, key: str) -> ControllerSpec:
         actuators=tuple(actuator.name for actuator in robot.actuators), hold=robot.hold,
         smooth=robot.smooth,
         units={"states": dict(robot.units[0]), "controls": dict(robot.units[1])},
-        angles=tuple(model.angles),
-        target=None if model.target is None else tuple(model.target_values),
-        feedforward=any(expr != 0 for expr in model.feedforward),
+        angles=tuple(plant.angles),
+        target=None if objective.target is None else tuple(objective.target_values),
+        feedforward=any(expr != 0 for expr in design.feedforward),
         workspace=obstacles is not None and obstacles.workspace is not None,
         obstacles=0 if obstacles is None else
         len(obstacles.disks) + (obstacles.workspace is not None),

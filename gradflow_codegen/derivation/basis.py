@@ -111,9 +111,10 @@ def sample_points(model: Model) -> list[tuple]:
     """The (x, t, params) sample points of a model, the same every time: x0 at t0 first, then
     points around x0 and around a minimiser estimate of P(., t0), at random times."""
     rng = np.random.default_rng(SAMPLE_SEED)
-    x0 = np.asarray(model.x0, dtype=float)
-    params = np.asarray([value for _, value in model.parameters], dtype=float)
-    times = np.concatenate([[model.t0], rng.uniform(model.t0, model.t_final, SAMPLES - 1)])
+    nominal = model.simulation
+    x0 = np.asarray(nominal.x0, dtype=float)
+    params = np.asarray([value for _, value in model.plant.parameters], dtype=float)
+    times = np.concatenate([[nominal.t0], rng.uniform(nominal.t0, nominal.t_final, SAMPLES - 1)])
     minimiser = _minimiser_estimate(model, x0, params)
     points = []
     for index, time in enumerate(times):
@@ -130,7 +131,7 @@ def _minimiser_estimate(model: Model, x0: np.ndarray, params: np.ndarray) -> np.
     point, step = x0.copy(), 0.5
     with np.errstate(all="ignore"):
         for _ in range(200):
-            g = potential_and_gradient(model, point, model.t0, params)[1]
+            g = potential_and_gradient(model, point, model.simulation.t0, params)[1]
             norm = np.linalg.norm(g)
             if not np.isfinite(norm) or norm < 1e-9:
                 break
@@ -166,7 +167,7 @@ def resolve_basis(model: Model, fields: sympy.Matrix, x: sympy.Matrix) -> tuple[
         columns_of = _column_evaluator(model, fields, columns, x)
         return columns, [columns_of(*sample) for sample in samples]
 
-    if model.basis is not None:
+    if model.controller.basis is not None:
         basis, brackets = _given_basis(model, evaluated, samples)
     else:
         basis, brackets = _chosen_basis(model, evaluated, samples)
@@ -185,15 +186,15 @@ def _matrices_over(values):
 
 def _given_basis(model: Model, evaluated, samples) -> tuple[Basis, dict]:
     """The model's own basis, checked: sizes, resonances, F nonsingular along the path."""
-    index = {name: k for k, name in enumerate(model.controls)}
-    s1 = tuple(index[name] for name in model.basis.fields)
-    s2 = tuple(entry.renamed(index.__getitem__) for entry in model.basis.brackets)
+    index = {name: k for k, name in enumerate(model.plant.controls)}
+    s1 = tuple(index[name] for name in model.controller.basis.fields)
+    s2 = tuple(entry.renamed(index.__getitem__) for entry in model.controller.basis.brackets)
     if len(s1) + len(s2) != model.n:
         sizes = [sum(entry.degree == degree for entry in s2) for degree in (2, 3, 4)]
         raise BasisError(f"|S1| + |S2| + |S3| + |S4| = {len(s1)} + {' + '.join(map(str, sizes))}"
                          f" = {len(s1) + len(s2)}, expected n = {model.n}", file=model.file,
                          field="basis")
-    kappa = model.basis.kappa or default_frequencies(s2)
+    kappa = model.controller.basis.kappa or default_frequencies(s2)
     if kappa is None:
         raise BasisError("none of the first "
                          f"{MAX_DEFAULT_CANDIDATES} frequency families the default search "
@@ -202,9 +203,10 @@ def _given_basis(model: Model, evaluated, samples) -> tuple[Basis, dict]:
                          file=model.file, field="basis.brackets")
     clash = resonance(s2, kappa)
     if clash is not None:
-        labels = [entry.label(model.controls) for entry in s2]
+        labels = [entry.label(model.plant.controls) for entry in s2]
         culprit = max(letter.entry for letter in clash.letters)
-        raise BasisError(f"these frequencies resonate: {clash.describe(labels, kappa, model.controls)}"
+        raise BasisError("these frequencies resonate: "
+                         f"{clash.describe(labels, kappa, model.plant.controls)}"
                          "; choose another kappa, or leave kappa out for the screen's own "
                          "choice", file=model.file, field=f"basis.kappa[{culprit}]")
     brackets, values = evaluated(s2)
@@ -386,14 +388,15 @@ def _why_no_basis(model: Model, pairs, higher, values, samples) -> str | None:
                       if basis is not None), None)
         if found is not None:
             return ("F is singular at x0 for every choice of basis (it is nonsingular at the "
-                    f"other {len(values) - 1} sample points with {found.summary(model.controls)}):"
+                    f"other {len(values) - 1} sample points with "
+                    f"{found.summary(model.plant.controls)}):"
                     " start the simulation off the singular set")
     return None
 
 
 def _singular_reason(model: Model, s1, s2, brackets, values, samples, singular) -> str:
     """What is wrong with a given basis that is singular at x0 or at every sample point."""
-    names = model.controls
+    names = model.plant.controls
     labels = [names[i] for i in s1] + [entry.label(names) for entry in s2]
     shown = "{" + ", ".join(labels) + "}"
     everywhere = len(singular) == len(samples)

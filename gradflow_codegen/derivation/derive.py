@@ -53,7 +53,7 @@ class Derivation:
 
     def potential_matrix(self) -> sympy.Matrix:
         """P as a 1 x 1 matrix (the shape the build stage translates)."""
-        return sympy.Matrix([[self.model.potential]])
+        return sympy.Matrix([[self.model.objective.potential]])
 
     @property
     def fully_actuated(self) -> bool:
@@ -63,7 +63,7 @@ class Derivation:
     def substeps(self) -> int:
         """RK4 steps per interval: the model's, else enough for the fastest dither tone."""
         degrees = [entry.degree for entry in self.basis.brackets]
-        return self.model.substeps or default_substeps(degrees, self.basis.kappa)
+        return self.model.simulation.substeps or default_substeps(degrees, self.basis.kappa)
 
     def controls(self) -> sympy.Matrix | None:
         """The classical feedback u^eps(a(x, t), t) (dithers on absolute time), when a is
@@ -77,13 +77,13 @@ def derive(model: Model) -> Derivation:
     """The exact derivation of a model's controller."""
     x = sympy.Matrix(model.state_symbols)
     t = model.time_symbol
-    p = sympy.Matrix(model.parameter_symbols) if model.parameters else sympy.zeros(0, 1)
-    fields = sympy.Matrix.hstack(*[sympy.Matrix(column) for column in model.vector_fields])
+    p = sympy.Matrix(model.parameter_symbols) if model.plant.parameters else sympy.zeros(0, 1)
+    fields = sympy.Matrix.hstack(*[sympy.Matrix(column) for column in model.plant.vector_fields])
     with stage("the basis (brackets and the rank condition)"):
         basis, brackets = resolve_basis(model, fields, x)
     F = sympy.Matrix.hstack(*[fields[:, i] for i in basis.fields], brackets)
     with stage("the symbolic gradient"):
-        gradient = symbolic_gradient(model.potential, x)
+        gradient = symbolic_gradient(model.objective.potential, x)
     with stage("det F and F^-1"):
         determinant = _small_determinant(F)
         F_inverse = _small_inverse(F, determinant)
@@ -94,7 +94,7 @@ def derive(model: Model) -> Derivation:
         model=model, basis=basis, x=x, t=t, p=p, fields=fields, brackets=brackets, F=F,
         gradient=gradient, determinant=determinant, F_inverse=F_inverse,
         coefficients=coefficients, a=a, control_law=control_law(model, basis, a),
-        feedforward=sympy.Matrix(model.feedforward))
+        feedforward=sympy.Matrix(model.controller.feedforward))
 
 
 def control_law(model: Model, basis: Basis, a: sympy.Matrix) -> sympy.Matrix:
@@ -132,7 +132,7 @@ def control_law(model: Model, basis: Basis, a: sympy.Matrix) -> sympy.Matrix:
                 ** sympy.Rational(1, 4) / EPSILON ** sympy.Rational(3, 4)
         u[first] += amplitude * sympy.cos(phase)
         u[second] += -sympy.sign(sign * coefficient) * amplitude * second_wave
-    return sympy.Matrix(u) + sympy.Matrix(model.feedforward)
+    return sympy.Matrix(u) + sympy.Matrix(model.controller.feedforward)
 
 
 def waveform(shape: tuple, phase: sympy.Expr) -> sympy.Expr:

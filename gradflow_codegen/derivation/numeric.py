@@ -22,11 +22,11 @@ from ..translate import matrix_to_casadi
 def potential_function(model) -> ca.Function:
     """(x, t, p) -> (P, grad_x P) of a :class:`~.model.Model`."""
     x, t = ca.SX.sym("x", model.n), ca.SX.sym("t")
-    p = ca.SX.sym("p", len(model.parameters))
+    p = ca.SX.sym("p", len(model.plant.parameters))
     symbols = {model.time_symbol: t,
                **{symbol: x[k] for k, symbol in enumerate(model.state_symbols)},
                **{symbol: p[k] for k, symbol in enumerate(model.parameter_symbols)}}
-    potential = matrix_to_casadi(sympy.Matrix([[model.potential]]), symbols)
+    potential = matrix_to_casadi(sympy.Matrix([[model.objective.potential]]), symbols)
     return ca.Function("potential_and_gradient", [x, t, p],
                        [potential, ca.densify(ca.gradient(potential, x))])
 

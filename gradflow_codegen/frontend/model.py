@@ -17,9 +17,9 @@ import sympy
 from ..runtime.constants import DEFAULT_SUBSTEPS, MAX_SUBSTEPS
 from ..version import __version__
 from . import schema
-from .basis_entries import BasisReader, BasisSpec
+from .basis_entries import BasisReader
 from .expressions import RESERVED_NAMES, describe
-from .obstacles import Obstacles
+from .parts import ControllerDesign, Objective, Plant, Presentation, SimulationSettings
 from .robot import (RobotSettings, read_actuators, read_bounds, read_hold, read_smooth,
                     read_units)
 from .sugar import check_start, expand_potential_sugar, read_target, values_at_start
@@ -49,40 +49,29 @@ _SIMULATION_KEYS = schema.keys("simulation")
 
 @dataclass(frozen=True)
 class Model:
-    """A validated model. Expressions are sympy, over :attr:`state_symbols`, :attr:`time_symbol`
-    and :attr:`parameter_symbols` (definitions are already substituted)."""
+    """A validated model, in its parts: the plant, the objective, the controller's design,
+    the robot's bounds, the nominal simulation and the presentation. Expressions are sympy,
+    over :attr:`state_symbols`, :attr:`time_symbol` and :attr:`parameter_symbols`
+    (definitions are already substituted)."""
 
     file: str
     name: str
-    description: str
-    states: tuple[str, ...]
-    time: str
-    parameters: tuple[tuple[str, float], ...]
-    controls: tuple[str, ...]
-    vector_fields: tuple[tuple[sympy.Expr, ...], ...]   # one tuple of n entries per control
-    potential: sympy.Expr
-    basis: BasisSpec | None
-    gamma: float
-    epsilon: float
-    feedforward: tuple[sympy.Expr, ...]                 # m expressions of time and parameters
-    x0: tuple[float, ...]
-    t0: float
-    t_final: float
-    substeps: int | None                                # None: chosen from the dithers
+    plant: Plant
+    objective: Objective
+    controller: ControllerDesign
+    simulation: SimulationSettings
     normalized: str                                     # canonical JSON of the model
-    obstacles: Obstacles | None = None                  # from the obstacles block
     robot: RobotSettings = RobotSettings()              # limits, rates, actuators, hold
-    flow: str = "gradient"                              # the reference flow: gradient|normalized
-    rho: float = 0.5                                    # the normalized flow slows within rho
-    angles: tuple[str, ...] = ()                        # 2 pi-periodic states
-    target: tuple[sympy.Expr, ...] | None = None        # x* (in t and parameters), if declared
-    plot: tuple | None = None                           # (position indices, heading, trailers)
-    target_values: tuple[float, ...] | None = None      # x* at t0, default parameters
+    presentation: Presentation = Presentation()
     warnings: tuple[str, ...] = ()                      # rendered, for the command line
 
     @property
     def n(self) -> int:
-        return len(self.states)
+        return len(self.plant.states)
+
+    @property
+    def m(self) -> int:
+        return len(self.plant.controls)
 
     @property
     def limits(self) -> tuple[tuple[str, float], ...]:
@@ -90,20 +79,16 @@ class Model:
         return self.robot.limits
 
     @property
-    def m(self) -> int:
-        return len(self.controls)
-
-    @property
     def state_symbols(self) -> tuple[sympy.Symbol, ...]:
-        return tuple(sympy.Symbol(name, real=True) for name in self.states)
+        return tuple(sympy.Symbol(name, real=True) for name in self.plant.states)
 
     @property
     def time_symbol(self) -> sympy.Symbol:
-        return sympy.Symbol(self.time, real=True)
+        return sympy.Symbol(self.plant.time, real=True)
 
     @property
     def parameter_symbols(self) -> tuple[sympy.Symbol, ...]:
-        return tuple(sympy.Symbol(name, real=True) for name, _ in self.parameters)
+        return tuple(sympy.Symbol(name, real=True) for name, _ in self.plant.parameters)
 
     @property
     def hash(self) -> str:
@@ -112,13 +97,14 @@ class Model:
     def _repr_latex_(self) -> str:
         """The model's formulas, for notebooks: the fields and the potential."""
         fields = ", ".join(f"{name} = {sympy.latex(sympy.Matrix(column))}"
-                           for name, column in zip(self.controls, self.vector_fields))
+                           for name, column in zip(self.plant.controls,
+                                                   self.plant.vector_fields))
         return (f"$\\text{{{self.name}}}:\\ {fields},\\quad "
-                f"P = {sympy.latex(self.potential)}$")
+                f"P = {sympy.latex(self.objective.potential)}$")
 
     def __repr__(self) -> str:
-        return (f"Model({self.name!r}, states={list(self.states)}, "
-                f"controls={list(self.controls)}, file={self.file!r})")
+        return (f"Model({self.name!r}, states={list(self.plant.states)}, "
+                f"controls={list(self.plant.controls)}, file={self.file!r})")
 
 
 def _importable(name: str) -> bool:
@@ -250,14 +236,13 @@ class _Builder(BasisReader):
             tuple(check_start(self, obstacles, target_values, x0, t0))
 
         return Model(
-            file=self.doc.file, name=name, description=description, states=states, time=time,
-            parameters=parameters, controls=controls, vector_fields=fields,
-            potential=potential, basis=basis, gamma=gamma, epsilon=epsilon,
-            feedforward=feedforward, x0=x0, t0=t0, t_final=t_final, substeps=substeps,
-            normalized=normalize_document(self.doc), obstacles=obstacles, robot=robot,
-            flow=flow, rho=rho,
-            angles=angles, target=target, target_values=target_values, plot=plot,
-            warnings=warnings)
+            file=self.doc.file, name=name,
+            plant=Plant(states, time, parameters, controls, fields, angles),
+            objective=Objective(potential, target, target_values, obstacles, flow, rho),
+            controller=ControllerDesign(basis, gamma, epsilon, feedforward),
+            simulation=SimulationSettings(x0, t0, t_final, substeps),
+            normalized=normalize_document(self.doc), robot=robot,
+            presentation=Presentation(description, plot), warnings=warnings)
 
     def flow(self, data: dict, has_target: bool) -> tuple[str, float]:
         """controller.flow (gradient or normalized) and controller.rho."""

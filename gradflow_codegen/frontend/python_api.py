@@ -51,7 +51,7 @@ def load_model_text(text: str, name: str = "<string>") -> Model:
     ... vector_fields: {f1: [cos(x3), sin(x3), 0], f2: [0, 0, 1]}
     ... potential: (x1 - 1)**2 + (x2 + 1)**2 + x3**2
     ... ''')
-    >>> model.n, model.m, model.controls
+    >>> model.n, model.m, model.plant.controls
     (3, 2, ('f1', 'f2'))
     >>> load_model_text("name: bad\\nstates: [x]\\nvector_fields: {u: [1]}\\npotential: x.real")
     Traceback (most recent call last):
@@ -89,7 +89,7 @@ def model_from_dict(mapping: Mapping, name: str = "<dict>") -> Model:
     >>> model = model_from_dict({"name": "doc_integrator", "states": ["x1", "x2", "x3"],
     ...                          "vector_fields": {"f1": [1, 0, "-x2/2"], "f2": [0, 1, "x1/2"]},
     ...                          "potential": "x1**2 + x2**2 + x3**2"})
-    >>> model.states
+    >>> model.plant.states
     ('x1', 'x2', 'x3')
     """
     return build_model(Document(file=name, data=_plain(mapping, (), name, [0])))
@@ -252,7 +252,7 @@ def model_from_sympy(name: str, states, fields: Mapping, potential, *, parameter
     >>> model = model_from_sympy("doc_sympy", [x1, x2, x3],
     ...                          {"v": [sympy.cos(x3), sympy.sin(x3), 0], "omega": [0, 0, 1]},
     ...                          (x1 - 1)**2 + x2**2 + x3**2)
-    >>> model.controls
+    >>> model.plant.controls
     ('v', 'omega')
     """
     label = f"<model {name}>"

@@ -138,9 +138,9 @@ def worker_spec(study: Study) -> dict:
     """What a worker needs besides the package and the chunk (picklable)."""
     from dataclasses import replace
 
-    obstacles = study.model.obstacles
+    obstacles = study.model.objective.obstacles
     return {"mode": study.mode, "noise": study.noise, "seed": study.seed,
             "plant": study.plant, "limits": study.limits, "robot": study.robot,
-            "t0": study.model.t0,
+            "t0": study.model.simulation.t0,
             # a fresh copy: no cached CasADi function travels to the workers
             "obstacles": None if obstacles is None else replace(obstacles)}

@@ -100,7 +100,7 @@ def box_states(model, box: Sequence[str], samples: int, seed: int) -> np.ndarray
     if samples < 1 or samples > MAX_VALUES:
         raise UsageError(f"expected 1 to {MAX_VALUES:,} samples, got {samples}",
                          field="--samples")
-    low, high = np.array(model.x0, dtype=float), np.array(model.x0, dtype=float)
+    low, high = (np.array(model.simulation.x0, dtype=float) for _ in range(2))
     for item in box:
         name, equals, bounds = item.rpartition("=")
         indices = range(model.n) if not equals else [_state(model, name, "--x0-box")]
@@ -117,10 +117,10 @@ def box_states(model, box: Sequence[str], samples: int, seed: int) -> np.ndarray
 
 
 def _state(model, name: str, option: str) -> int:
-    if name not in model.states:
-        raise UsageError(f"unknown state {name!r}; the states are {list(model.states)}",
+    if name not in model.plant.states:
+        raise UsageError(f"unknown state {name!r}; the states are {list(model.plant.states)}",
                          field=option)
-    return model.states.index(name)
+    return model.plant.states.index(name)
 
 
 def file_states(model, path: str) -> np.ndarray:
@@ -144,12 +144,12 @@ def file_states(model, path: str) -> np.ndarray:
     if repeated:
         raise UsageError(f"{path} names the column(s) {repeated} more than once",
                          field="--x0-file")
-    missing = [name for name in model.states if name not in table.columns]
+    missing = [name for name in model.plant.states if name not in table.columns]
     if missing:
         raise UsageError(f"{path} has no column for {missing} (its header must name the "
-                         f"states {list(model.states)})", field="--x0-file")
+                         f"states {list(model.plant.states)})", field="--x0-file")
     try:
-        states = table[list(model.states)].to_numpy(dtype=float)
+        states = table[list(model.plant.states)].to_numpy(dtype=float)
     except (TypeError, ValueError):
         raise UsageError(f"{path} holds values that are not numbers", field="--x0-file") \
             from None
@@ -202,9 +202,9 @@ class Study:
     def chunks(self) -> list[Chunk]:
         """The study's chunks in run order (computed once: each key hashes its states)."""
         model, names = self.model, list(self.grid)
-        defaults = {"epsilon": model.epsilon, "gamma": model.gamma,
-                    "substeps": model.substeps, "t_final": model.t_final}
-        parameters = dict(model.parameters)
+        defaults = {"epsilon": model.controller.epsilon, "gamma": model.controller.gamma,
+                    "substeps": model.simulation.substeps, "t_final": model.simulation.t_final}
+        parameters = dict(model.plant.parameters)
         per_state = 8 * (model.n + model.m + 1)
         base = {**self.identity(), "grid": None, "x0": None}  # once: it holds the grid
         chunks = []
@@ -214,10 +214,11 @@ class Study:
             if settings["substeps"] is not None:  # None: the package's own choice
                 settings["substeps"] = int(settings["substeps"])
             params = {**parameters, **{k: v for k, v in inputs.items() if k not in SETTINGS}}
-            intervals = interval_count(model.t0, settings["t_final"], settings["epsilon"])
+            intervals = interval_count(model.simulation.t0, settings["t_final"],
+                                       settings["epsilon"])
             # what a chunk keeps while its metrics are computed (see run_chunk)
             rows = kept_rows(intervals, settings["substeps"] or self.substeps,
-                             "all" if model.obstacles is not None else "samples")
+                             "all" if model.objective.obstacles is not None else "samples")
             size = max(1, min(self.chunk, CHUNK_BYTES // max(per_state * rows, 1)))
             for first in range(0, len(self.x0), size):
                 states = self.x0[first:first + size]
@@ -257,10 +258,10 @@ def plan(model, grid: Mapping[str, Sequence[float]], x0, *, seed: int = 0, mode:
     if substeps is None:
         from ..derivation.derive import derive
 
-        substeps = model.substeps or derive(model).substeps
+        substeps = model.simulation.substeps or derive(model).substeps
     if mode not in MODES:
         raise UsageError(f"expected one of {list(MODES)}, got {mode!r}", field=names["mode"])
-    parameters = dict(model.parameters)
+    parameters = dict(model.plant.parameters)
     checked = {name: _swept_values(model, name, values, names["grid"].format(name=name))
                for name, values in grid.items()}
     x0 = np.ascontiguousarray(x0, dtype=float)
@@ -302,10 +303,10 @@ def _check_horizons(model, grid: dict, field: str, substeps: int) -> None:
         swept = [name for name in names if name in grid]
         return field.format(name=swept[0]) if swept else "simulation"
 
-    longest = extreme("t_final", max, model.t_final) - model.t0
-    shortest = extreme("t_final", min, model.t_final) - model.t0
-    finest, coarsest = extreme("epsilon", min, model.epsilon), extreme("epsilon", max,
-                                                                       model.epsilon)
+    longest = extreme("t_final", max, model.simulation.t_final) - model.simulation.t0
+    shortest = extreme("t_final", min, model.simulation.t_final) - model.simulation.t0
+    finest, coarsest = extreme("epsilon", min, model.controller.epsilon), extreme("epsilon", max,
+                                                                       model.controller.epsilon)
     substeps = extreme("substeps", max, substeps)
     if substeps > MAX_SUBSTEPS:
         raise UsageError(f"{substeps:g} substeps is more than {MAX_SUBSTEPS}",
@@ -326,7 +327,7 @@ def _check_horizons(model, grid: dict, field: str, substeps: int) -> None:
 
 def _swept_values(model, name: str, values, field: str) -> tuple[float, ...]:
     """One swept input's values, checked."""
-    parameters = dict(model.parameters)
+    parameters = dict(model.plant.parameters)
     if name not in SETTINGS and name not in parameters:
         raise UsageError(f"unknown swept name {name!r}: sweep {', '.join(SETTINGS)} or a "
                          f"parameter ({', '.join(parameters) or 'the model has none'})",
@@ -341,6 +342,6 @@ def _swept_values(model, name: str, values, field: str) -> tuple[float, ...]:
         raise UsageError(f"{name} must be positive", field=field)
     if name == "substeps" and any(v != int(v) or v < 1 for v in values):
         raise UsageError("substeps must be whole numbers >= 1", field=field)
-    if name == "t_final" and min(values) <= model.t0:
-        raise UsageError(f"t_final must exceed t0 = {model.t0:g}", field=field)
+    if name == "t_final" and min(values) <= model.simulation.t0:
+        raise UsageError(f"t_final must exceed t0 = {model.simulation.t0:g}", field=field)
     return values

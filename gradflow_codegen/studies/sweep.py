@@ -187,7 +187,7 @@ def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
     from ..frontend.model import Model, load_model
 
     model = model_or_path if isinstance(model_or_path, Model) else load_model(str(model_or_path))
-    x0 = np.array([model.x0]) if x0 is None else x0
+    x0 = np.array([model.simulation.x0]) if x0 is None else x0
     build = build or cached_outdir(model)
     substeps, derivation = package_substeps(model, build)
     study = plan(model, grid, x0, seed=seed, mode=mode, noise=noise, plant=plant,

@@ -55,8 +55,8 @@ def animate(model, trajectory, path: str, position) -> None:
     figure, axes = plt.subplots(figsize=(5, 5), dpi=80)
     low, high = xy.min(axis=0), xy.max(axis=0)
     disks = []  # the obstacles' patches, moved frame by frame when they move
-    if model.obstacles is not None:
-        workspace, shapes = model.obstacles.drawing(trajectory.t[0])
+    if model.objective.obstacles is not None:
+        workspace, shapes = model.objective.obstacles.drawing(trajectory.t[0])
         if workspace is not None:
             center, radius = np.array(workspace[0]), workspace[1]
             low, high = np.minimum(low, center - radius), np.maximum(high, center + radius)
@@ -68,8 +68,8 @@ def animate(model, trajectory, path: str, position) -> None:
     axes.set_xlim(low[0] - margin, high[0] + margin)
     axes.set_ylim(low[1] - margin, high[1] + margin)
     axes.set_aspect("equal")
-    axes.set_xlabel(model.states[first])
-    axes.set_ylabel(model.states[second])
+    axes.set_xlabel(model.plant.states[first])
+    axes.set_ylabel(model.plant.states[second])
     axes.plot(xy[:, 0], xy[:, 1], color="0.85", linewidth=1)
     trail, = axes.plot([], [], color="tab:blue", linewidth=1.5)
     robot = Polygon(robot_outline(*xy[0], angle[0], 0.05 * span), color="tab:red")
@@ -81,13 +81,13 @@ def animate(model, trajectory, path: str, position) -> None:
             for row in tqdm(rows, desc=f"animating {model.name}", unit="frame", leave=False):
                 trail.set_data(xy[:row + 1, 0], xy[:row + 1, 1])
                 robot.set_xy(robot_outline(*xy[row], angle[row], 0.05 * span))
-                if model.obstacles is not None and model.obstacles.moving:
+                if model.objective.obstacles is not None and model.objective.obstacles.moving:
                     for patch, (center, radius) in zip(
-                            disks, model.obstacles.drawing(trajectory.t[row])[1]):
+                            disks, model.objective.obstacles.drawing(trajectory.t[row])[1]):
                         patch.set_center(center)
                         patch.set_radius(radius)
                 title.set_text(f"{model.name} ({trajectory.mode}), "
-                               f"{model.time} = {trajectory.t[row]:.2f}")
+                               f"{model.plant.time} = {trajectory.t[row]:.2f}")
                 writer.grab_frame()
     except OSError as error:
         raise UsageError(f"cannot write {path}: {error.strerror or error}",
