@@ -344,12 +344,14 @@ GRADFLOW_INTERNAL void feedforward_bounds(work_t* work, const real_t* p, real_t 
   }
 }
 
-/* The second waveform of bracket entry b at `turns` periods of W tau. */
+/* The second waveform of bracket entry b at `turns` periods of W tau (in the real type: a
+ * float build does no double arithmetic here). Degrees 2 and 3 have one term. */
 static real_t second_waveform(int b, real_t turns) {
-  real_t value = 0;
+  real_t angle = WAVE_ANGLE[b][0] * turns;
+  real_t value = WAVE_WEIGHT[b][0] * (WAVE_KIND[b] ? real_sin(angle) : real_cos(angle));
   int q;
-  for (q = 0; q < WAVE_COUNT[b]; ++q) {  /* in the real type: no double arithmetic in floats */
-    const real_t angle = WAVE_ANGLE[b][q] * turns;
+  for (q = 1; q < WAVE_COUNT[b]; ++q) {
+    angle = WAVE_ANGLE[b][q] * turns;
     value += WAVE_WEIGHT[b][q] * (WAVE_KIND[b] ? real_sin(angle) : real_cos(angle));
   }
   return value;
