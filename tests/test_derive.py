@@ -13,6 +13,9 @@ from gradflow_codegen.translate import matrix_to_casadi
 from .conftest import MODEL_IDS, MODELS, ROOT, assert_close, relative_error
 
 POINTS = 200
+#: Points for a degree-4 basis: its finite differences nest three deep, (4 n)^3 field
+#: evaluations per bracket and point (a minute per model at 200 points).
+DEGREE_4_POINTS = 50
 
 
 def numeric(derivation, matrix):
@@ -82,8 +85,9 @@ def test_brackets_gradient_F_and_a_match_finite_differences(path, derived, rng):
     symbolic_gradient = None if d.gradient is None else numeric(d, d.gradient)
     symbolic_a = None if d.coefficients is None else numeric(d, d.coefficients)
     checked = skipped = 0
+    wanted = DEGREE_4_POINTS if basis.degree == 4 else POINTS
     for x, t, p in sample(model, rng):
-        if checked == POINTS:
+        if checked == wanted:
             break
         with np.errstate(all="ignore"):
             if not np.all(np.isfinite(gradient(x, t, p))) or not np.isfinite(potential(x, t, p)):
@@ -116,8 +120,8 @@ def test_brackets_gradient_F_and_a_match_finite_differences(path, derived, rng):
         if symbolic_a is not None:
             assert_close(symbolic_a(x, t, p, gamma).reshape(-1), fd_a, tolerance, "symbolic a")
         checked += 1
-    assert checked == POINTS, f"only {checked} of {POINTS} points were usable"
-    assert skipped <= POINTS / 4, f"{skipped} points had no converged finite difference"
+    assert checked == wanted, f"only {checked} of {wanted} points were usable"
+    assert skipped <= wanted / 4, f"{skipped} points had no converged finite difference"
 
 
 @pytest.mark.parametrize("path", MODELS, ids=MODEL_IDS)
