@@ -326,3 +326,15 @@ def test_maps_without_free_room_are_refused_instead_of_searched_forever(call):
     with pytest.raises(ValueError, match="workspace"):
         call(maps)
     assert time.process_time() - start < 30  # CPU time, bounded
+
+
+def test_complex_states_are_refused_not_truncated(generated):
+    import numpy as np
+
+    package = generated(ROOT / "models" / "unicycle_stabilize.yaml")
+    for call in (lambda: package.simulate(x0=[1 + 1j, 0, 0], t_final=0.5),
+                 lambda: package.potential(np.array([1j, 0, 0])),
+                 lambda: package.SampledController()([1, 0, 1j], 0.0),
+                 lambda: package.simulate_batch(np.zeros((2, 3), dtype=complex), t_final=0.5)):
+        with pytest.raises(package.ArgumentError, match="complex"):
+            call()

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .constants import MIN_EPSILON
 from .errors import ArgumentError
 
@@ -45,3 +47,9 @@ def whole(value, what: str, low: int, high: int) -> int:
         raise ArgumentError(f"{what} must be a whole number from {low} to {high}, got "
                             f"{value!r}")
     return int(value)
+
+
+def refuse_complex(value, what: str) -> None:
+    """ArgumentError for complex numbers (numpy would keep their real parts, warning)."""
+    if isinstance(value, complex) or np.iscomplexobj(value):
+        raise ArgumentError(f"{what} must be real numbers, got complex values")

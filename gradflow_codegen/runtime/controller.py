@@ -30,7 +30,9 @@ class SampledController:
     over. ``a``, ``t_sample``, ``next_sample`` and ``stretch`` describe the current interval.
     Angles (:data:`ANGLES`) may be measured in any branch (atan2's (-pi, pi]): each call
     unwraps them against the previous call. Every call runs the generated C controller, the
-    one that firmware links (``<name>_controller_step``).
+    one that firmware links (``<name>_controller_step``). One controller per thread: a
+    controller is a clock and a frozen interval, and two threads calling one would disorder
+    its time (give each thread its own).
     """
 
     #: Set by the generated package's subclass.

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import simulation
 from .arguments import epsilon as checked_epsilon
-from .arguments import finite
+from .arguments import finite, refuse_complex
 from .constants import COLLISION, MIN_EPSILON, MIN_LIMIT, SETTING_FIELDS, STATUS
 from .errors import ArgumentError, NotCompiledError, SimulationError
 from .interface import options_type
@@ -114,6 +114,7 @@ class Runtime:
     # -- arguments -------------------------------------------------------------------------
 
     def state(self, x, name: str = "x") -> np.ndarray:
+        refuse_complex(x, name)
         try:
             array = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
         except (TypeError, ValueError):
@@ -208,6 +209,7 @@ class Runtime:
 
     def points(self, x, t, name: str = "x"):
         """(states, times, stacked): one state (n,) and a float, or (N, n) and (N,)."""
+        refuse_complex(x, name)
         try:
             array = np.ascontiguousarray(x, dtype=np.float64)
         except (TypeError, ValueError):

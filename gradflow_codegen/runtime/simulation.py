@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .arguments import finite, whole
+from .arguments import finite, refuse_complex, whole
 from .constants import (KEEP, MAX_OUTPUT_BYTES, MAX_STEPS, MAX_SUBSTEPS, MAX_THREADS, MODES, OK,
                         STEPS_PER_TONE, fastest_tone)
 from .errors import ArgumentError, SimulationError
@@ -245,6 +245,7 @@ def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
 
 
 def _initial_states(X0, n: int) -> np.ndarray:
+    refuse_complex(X0, "X0")
     X0 = np.ascontiguousarray(X0, dtype=np.float64)
     if X0.ndim != 2 or X0.shape[1] != n:
         raise ArgumentError(f"X0 must have shape (B, {n}), got {X0.shape}")
