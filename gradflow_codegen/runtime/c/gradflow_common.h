@@ -48,29 +48,26 @@
 /* NaN and Inf by their bits: -ffast-math and -Ofast let a compiler assume that no value is
  * NaN or Inf and drop isfinite() and (x > 0) tests of them; these survive. */
 #if GRADFLOW_REAL_KIND == 1
-GRADFLOW_INTERNAL int real_finite(real_t v) {
-  uint32_t bits;
-  memcpy(&bits, &v, sizeof bits);
-  return (bits & 0x7F800000u) != 0x7F800000u;
-}
-GRADFLOW_INTERNAL int real_nan(real_t v) {
-  uint32_t bits;
-  memcpy(&bits, &v, sizeof bits);
-  return (bits & 0x7F800000u) == 0x7F800000u && (bits & 0x007FFFFFu) != 0;
-}
+typedef uint32_t real_bits_t;
+#define REAL_EXPONENT_BITS 0x7F800000u
+#define REAL_MANTISSA_BITS 0x007FFFFFu
 #else
-GRADFLOW_INTERNAL int real_finite(real_t v) {
-  uint64_t bits;
+typedef uint64_t real_bits_t;
+#define REAL_EXPONENT_BITS 0x7FF0000000000000u
+#define REAL_MANTISSA_BITS 0x000FFFFFFFFFFFFFu
+#endif
+GRADFLOW_INTERNAL real_bits_t real_bits(real_t v) {
+  real_bits_t bits;
   memcpy(&bits, &v, sizeof bits);
-  return (bits & 0x7FF0000000000000u) != 0x7FF0000000000000u;
+  return bits;
+}
+GRADFLOW_INTERNAL int real_finite(real_t v) {
+  return (real_bits(v) & REAL_EXPONENT_BITS) != REAL_EXPONENT_BITS;
 }
 GRADFLOW_INTERNAL int real_nan(real_t v) {
-  uint64_t bits;
-  memcpy(&bits, &v, sizeof bits);
-  return (bits & 0x7FF0000000000000u) == 0x7FF0000000000000u
-         && (bits & 0x000FFFFFFFFFFFFFu) != 0;
+  const real_bits_t bits = real_bits(v);
+  return (bits & REAL_EXPONENT_BITS) == REAL_EXPONENT_BITS && (bits & REAL_MANTISSA_BITS) != 0;
 }
-#endif
 GRADFLOW_INTERNAL int double_finite(double v) {
   uint64_t bits;
   memcpy(&bits, &v, sizeof bits);
