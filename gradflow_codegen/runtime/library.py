@@ -2,16 +2,11 @@
 
 from __future__ import annotations
 
-import ctypes
-
 import numpy as np
 
-from .interface import Bound, bind
+from .interface import bind as bind_library  # the C API by short name, called by keyword
 
-
-def bind_library(library: ctypes.CDLL, prefix: str) -> dict[str, Bound]:
-    """The C API of a loaded library by short name (each called with keyword arguments)."""
-    return bind(library, prefix)
+__all__ = ["bind_library", "library_constants"]
 
 
 def library_constants(bound: dict) -> tuple[float, ...]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ctypes
 from dataclasses import dataclass
+
 import numpy as np
 
 from .arguments import finite, positive
