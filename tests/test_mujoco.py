@@ -71,11 +71,13 @@ CAR = ROOT / "models" / "car_mujoco.yaml"
 @pytest.mark.slow
 def test_the_car_parks_at_the_models_own_settings(generated):
     """The rear-wheel-drive Ackermann car, 0.2 m sideways from its parking spot, at the
-    model's own eps and gamma (no slow-down): rate limits and the warp keep every command
+    model's own eps and gamma (no slow-down), parks within 30 s (adaptive sampling: 9.5 s to
+    5 cm and 0.05 rad; 70 s or more with every interval eps long): rate limits and the warp
+    keep every command
     within its limit and every tick-to-tick change within rate_limit * dt (sampling instants
     included), so the tyres do not spin and the car ends within 5 cm and 0.05 rad."""
     drive, package = example("car"), generated(CAR)
-    run = drive.drive(package, t_final=50.0)
+    run = drive.drive(package, t_final=30.0)
     position, heading = drive.errors(run, package.TARGET)
     assert position < 0.05 and heading < 0.05, (position, heading)
     report = run.report(package)

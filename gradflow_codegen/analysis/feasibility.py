@@ -113,11 +113,11 @@ def manoeuvre(package, model, **settings):
 
 
 def schedule_lag(trajectory, t0: float, epsilon: float) -> float:
-    """How far the controller's schedule (t0 + j eps) is behind the clock at the last
-    sampling instant: eps * sum(c_j - 1) in pi_eps runs."""
+    """How far the controller's schedule (t0 plus the nominal intervals eps_j) is behind the
+    clock at the last sampling instant: sum((c_j - 1) eps_j) in pi_eps runs."""
     if trajectory.stretch is None or len(trajectory.stretch) == 0:
         return 0.0
-    return float(trajectory.t_samples[-1] - (t0 + len(trajectory.stretch) * epsilon))
+    return float(trajectory.t_samples[-1] - (t0 + np.sum(trajectory.lengths)))
 
 
 def format_statistics(statistics: list[ControlStatistics]) -> list[str]:
@@ -137,13 +137,20 @@ def format_statistics(statistics: list[ControlStatistics]) -> list[str]:
 
 def schedule_lines(trajectory, epsilon: float) -> list[str]:
     """What the stretch did to the schedule: the largest factor and the longest open-loop
-    interval (the longest the robot runs on one sample of the state)."""
+    interval (the longest the robot runs on one sample of the state); under adaptive
+    sampling, the nominal intervals chosen."""
     if trajectory.mode != "pi" or trajectory.stretch is None or not len(trajectory.stretch):
         return []
-    stretch = trajectory.stretch
-    return [f"  largest stretch {stretch.max():.3g} ({int(np.sum(stretch > 1))} of "
-            f"{len(stretch)} intervals stretched); longest open-loop interval "
-            f"{stretch.max() * epsilon:.4g} s"]
+    stretch, lengths = trajectory.stretch, trajectory.lengths
+    lines = [f"  largest stretch {stretch.max():.3g} ({int(np.sum(stretch > 1))} of "
+             f"{len(stretch)} intervals stretched); longest open-loop interval "
+             f"{np.max(np.diff(trajectory.t_samples)):.4g} s"]
+    longer = lengths > epsilon * (1 + 1e-9)
+    if np.any(longer):
+        lines.append(f"  adaptive sampling: {int(np.sum(longer))} of {len(lengths)} intervals "
+                     f"longer than eps = {epsilon:g} (eps_j up to {lengths.max():.4g}, median "
+                     f"{np.median(lengths):.4g})")
+    return lines
 
 
 #: check's "flat" warning: the gradient flow would cover less than this share of the way.

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ..budget import alarm, derivation_budget, seconds_from_environment
 from ..errors import ModelError, UsageError
-from ..runtime.constants import MIN_LIMIT
+from ..runtime.constants import MIN_LIMIT, SAMPLING
 
 #: Longest the command line lets the loading of one model file take, in seconds
 #: ($GRADFLOW_LOAD_SECONDS overrides). Shipped models load in about a second; the limits of
@@ -223,6 +223,14 @@ def add_robot_arguments(parser) -> None:
                         help="warp every interval: every control 0 at every sampling instant")
     smooth.add_argument("--no-smooth", action="store_false", dest="smooth",
                         help="no warp (controls may jump at sampling instants)")
+    parser.add_argument("--sampling", choices=SAMPLING,
+                        help="fixed: every interval eps long; adaptive: each interval's "
+                             "length chosen among eps 2^k by the model's prediction of the "
+                             "fastest descent of log P per second (default: the model's "
+                             "controller.sampling, else fixed)")
+    parser.add_argument("--max-epsilon", type=float, metavar="S", dest="max_epsilon",
+                        help="adaptive sampling's longest interval in seconds (>= eps; "
+                             "default: the model's, else 64 eps)")
 
 
 def robot_options(args, model) -> dict:
@@ -243,7 +251,27 @@ def robot_options(args, model) -> dict:
         options["hold"] = args.hold
     if args.smooth is not None:
         options["smooth"] = args.smooth
+    if args.sampling is not None or args.max_epsilon is not None:
+        options["sampling"] = _sampling(args, model)
     return options
+
+
+def _sampling(args, model) -> dict:
+    """--sampling and --max-epsilon over the model's controller.sampling."""
+    robot = model.robot
+    mode = args.sampling or robot.sampling
+    longest = robot.max_epsilon if args.max_epsilon is None else args.max_epsilon
+    if args.max_epsilon is not None:
+        if not (math.isfinite(args.max_epsilon) and args.max_epsilon > 0):
+            raise UsageError(f"expected a positive number of seconds, got {args.max_epsilon:g}",
+                             file=args.model, field="--max-epsilon")
+        if mode != "adaptive":
+            raise UsageError("--max-epsilon is adaptive sampling's: add --sampling adaptive",
+                             file=args.model, field="--max-epsilon")
+    sampling = {"mode": mode}
+    if longest is not None and mode == "adaptive":
+        sampling["max_epsilon"] = longest
+    return sampling
 
 
 def _named_bounds(args, option: str, items: list, rows: list) -> dict:

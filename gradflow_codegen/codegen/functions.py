@@ -19,12 +19,14 @@ from ..translate import TranslationError, matrix_to_casadi
 FUNCTION_NAMES = (
     "vector_fields", "brackets", "F", "potential", "gradient", "sampling", "control_law",
     "feedforward", "target", "actuator_map", "safety", "field_action", "step_pi",
-    "step_gradient",
+    "step_gradient", "log_potential", "predict_step",
 )
 
 #: The functions the sampled controller calls: they go into its own C file, the others into
-#: the simulation library's.
-CONTROLLER_FUNCTIONS = ("sampling", "feedforward", "target", "actuator_map", "safety")
+#: the simulation library's. Adaptive sampling predicts with ``predict_step`` (``step_pi``
+#: under the controller's own name) and ``log_potential``.
+CONTROLLER_FUNCTIONS = ("sampling", "feedforward", "target", "actuator_map", "safety",
+                        "log_potential", "predict_step")
 #: The functions the package's Python side calls (from the library, or serialized where
 #: there is no compiler): the model's own functions and the control law.
 PYTHON_FUNCTIONS = ("vector_fields", "brackets", "F", "potential", "gradient",
@@ -116,6 +118,7 @@ def _expressions(derivation: Derivation, inputs: _Inputs) -> dict[str, ca.SX]:
     # products of N - 1 factors. Exact either way (no finite differences).
     e["gradient"] = ca.densify(ca.gradient(e["potential"], inputs.x))
     e["action"] = ca.mtimes(e["fields"], inputs.u)
+    e["log_potential"] = _log_potential(model, e, translate)
     if model.objective.flow == "normalized":
         e["descent"] = _normalized_descent(model, inputs, e, translate)
     e["x"] = inputs.x
@@ -143,6 +146,15 @@ def _safety(model, derivation: Derivation, e: dict, translate) -> list[ca.SX]:
 _NORM_FLOOR = 1e-300
 
 
+def _log_potential(model, e: dict, translate) -> ca.SX:
+    """log P: the exponent itself where P is exp of it (a navigation function evaluated in
+    log space stays finite for any number of obstacles), else log of P."""
+    potential = model.objective.potential
+    if potential.func is sympy.exp:
+        return translate(sympy.Matrix([[potential.args[0]]]), "potential")
+    return ca.log(e["potential"])
+
+
 def _normalized_descent(model, inputs: _Inputs, e: dict, translate) -> ca.SX:
     """g of the normalized flow xdot = -gamma g: min(1, d / rho) grad log P / |grad log P|,
     d = |x - x*| (docs/method.md, obstacles). A navigation function evaluated in log space
@@ -150,8 +162,7 @@ def _normalized_descent(model, inputs: _Inputs, e: dict, translate) -> ca.SX:
     the same wherever P > 0."""
     potential = model.objective.potential
     if potential.func is sympy.exp:
-        log_potential = translate(sympy.Matrix([[potential.args[0]]]), "potential")
-        g = ca.densify(ca.gradient(log_potential, inputs.x))
+        g = ca.densify(ca.gradient(e["log_potential"], inputs.x))
     else:
         g = e["gradient"]
     distance = ca.norm_2(inputs.x - e["target"])
@@ -214,6 +225,7 @@ def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
         "actuator_map": function("actuator_map", "p", [expressions["actuators"]]),
         "safety": function("safety", "x t p", expressions["safety"]),
         "field_action": function("field_action", "x t p u", [expressions["action"]]),
+        "log_potential": function("log_potential", "x t p", [expressions["log_potential"]]),
     }
 
     # pi_eps: the controls at t, t + h/2 and t + h are inputs (a is frozen); no P at all.
@@ -221,8 +233,10 @@ def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
     controls = [ca.SX.sym(name, model.m) for name in ("u1", "u2", "u4")]
     names.update(h=h, **dict(zip(("u1", "u2", "u4"), controls)))
     action = by_name["field_action"]
-    by_name["step_pi"] = function("step_pi", "x t h p u1 u2 u4", [_rk4(
-        x, t, h, lambda state, time, stage: action(state, time, p, controls[stage]))])
+    step = _rk4(x, t, h, lambda state, time, stage: action(state, time, p, controls[stage]))
+    by_name["step_pi"] = function("step_pi", "x t h p u1 u2 u4", [step])
+    # the same step in the controller (its own name: the library's unit holds both)
+    by_name["predict_step"] = function("predict_step", "x t h p u1 u2 u4", [step])
 
     mx = {name: ca.MX.sym(name, *symbol.shape) for name, symbol in names.items()}
     # the reference flow xdot = -gamma g: g = grad P, or the normalized flow's direction

@@ -35,7 +35,7 @@ def controller_spec(derivation: Derivation, key: str) -> ControllerSpec:
         functions=PYTHON_FUNCTIONS, constants=c_table(),
         limits=dict(limits), rate_limits=dict(rate_limits),
         actuators=tuple(actuator.name for actuator in robot.actuators), hold=robot.hold,
-        smooth=robot.smooth,
+        smooth=robot.smooth, sampling=robot.sampling, max_epsilon=robot.max_epsilon,
         units={"states": dict(robot.units[0]), "controls": dict(robot.units[1])},
         angles=tuple(plant.angles),
         target=None if objective.target is None else tuple(objective.target_values),

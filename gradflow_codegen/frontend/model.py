@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import sys
+import dataclasses
 from dataclasses import dataclass
 
 import sympy
@@ -20,8 +21,8 @@ from . import schema
 from .basis_entries import BasisReader
 from .expressions import RESERVED_NAMES, describe
 from .parts import ControllerDesign, Objective, Plant, Presentation, SimulationSettings
-from .robot import (RobotSettings, read_actuators, read_bounds, read_hold, read_smooth,
-                    read_units)
+from .robot import (RobotSettings, read_actuators, read_bounds, read_hold, read_sampling,
+                    read_smooth, read_units)
 from .sugar import check_start, expand_potential_sugar, read_target, values_at_start
 from .yamlsafe import Document, FieldPath, read_document
 
@@ -265,8 +266,7 @@ class _Builder(BasisReader):
         units = read_units(self, data["units"], states,
                            controls + tuple(a.name for a in actuators)) \
             if "units" in data else ((), ())
-        return RobotSettings(declared.limits, declared.rate_limits, declared.hold,
-                             declared.smooth, actuators, units)
+        return dataclasses.replace(declared, actuators=actuators, units=units)
 
     def model_name(self, value: object) -> str:
         """The model's name: an identifier that names a folder and C symbols, and shadows
@@ -365,7 +365,10 @@ class _Builder(BasisReader):
                          for key, what in (("limits", "bounds"), ("rate_limits", "rate bounds")))
         hold = read_hold(self, data["hold"], has_target) if "hold" in data else None
         smooth = read_smooth(self, data["smooth"]) if "smooth" in data else None
-        return gamma, epsilon, feedforward, RobotSettings(limits, rates, hold, smooth)
+        sampling, longest = read_sampling(self, data["sampling"], epsilon) \
+            if "sampling" in data else ("fixed", None)
+        return gamma, epsilon, feedforward, RobotSettings(limits, rates, hold, smooth,
+                                                          sampling, longest)
 
     def numbers(self, value: object, path: FieldPath, n: int) -> tuple[float, ...]:
         items = self.sequence(value, path, n, "numbers (one per state)")

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import sympy
 
 from ..errors import ExpressionError
-from ..runtime.constants import MIN_LIMIT
+from ..runtime.constants import MIN_LIMIT, SAMPLING
 from . import schema
 from .expressions import describe, parse_expression
 from .reader import Reader
@@ -45,6 +45,8 @@ class RobotSettings:
     rate_limits: tuple[tuple[str, float], ...] = ()  # (control, A)
     hold: float | None = None                        # distance to the target, or None
     smooth: bool | None = None                       # None: on exactly when rates are bounded
+    sampling: str = "fixed"                          # fixed or adaptive
+    max_epsilon: float | None = None                 # adaptive's longest interval (None: 64 eps)
     actuators: tuple[Actuator, ...] = ()
     units: tuple[tuple, tuple] = ((), ())            # ((state, unit), ...), ((control, unit), ...)
 
@@ -102,6 +104,30 @@ def read_smooth(reader: Reader, value: object) -> bool:
         raise reader.fail(("controller", "smooth"), f"expected true or false, got "
                                                     f"{describe(value)}")
     return value
+
+
+def read_sampling(reader: Reader, value: object, epsilon: float) -> tuple[str, float | None]:
+    """controller.sampling: fixed, adaptive, or {mode: adaptive, max_epsilon: seconds}
+    (max_epsilon at least controller.epsilon: adaptive sampling only lengthens intervals)."""
+    path = ("controller", "sampling")
+    longest = None
+    if isinstance(value, dict):
+        data = reader.mapping(value, path, {"mode", "max_epsilon"})
+        reader.require(data, path, ("mode",), " (fixed or adaptive)")
+        if "max_epsilon" in data:
+            where = path + ("max_epsilon",)
+            longest = reader.positive(data["max_epsilon"], where)
+            if longest < epsilon:
+                raise reader.fail(where, f"adaptive sampling only lengthens intervals: "
+                                         f"max_epsilon must be at least controller.epsilon = "
+                                         f"{epsilon:g}, got {longest:g}")
+        path, value = path + ("mode",), data["mode"]
+    if value not in SAMPLING:
+        raise reader.fail(path, f"expected one of {list(SAMPLING)}, got {describe(value)}")
+    if longest is not None and value != "adaptive":
+        raise reader.fail(("controller", "sampling", "max_epsilon"),
+                          "max_epsilon is adaptive sampling's: give mode: adaptive")
+    return value, longest
 
 
 def read_actuators(reader: Reader, value: object, controls: tuple[str, ...],

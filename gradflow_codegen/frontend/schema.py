@@ -106,6 +106,16 @@ SECTIONS: dict[str, dict] = {
                                                      "(default: on when rates are limited)"},
         "hold": {**_POSITIVE, "description": "zero controls within this distance of the "
                                              "target (resume beyond twice it); needs target"},
+        "sampling": {"oneOf": [
+            {"enum": ["fixed", "adaptive"]},
+            {"type": "object", "properties": {
+                "mode": {"enum": ["fixed", "adaptive"]},
+                "max_epsilon": {**_POSITIVE, "description": "the longest nominal interval "
+                                                             "(>= epsilon; default 64 epsilon)"}},
+             "required": ["mode"], "additionalProperties": False}],
+            "description": "fixed: every interval epsilon long (default); adaptive: each "
+                           "interval's length chosen among epsilon 2^k by the model's "
+                           "prediction of the fastest descent of log P per second"},
         "flow": {"enum": ["gradient", "normalized"],
                  "description": "the reference flow: -gamma grad P (default), or the "
                                 "normalized -gamma min(1, d/rho) grad log P / |grad log P|"},

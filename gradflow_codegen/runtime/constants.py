@@ -47,6 +47,23 @@ SAFE_FRACTION = 0.5
 #: limits each interval takes the ramp that needs the smallest stretch (about 0.2 when the
 #: dithers' rates dominate).
 RAMPS = (0.5, 0.4, 0.3, 0.25, 0.2, 0.15, 0.1, 0.05)
+#: How the sampling intervals are chosen (the options' ``sampling``, in C code order): every
+#: interval eps long (the paper's), or, at each sampling instant, the nominal length among
+#: eps 2^k (k = 0 .. up to max_epsilon) whose interval the model predicts to decrease log P
+#: fastest per second (docs/method.md, adaptive sampling).
+SAMPLING = ("fixed", "adaptive")
+#: Adaptive sampling's doublings of eps when the options give no max_epsilon (0): the
+#: longest nominal interval tried is 2^DEFAULT_DOUBLINGS eps; and the most doublings any
+#: max_epsilon gets (the controller's fixed table of candidates).
+DEFAULT_DOUBLINGS = 6
+MAX_DOUBLINGS = 10
+#: Tight bounds of the warped controls: each interval's controls are evaluated at this many
+#: points per period of its fastest tone (and of its warp's ramp), and the interpolation
+#: margin of that grid is added (docs/method.md, the whole budget).
+BOUND_POINTS_PER_TURN = 12
+#: A hold releases only after this many consecutive sampling instants beyond twice the
+#: hold distance: one noisy measurement does not restart a manoeuvre.
+HOLD_RELEASE_SAMPLES = 3
 #: The options' ``smooth`` that warps the intervals when any rate limit is finite (the
 #: default of a model that does not declare ``smooth``; 0 and 1 are off and on).
 SMOOTH_AUTO = -1
@@ -69,6 +86,21 @@ def fastest_tone(degrees, kappa) -> int:
     periods per sampling interval (0 without brackets)."""
     return max((max(1, *(h for h, _ in SECOND_WAVEFORMS[d][1])) * k
                 for d, k in zip(degrees, kappa)), default=0)
+
+
+def bound_cells(tone: int) -> tuple[tuple[int, int], ...]:
+    """The dense bounds' grid for a fastest tone (periods per interval), per ramp slot (no
+    warp, then RAMPS): the cells of each ramp piece (of the whole interval without a warp)
+    and of the plateau, each at most 1 / (BOUND_POINTS_PER_TURN (tone / (1 - ramp) + 1 /
+    (2 ramp))) of the interval."""
+    tone = max(1, tone)
+    slots = [(BOUND_POINTS_PER_TURN * tone + 1, 0)]
+    for ramp in RAMPS:
+        per_unit = BOUND_POINTS_PER_TURN * (tone / (1 - ramp) + 1 / (2 * ramp))
+        plateau = 1 - 2 * ramp
+        slots.append((int(ramp * per_unit) + 1,
+                      int(plateau * per_unit) + 1 if plateau > 1e-12 else 0))
+    return tuple(slots)
 
 
 def default_substeps(degrees, kappa) -> int:
@@ -126,6 +158,8 @@ SETTING_FIELDS = (
     ("rate_limits", "a rate limit NaN or below GRADFLOW_MIN_LIMIT (INFINITY: none)"),
     ("hold", "hold not finite and >= 0"),
     ("smooth", "smooth not 0, 1 or GRADFLOW_SMOOTH_AUTO (-1)"),
+    ("sampling", "sampling not fixed (0) or adaptive (1), or max_epsilon not 0 (the "
+                 "default) or a finite number >= eps"),
 )
 
 #: The kinds of run, in the C loop's mode order.
@@ -152,6 +186,10 @@ def _c_constants() -> tuple[tuple[str, float], ...]:
         ("GRADFLOW_MIN_LIMIT", MIN_LIMIT),
         ("GRADFLOW_MAX_SUBSTEPS", MAX_SUBSTEPS),
         ("GRADFLOW_SMOOTH_AUTO", SMOOTH_AUTO),
+        ("GRADFLOW_DEFAULT_DOUBLINGS", DEFAULT_DOUBLINGS),
+        ("GRADFLOW_MAX_DOUBLINGS", MAX_DOUBLINGS),
+        ("GRADFLOW_BOUND_POINTS_PER_TURN", BOUND_POINTS_PER_TURN),
+        ("GRADFLOW_HOLD_RELEASE_SAMPLES", HOLD_RELEASE_SAMPLES),
     ]
     scalars += [(f"GRADFLOW_STATUS_{name}", code)
                 for code, (name, _, _) in enumerate(STATUS_CODES)]
@@ -159,6 +197,7 @@ def _c_constants() -> tuple[tuple[str, float], ...]:
                 for code, (name, _) in enumerate(SETTING_FIELDS)]
     scalars += [(f"GRADFLOW_MODE_{mode.upper()}", code) for code, mode in enumerate(MODES)]
     scalars += [(f"GRADFLOW_KEEP_{keep.upper()}", code) for code, keep in enumerate(KEEP)]
+    scalars += [(f"GRADFLOW_SAMPLING_{mode.upper()}", code) for code, mode in enumerate(SAMPLING)]
     return tuple(scalars)
 
 

@@ -25,7 +25,9 @@ class SampledController:
     limits t_j = t0 + j eps; under ``limits`` and ``rate_limits`` (defaults :data:`LIMITS`,
     :data:`RATE_LIMITS`) interval j lasts c_j eps and its controls are those of the nominal
     interval on that time law; ``smooth`` warps it so that every control is 0 at every
-    sampling instant, ``hold`` zeroes the controls near the target, ``slow_down`` C runs the
+    sampling instant, ``hold`` zeroes the controls near the target, ``sampling="adaptive"``
+    lets each interval's nominal length be chosen among eps 2^k by the model's prediction
+    (see ``simulate``), ``slow_down`` C runs the
     whole controller C times slower (see ``simulate``). Time must not go backwards: call ``reset()`` to start
     over. ``a``, ``t_sample``, ``next_sample`` and ``stretch`` describe the current interval.
     Angles (:data:`ANGLES`) may be measured in any branch (atan2's (-pi, pi]): each call
@@ -41,13 +43,14 @@ class SampledController:
     def __init__(self, params: dict | None = None, gamma: float | None = None,
                  epsilon: float | None = None, t0: float = 0.0, limits: dict | None = None,
                  *, rate_limits: dict | None = None, hold: float | None = None,
-                 smooth: bool | None = None, slow_down: float | None = None):
+                 smooth: bool | None = None, sampling: str | dict | None = None,
+                 slow_down: float | None = None):
         rt = self.runtime
         library = rt.c
         self.params = dict(params or {})
         self.t0 = finite(t0, "t0")
         self._p = rt.params(params)
-        self.options = rt.options(Bounds(limits, rate_limits, hold, smooth))
+        self.options = rt.options(Bounds(limits, rate_limits, hold, smooth, sampling))
         self.gamma, self.epsilon = rt.settings(
             self._p, slowed(gamma, rt.spec.gamma, slow_down, True),
             slowed(epsilon, rt.spec.epsilon, slow_down, False), self.t0, self.options)
@@ -69,11 +72,12 @@ class SampledController:
     def _interval(self) -> tuple | None:
         """(t_sample, next sample, stretch, a, ramp, holding) of the current interval, None
         before the first sample: the C controller's own."""
-        out = np.empty(5 + self.runtime.n)
+        n = self.runtime.n
+        out = np.empty(6 + n)
         if not self.runtime.c["controller_interval"](c=self._state, out=out):
             return None
-        return float(out[0]), float(out[1]), float(out[2]), out[5:], float(out[3]), \
-            bool(out[4])
+        return float(out[0]), float(out[1]), float(out[2]), out[5:5 + n], float(out[3]), \
+            bool(out[4]), float(out[5 + n])
 
     @property
     def holding(self) -> bool:
@@ -103,6 +107,13 @@ class SampledController:
         """When the next sampling instant is due (NaN before the first call)."""
         interval = self._interval()
         return math.nan if interval is None else interval[1]
+
+    @property
+    def length(self) -> float:
+        """The current interval's nominal length eps_j (epsilon unless adaptive sampling
+        chose a longer one; NaN before the first call)."""
+        interval = self._interval()
+        return math.nan if interval is None else interval[6]
 
     @property
     def stretch(self) -> float:

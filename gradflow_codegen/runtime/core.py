@@ -182,6 +182,9 @@ class Runtime:
             return at_least(f"{field}[{row!r}]", value, MIN_LIMIT)
         if field == "hold":
             return f"hold must be a distance >= 0 (0: none), got {options.hold!r}"
+        if field == "sampling":
+            return (f"sampling: max_epsilon must be at least epsilon = {epsilon:g} (adaptive "
+                    f"sampling only lengthens intervals), got {options.max_epsilon!r}")
         return f"the C controller refused {field} (t0 = {t0!r})"
 
     def fault(self, status: int, time: float, state, obstacle: int = -1) -> SimulationError:
@@ -363,10 +366,12 @@ class Runtime:
                  epsilon: float | None = None, substeps: int | None = None,
                  keep: str = "all", limits: dict | None = None,
                  rate_limits: dict | None = None, hold: float | None = None,
-                 smooth: bool | None = None, slow_down: float | None = None) -> Trajectory:
+                 smooth: bool | None = None, sampling: str | dict | None = None,
+                 slow_down: float | None = None) -> Trajectory:
         return simulation.simulate(self, x0, t0, t_final, mode=mode, params=params,
                                    gamma=gamma, epsilon=epsilon, substeps=substeps,
-                                   keep=keep, bounds=Bounds(limits, rate_limits, hold, smooth),
+                                   keep=keep,
+                                   bounds=Bounds(limits, rate_limits, hold, smooth, sampling),
                                    slow_down=slow_down)
 
     def simulate_batch(self, X0, t0: float | None = None, t_final: float | None = None, *,
@@ -377,12 +382,13 @@ class Runtime:
                        limits: dict | None = None, plant_params: dict | None = None,
                        noise=None, failures: str = "raise", rate_limits: dict | None = None,
                        hold: float | None = None, smooth: bool | None = None,
+                       sampling: str | dict | None = None,
                        slow_down: float | None = None) -> TrajectoryBatch:
         return simulation.simulate_batch(
             self, X0, t0, t_final, mode=mode, params=params, gamma=gamma, epsilon=epsilon,
             substeps=substeps, threads=threads, keep=keep, controls=controls,
             plant_params=plant_params, noise=noise, failures=failures,
-            bounds=Bounds(limits, rate_limits, hold, smooth), slow_down=slow_down)
+            bounds=Bounds(limits, rate_limits, hold, smooth, sampling), slow_down=slow_down)
 
     simulate.__doc__ = simulation.simulate.__doc__
     simulate_batch.__doc__ = simulation.simulate_batch.__doc__

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .constants import DEFAULT_DOUBLINGS
+
 
 @dataclass(frozen=True)
 class CFunction:
@@ -91,6 +93,11 @@ OPTIONS_FIELDS = (
                             "2 hold)"),
     ("int", "smooth", 1, "1: warp each interval so that every control is 0 at every t_j; 0: "
                          "never; {P}_SMOOTH_AUTO (-1): when any rate limit is finite"),
+    ("int", "sampling", 1, "{P}_SAMPLING_FIXED: every interval eps long; "
+                           "{P}_SAMPLING_ADAPTIVE: the nominal length among eps 2^k <= "
+                           "max_epsilon predicted to decrease log P fastest per second"),
+    ("double", "max_epsilon", 1, "adaptive sampling's longest nominal interval (seconds, "
+                                 f">= eps); 0: {2 ** DEFAULT_DOUBLINGS} eps"),
 )
 
 #: C scalar types -> ctypes, in the double build Python loads.

@@ -157,7 +157,13 @@ def simulate(runtime: Runtime, x0=None, t0: float | None = None,
     1/c(x, t) times slower. ``smooth`` (default :data:`SMOOTH`, or on when rates are
     bounded) warps each pi_eps interval so that every control is 0 at every sampling
     instant; ``hold`` (default :data:`HOLD`) zeroes the controls of an interval sampled
-    within that distance of the target until the state leaves twice it (pi_eps runs only).
+    within that distance of the target until the state is found beyond twice it at
+    HOLD_RELEASE_SAMPLES (3) consecutive sampling instants (pi_eps runs only).
+    ``sampling`` (default :data:`SAMPLING`): ``"fixed"`` (every interval eps long) or
+    ``"adaptive"`` (each pi_eps interval's nominal length chosen among eps 2^k, up to
+    ``{"mode": "adaptive", "max_epsilon": seconds}`` (default 64 eps), as the one the model
+    predicts to decrease log P fastest per second of its stretched interval; never one whose
+    predicted P increases; the run keeps its own clock as under limits).
     ``slow_down`` C runs the controller C times slower (C eps, gamma / C, a horizon C times
     longer unless t_final is given). Raises SimulationError naming the time and state if F turns singular or a
     state becomes NaN/Inf, and NotCompiledError when the package has no compiled library.
@@ -223,7 +229,7 @@ def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
                    slow_down=slow_down)
     threads = min(os.cpu_count() or 1, MAX_THREADS) if threads is None \
         else whole(threads, "threads", 1, MAX_THREADS)
-    own_clock = run.limited and mode == "pi"
+    own_clock = run.options.own_clock and mode == "pi"
     B = X0.shape[0]
     check_output(run.rows(), B, 1 + runtime.n + runtime.m, keep, run.intervals)
     out = _BatchOutputs.empty(run, B, runtime.n, runtime.m, own_clock, controls)

@@ -49,6 +49,8 @@ class ControllerSpec:
     actuators: tuple = ()        # the actuators' names (bound rows after the controls)
     hold: float | None = None    # the model's hold distance
     smooth: bool | None = None   # as declared (None: on when rates are bounded)
+    sampling: str = "fixed"      # fixed or adaptive (constants.SAMPLING)
+    max_epsilon: float | None = None  # adaptive sampling's longest interval (None: 64 eps)
     units: dict = field(default_factory=dict)        # {"states": {...}, "controls": {...}}
     angles: tuple = ()           # the 2 pi-periodic states, by name
     target: tuple | None = None  # x* at t0 and the default parameters, when declared

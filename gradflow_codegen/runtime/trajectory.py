@@ -24,8 +24,9 @@ class Trajectory:
     in mode ``"gradient"`` there is no control system and ``u`` is NaN. ``t_samples`` (J + 1,)
     are the sampling instants used (the last one is where the run ends) and ``stretch`` (J,)
     each interval's factor c_j (all 1 without limits; under limits interval j lasts
-    c_j eps and every control is divided by c_j: the local time scaling that keeps each
-    ``|u_k|`` within its limit). In pi_eps runs ``u_end`` (J, m) is the control at the end of
+    c_j eps_j and every control is divided by c_j: the local time scaling that keeps each
+    ``|u_k|`` within its limit); :attr:`lengths` are the nominal intervals eps_j (all eps
+    unless adaptive sampling chose longer ones). In pi_eps runs ``u_end`` (J, m) is the control at the end of
     each interval (just before the next sampling instant; None in other modes): the jump at
     t_(j+1) is ``u[(j + 1) * substeps] - u_end[j]``, see :meth:`jumps`.
     """
@@ -39,6 +40,14 @@ class Trajectory:
         self.t, self.x, self.u, self.mode = t, x, u, mode
         self.t_samples, self.stretch, self.u_end = t_samples, stretch, u_end
         self.epsilon, self.substeps = epsilon, substeps
+
+    @property
+    def lengths(self) -> np.ndarray | None:
+        """Each interval's nominal length eps_j, (J,) (or (B, J) padded with NaN for a
+        batch): its duration divided by its stretch. None where there is no schedule."""
+        if self.t_samples is None or self.stretch is None:
+            return None
+        return np.diff(self.t_samples, axis=-1) / self.stretch
 
     def jumps(self) -> np.ndarray:
         """The jump of every control at the sampling instants between intervals, t_1 ...

@@ -185,7 +185,7 @@ class Study:
     plant: dict = field(default_factory=dict)
     limits: dict | None = None
     chunk: int = CHUNK_RUNS
-    robot: dict = field(default_factory=dict)  # rate_limits, hold, smooth (given ones only)
+    robot: dict = field(default_factory=dict)  # rate_limits, hold, smooth, sampling (given ones)
 
     @property
     def runs(self) -> int:

@@ -146,7 +146,7 @@ def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
           scheduler: str | None = None, outdir=None, seed: int = 0, mode: str = "pi",
           noise: float = 0.0, plant: Mapping[str, float] | None = None, limits=None,
           chunk: int = CHUNK_RUNS, progress: bool = False, build=None,
-          rate_limits=None, hold=None, smooth=None):
+          rate_limits=None, hold=None, smooth=None, sampling=None):
     """Run a study and return its table (a pandas DataFrame, one row per run).
 
     Parameters
@@ -165,7 +165,7 @@ def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
         Noise (standard deviation, seeded by (seed, run)), plant parameters that differ
         from the controller's, ``"pi"``, ``"classical"`` or ``"gradient"``, initial states
         per chunk, a tqdm bar, the package's folder (default: the per-user cache).
-    limits, rate_limits, hold, smooth
+    limits, rate_limits, hold, smooth, sampling
         As for ``simulate`` (None: the model's).
 
     Returns
@@ -192,7 +192,8 @@ def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
     substeps, derivation = package_substeps(model, build)
     study = plan(model, grid, x0, seed=seed, mode=mode, noise=noise, plant=plant,
                  limits=limits, chunk=chunk, substeps=substeps,
-                 robot={"rate_limits": rate_limits, "hold": hold, "smooth": smooth})
+                 robot={"rate_limits": rate_limits, "hold": hold, "smooth": smooth,
+                        "sampling": sampling})
     if outdir is not None:
         check_outdir(study, Path(outdir))  # a foreign or damaged folder: before generating
     package_path = str(generate_model(model, build, derivation).path)

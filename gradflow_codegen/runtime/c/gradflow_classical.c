@@ -24,7 +24,7 @@ static int rhs(const run_t* run, loop_work_t* work, const double* y, double t, d
     has_feedforward = feedforward_at(&work->controller, run->p, tau, ff);
     if (run->limited) {
       feedforward_bounds(&work->controller, run->p, tau, run->eps, bound, rate);
-      schedule(&frozen, &run->options, run->actuators, bound, rate, run->eps, 0);
+      schedule(&frozen, &run->options, run->actuators, bound, rate, 0);
     }
     *stretch = frozen.stretch;
   }

@@ -41,6 +41,13 @@
 #else
 #define GRADFLOW_INTERNAL static
 #endif
+/* A function kept out of line, so that its stack frame and those of the functions beside
+ * it on the call path do not add up (the controller's stack budget). */
+#if defined(__GNUC__)
+#define GRADFLOW_OUT_OF_LINE __attribute__((noinline))
+#else
+#define GRADFLOW_OUT_OF_LINE
+#endif
 
 #define GRADFLOW_PI 3.14159265358979323846
 #define TWO_PI (2.0 * GRADFLOW_PI)

@@ -6,9 +6,9 @@
  * normalized flow's direction) and freezes it (freeze): the slow part drives the fields of
  * S1, each bracket entry b drives FIRST[b] with amp_first cos(W tau) and SECOND[b] with
  * amp_second times its degree's second waveform (W = 2 pi kappa_b / eps; docs/method.md).
- * schedule() chooses the interval's stretch c_j and warp under the options' bounds;
- * time_law() maps the time since t_j to the nominal time tau and the factor the controls
- * are multiplied by; frozen_controls() sums the parts.
+ * frozen_controls() sums the parts; holds() decides the hold at the target. The interval's
+ * schedule (stretch, warp) is gradflow_schedule.c's, its length under adaptive sampling
+ * gradflow_adaptive.c's.
  * ---------------------------------------------------------------------------------- */
 #include "gradflow_common.h"
 
@@ -23,9 +23,6 @@ static const real_t KAPPA[NB + 1] = TABLE_KAPPA;
 static const real_t SECOND_PEAK[NB + 1] = TABLE_SECOND_PEAK;
 static const real_t SECOND_RATE[NB + 1] = TABLE_SECOND_RATE;
 static const int ANGLES[NA + 1] = TABLE_ANGLES;
-/* The warps' ramp shares tried when an interval is smoothed (GRADFLOW_RAMPS). */
-static const real_t RAMPS[] = TABLE_RAMPS;
-#define NRAMPS ((int)(sizeof RAMPS / sizeof RAMPS[0]))
 /* The second waveform of each degree (index: the degree): a sum of sines (KIND 1) or
  * cosines (KIND 0) of HARMONIC W tau with integer COEFFICIENTs (0: no term). */
 static const int WAVE_KIND[NB + 1] = TABLE_WAVE_KIND;
@@ -130,116 +127,8 @@ GRADFLOW_INTERNAL void freeze(const real_t* a, real_t eps, frozen_t* frozen) {
   frozen->stretch = 1;
   frozen->scale = 1;
   frozen->plateau = 1;
-}
-
-/* Row r of y = M u: the unit row of control r, or actuator r - NU. */
-static void row_of(const real_t* actuators, int r, real_t* row) {
-  int k;
-  for (k = 0; k < NU; ++k) row[k] = r < NU ? (real_t)(k == r) : actuators[(r - NU) * NU + k];
-}
-
-/* Bounds of |y| and |dy/dtheta| over the nominal interval, y = row . u: the slow part, each
- * bracket's dithers (at degree 2 a cosine and a sine of one frequency: their amplitude is
- * the root of the sum of squares) and the feedforward's bounds. */
-static void row_bounds(const frozen_t* frozen, const real_t* row, const real_t* ff_bound,
-                       const real_t* ff_rate, real_t eps, real_t* value, real_t* rate) {
-  real_t slow = 0, v = 0, d = 0;
-  int k, b;
-  for (k = 0; k < NU; ++k) {
-    slow += row[k] * frozen->slow[k];
-    v += real_fabs(row[k]) * ff_bound[k];
-    d += real_fabs(row[k]) * ff_rate[k];
-  }
-  v += real_fabs(slow);
-  for (b = 0; b < NB; ++b) {
-    const real_t alpha = real_fabs(row[FIRST[b]] * frozen->amp_first[b]);
-    const real_t beta = real_fabs(row[SECOND[b]] * frozen->amp_second[b]);
-    const real_t w = (real_t)TWO_PI * KAPPA[b] / eps;
-    if (DEGREE[b] == 2) {
-      const real_t amplitude = real_sqrt(alpha * alpha + beta * beta);
-      v += amplitude;
-      d += w * amplitude;
-    } else {
-      v += alpha + SECOND_PEAK[b] * beta;
-      d += w * (alpha + SECOND_RATE[b] * beta);
-    }
-  }
-  *value = v;
-  *rate = d;
-}
-
-/* The smallest stretch >= 1 meeting every bound with the warp of this ramp (0: none). */
-static real_t needed_stretch(const options_t* options, const real_t* value,
-                             const real_t* rate, real_t eps, real_t ramp) {
-  const real_t peak = ramp > 0 ? 1 / (1 - ramp) : 1;                           /* max s' */
-  const real_t bend = ramp > 0 ? peak * (real_t)GRADFLOW_PI / (2 * ramp) : 0;  /* max |s''| */
-  real_t stretch = 1;
-  int r;
-  for (r = 0; r < NR; ++r) {
-    if (real_finite(options->limits[r]) && peak * value[r] / options->limits[r] > stretch)
-      stretch = peak * value[r] / options->limits[r];
-    if (real_finite(options->rate_limits[r])) {
-      const real_t c = real_sqrt((bend * value[r] / eps + peak * peak * rate[r])
-                                 / options->rate_limits[r]);
-      if (c > stretch) stretch = c;
-    }
-  }
-  return stretch;
-}
-
-/* The interval's stretch c_j and warp under the options' bounds (docs/method.md): the
- * smallest c >= 1 for which bounds B (of |y_r|) and B' (of |dy_r/dtheta|) of the nominal
- * interval give |y_r| <= s'max B / c <= limits[r] and (s''max B / eps + s'max^2 B') / c^2
- * <= rate_limits[r]; with options->smooth (and warp allowed), the ramp among
- * GRADFLOW_RAMPS that needs the smallest c. smooth GRADFLOW_SMOOTH_AUTO warps when any
- * rate limit is finite. */
-GRADFLOW_INTERNAL void schedule(frozen_t* frozen, const options_t* options,
-                                const real_t* actuators, const real_t* ff_bound,
-                                const real_t* ff_rate, real_t eps, int warp) {
-  real_t value[NR], rate[NR], row[NU + 1];
-  int r, i, rated = 0, smooth;
-  for (r = 0; r < NR; ++r) {
-    row_of(actuators, r, row);
-    row_bounds(frozen, row, ff_bound, ff_rate, eps, &value[r], &rate[r]);
-    rated |= real_finite(options->rate_limits[r]);
-  }
-  smooth = options->smooth == GRADFLOW_SMOOTH_AUTO ? rated : options->smooth;
-  frozen->ramp = 0;
-  frozen->stretch = needed_stretch(options, value, rate, eps, 0);
-  if (warp && smooth) {
-    /* Without rate limits the gentlest warp; with them the ramp that costs least (ties:
-     * the gentler one, tried first). */
-    frozen->ramp = RAMPS[0];
-    frozen->stretch = needed_stretch(options, value, rate, eps, RAMPS[0]);
-    for (i = 1; rated && i < NRAMPS; ++i) {
-      const real_t c = needed_stretch(options, value, rate, eps, RAMPS[i]);
-      if (c < frozen->stretch) { frozen->stretch = c; frozen->ramp = RAMPS[i]; }
-    }
-  }
-  frozen->scale = 1 / frozen->stretch;
-  frozen->plateau = frozen->ramp > 0 ? 1 / (1 - frozen->ramp) : 1;
-}
-
-/* The time law at r = sigma / (stretch eps) in [0, 1]: the nominal share s(r) (tau =
- * eps s) and the factor s'(r) / stretch the controls are multiplied by. s(r) = r without a
- * warp (ramp 0); with one, s' rises from 0 to plateau = 1 / (1 - ramp) over the first ramp
- * share of the interval as (1 - cos(pi r / ramp)) / 2, and falls back to 0 over the last. */
-GRADFLOW_INTERNAL void time_law(const frozen_t* frozen, real_t r, real_t* share, real_t* rate) {
-  real_t q, s, ds;
-  const real_t ramp = frozen->ramp, plateau = frozen->plateau;
-  if (!(ramp > 0)) { *share = r; *rate = frozen->scale; return; }
-  if (r <= 0 || r >= 1) { *share = r <= 0 ? 0 : 1; *rate = 0; return; }
-  q = r > (real_t)0.5 ? 1 - r : r;  /* the warp is symmetric about r = 1/2 */
-  if (q < ramp) {
-    const real_t angle = (real_t)GRADFLOW_PI * q / ramp;
-    s = plateau / 2 * (q - ramp / (real_t)GRADFLOW_PI * real_sin(angle));
-    ds = plateau / 2 * (1 - real_cos(angle));
-  } else {
-    s = plateau * (q - ramp / 2);
-    ds = plateau;
-  }
-  *share = r > (real_t)0.5 ? 1 - s : s;
-  *rate = ds * frozen->scale;
+  frozen->length = eps;
+  frozen->units = 1;
 }
 
 /* u from the frozen law, the dithers' first and second components (one per bracket entry),
@@ -260,11 +149,14 @@ GRADFLOW_INTERNAL void frozen_controls(const frozen_t* frozen, const real_t* fir
   for (i = 0; i < NU; ++i) u[i] *= rate;
 }
 
-/* Whether the interval sampled at (x, t) holds at the target: within options->hold (angles
- * wrapped) when not holding, within 2 hold when holding (hysteresis). */
+/* The hold at a sampling instant at (x, t), from the previous one's: 0 (not holding), or 1
+ * + the consecutive sampling instants beyond the release distance. It starts within
+ * options->hold of the target (angles wrapped) and releases only after
+ * GRADFLOW_HOLD_RELEASE_SAMPLES consecutive sampling instants beyond 2 hold (hysteresis and
+ * persistence: measurement noise does not restart a manoeuvre). */
 GRADFLOW_INTERNAL int holds(work_t* work, const real_t* p, const options_t* options,
                             const real_t* x, real_t t, int holding) {
-  real_t target[NX], squared = 0;
+  real_t target[NX], squared = 0, distance;
   int i, k;
   if (!(options->hold > 0)) return 0;
   work->arg[0] = &t; work->arg[1] = p; work->res[0] = target;
@@ -276,8 +168,11 @@ GRADFLOW_INTERNAL int holds(work_t* work, const real_t* p, const options_t* opti
         difference -= (real_t)TWO_PI * real_floor(difference / (real_t)TWO_PI + (real_t)0.5);
     squared += difference * difference;
   }
+  distance = real_sqrt(squared);
   /* NaN (no target declared) never holds */
-  return real_sqrt(squared) <= (holding ? 2 * options->hold : options->hold);
+  if (!holding) return distance <= options->hold ? 1 : 0;
+  if (distance <= 2 * options->hold) return 1;
+  return holding >= GRADFLOW_HOLD_RELEASE_SAMPLES ? 0 : holding + 1;
 }
 
 /* The actuator matrix M (NACT x NU, row-major) at parameters p (NaN where CasADi fails). */

@@ -56,6 +56,7 @@ typedef struct {
   double t0, eps, gamma, h;
   long intervals;
   int substeps, mode, keep, limited;
+  int own_clock;  /* pi_eps intervals that stretch or change length: each run's own clock */
   const double* firsts;  /* (2 substeps + 1) x NB */
   const double* seconds;
 } run_t;
@@ -97,7 +98,7 @@ static void stage_controls(const run_t* run, const frozen_t* frozen, const doubl
     return;
   }
 #endif
-  dithers(run->phase0, run->eps * share, run->eps, firsts, seconds);
+  dithers(run->phase0, frozen->length * share, frozen->length, firsts, seconds);
   frozen_controls(frozen, firsts, seconds, ff, rate, u);
 }
 
@@ -161,19 +162,20 @@ static int guard_step(const run_t* run, loop_work_t* work, guard_t* guard, const
   return GRADFLOW_STATUS_OK;
 }
 
-/* The law sampled at (x, t) (the shared controller code: hold, a, the schedule on the
- * model clock from theta) and the feedforward at the interval's 2 substeps + 1 stage times. */
+/* The law sampled at (x, t) (the shared controller code: hold, a, the interval and its
+ * schedule on the model clock from theta) and the feedforward at the interval's 2 substeps +
+ * 1 stage times. */
 static int sample(const run_t* run, loop_work_t* work, const double* x, double t, double theta,
                   int* holding, frozen_t* frozen, double* feedforward) {
   double a[NX], share, rate;
   int i, status = sample_law(&work->controller, run->p, run->gamma, &run->options,
-                                          run->actuators, x, t, theta, run->eps, 1, holding, a,
-                                          frozen);
+                             run->actuators, run->phase0, x, t, theta, run->eps, holding, a,
+                             frozen);
   if (status) return status;
   for (i = 0; feedforward && i <= 2 * run->substeps; ++i) {
     time_law(frozen, 0.5 * i / run->substeps, &share, &rate);
-    feedforward_at(&work->controller, run->p, theta + run->eps * share,
-                                feedforward + i * NU);
+    feedforward_at(&work->controller, run->p, theta + frozen->length * share,
+                   feedforward + i * NU);
   }
   return GRADFLOW_STATUS_OK;
 }
@@ -195,10 +197,11 @@ static int pi_step(const run_t* run, loop_work_t* work, const frozen_t* frozen,
   return GRADFLOW_STATUS_OK;
 }
 
-/* The pi_eps-solution: interval j starts at t_j = t0 + eps (c_0 + ... + c_{j-1}) and runs
- * substeps RK4 steps of c_j h with the law frozen at t_j, stretched c_j times (c_j = 1
- * without limits). Under limits the run ends at the first t_j at or after the unlimited
- * run's end, so it has at most `intervals` intervals. */
+/* The pi_eps-solution: interval j starts at t_j = t0 + eps (c_0 n_0 + ... + c_{j-1}
+ * n_{j-1}) and runs substeps RK4 steps of c_j n_j h with the law frozen at t_j, stretched c_j
+ * times (c_j = 1 without limits) over n_j nominal eps (n_j = 1 unless adaptive sampling chose
+ * a longer interval). Under limits or adaptive sampling the run ends at the first t_j at or
+ * after the unlimited run's end, so it has at most `intervals` intervals. */
 /* noise: NULL, or (intervals x NX) measurement errors added to the state the controller
  * samples at each sampling instant (the plant integrates the true state). */
 static int integrate_pi(const run_t* run, loop_work_t* work, const double* x0, double* t_out,
@@ -208,7 +211,7 @@ static int integrate_pi(const run_t* run, loop_work_t* work, const double* x0, d
   double x[NX], next[NX], u[NU + 1], u_next[NU + 1], measured[NX];
   const double t_end = run->t0 + (double)run->intervals * run->eps;
   double elapsed = 0.0, tj = run->t0;
-  long j, row = 0;
+  long j, row = 0, nominal = 0;  /* nominal: the schedule's eps since t0 */
   int s, status, holding = 0;
   guard_t guard;
   memcpy(x, x0, sizeof(double) * NX);
@@ -219,13 +222,13 @@ static int integrate_pi(const run_t* run, loop_work_t* work, const double* x0, d
   for (j = 0; j < run->intervals; ++j) {
     double h;
     tj = run->t0 + elapsed * run->eps;
-    if (run->limited && tj >= t_end - GRADFLOW_SAMPLE_TOLERANCE * run->eps) break;
+    if (run->own_clock && tj >= t_end - GRADFLOW_SAMPLE_TOLERANCE * run->eps) break;
     memcpy(measured, x, sizeof(double) * NX);
     for (s = 0; noise && s < NX; ++s) measured[s] += noise[j * NX + s];
-    status = sample(run, work, measured, tj, run->t0 + (double)j * run->eps, &holding, &frozen,
-                    feedforward);
+    status = sample(run, work, measured, tj, run->t0 + (double)nominal * run->eps, &holding,
+                    &frozen, feedforward);
     if (status) return failed(out, row, status, tj, x, fault);
-    h = frozen.stretch * run->h;
+    h = frozen.stretch * (run->h * (double)frozen.units);
     if (out->t_samples) out->t_samples[j] = tj;
     if (out->stretch) out->stretch[j] = frozen.stretch;
     stage_controls(run, &frozen, feedforward, 0, u_next);
@@ -243,7 +246,8 @@ static int integrate_pi(const run_t* run, loop_work_t* work, const double* x0, d
       memcpy(x, next, sizeof(double) * NX);
     }
     if (out->u_end) memcpy(out->u_end + j * NU, u_next, sizeof(double) * NU);
-    elapsed += frozen.stretch;
+    elapsed += frozen.stretch * (double)frozen.units;
+    nominal += frozen.units;
   }
   tj = run->t0 + elapsed * run->eps;
   /* The last row: the state at the end and the control that continues the last interval
@@ -295,6 +299,7 @@ static int setup(run_t* run, double t0, long intervals, int substeps, double eps
   run->limited = 0;
   for (r = 0; r < NU + NACT; ++r)
     run->limited |= real_finite(run->options.limits[r]) || real_finite(run->options.rate_limits[r]);
+  run->own_clock = run->limited || run->options.sampling == GRADFLOW_SAMPLING_ADAPTIVE;
   actuator_matrix(&work.controller, p, run->actuators);
   if (!finite_all(run->actuators, NACT * NU)) return GRADFLOW_STATUS_NONFINITE;
   run->p = p; run->plant_p = p; run->t0 = t0; run->eps = eps; run->gamma = gamma;
