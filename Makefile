@@ -79,6 +79,7 @@ bench: $(BENCH_STAMP) cross-compiler
 	$(BIN)/python benchmarks/narrow_gaps.py
 	$(BIN)/python benchmarks/firmware.py
 	$(BIN)/python benchmarks/degree4.py
+	$(BIN)/python benchmarks/parking.py
 
 ## figures: regenerate docs/figures/ (the README's gallery)
 figures: $(STAMP)

@@ -24,7 +24,11 @@ from sections import replace_section  # noqa: E402
 
 from gradflow_codegen.codegen.pipeline import generate  # noqa: E402
 
-MODELS = ("unicycle_stabilize", "car_stabilize", "car_mujoco", "diffdrive", "car_trailer_park")
+MODELS = ("unicycle_stabilize", "car_stabilize", "car_mujoco", "diffdrive", "car_trailer_park",
+          "truck_trailer")
+#: The models whose controller samples adaptively (controller.sampling: adaptive): their
+#: "at a sample" includes the prediction of every candidate interval.
+ADAPTIVE = ("car_mujoco", "truck_trailer")
 M4F = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard",
        "-DGRADFLOW_REAL=float"]
 #: The issue's goals on the M4F: (between samples, at a sample).
@@ -64,7 +68,8 @@ def main() -> None:
             goal = GOALS.get(name)
             met = "" if goal is None else \
                 f"{goal[0]:,} / {goal[1]:,}: {'met' if between <= goal[0] and sample <= goal[1] else 'not met'}"
-            rows.append(f"| {name} | {between:,.0f} | {sample:,.0f} | {met} |")
+            sampling = "adaptive" if name in ADAPTIVE else "fixed"
+            rows.append(f"| {name} | {sampling} | {between:,.0f} | {sample:,.0f} | {met} |")
             print(rows[-1], flush=True)
     body = ["## 12. The controller on a Cortex-M4F: instructions per call", "",
             "`benchmarks/firmware.py`: float builds (-O2) on QEMU's mps2-an386 with "
@@ -75,8 +80,12 @@ def main() -> None:
             "4,009 and 5,195. The templated C before the static C of issue 32 (same law, "
             "between / at a sample): unicycle 339 / 1,230, car 681 / 2,120, car_mujoco "
             "553 / 3,064, diffdrive 413 / 2,683, car_trailer_park 1,149 / 3,070.", "",
-            "| model | between samples | at a sample | goal (between / at a sample) |",
-            "|---|---|---|---|", *rows, ""]
+            "Adaptive sampling (issue 33) predicts every candidate interval at each sampling "
+            "instant (7 candidates of the package's substeps RK4 steps each): its cost at a "
+            "sample is that of 7 intervals of the loop, paid once per interval.", "",
+            "| model | sampling | between samples | at a sample | goal (between / at a "
+            "sample) |",
+            "|---|---|---|---|---|", *rows, ""]
     print(replace_section("firmware", "\n".join(body)))
 
 

@@ -268,9 +268,9 @@ def narrow_gap_figure(outdir: Path, seed: int = 1) -> None:
 
 
 def mujoco_figures(folder: Path) -> None:
-    """The two MuJoCo robots of examples/ (the car parking, the differential drive), each
-    drawn by its own driver."""
-    for name in ("car", "diffdrive"):
+    """The MuJoCo robots of examples/ (the car parking, the differential drive, the truck
+    with a trailer), each drawn by its own driver."""
+    for name in ("car", "diffdrive", "truck_trailer"):
         spec = importlib.util.spec_from_file_location(f"{name}_example",
                                                       ROOT / "examples" / name / "drive.py")
         module = importlib.util.module_from_spec(spec)

@@ -5,6 +5,8 @@ controls with a proven margin, so the binding interval uses nearly all of U or A
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -205,3 +207,14 @@ def test_a_hold_survives_one_noisy_sample_and_releases_after_three(generated):
                                      noise=noise, keep="samples")
         moved = np.abs(run.x[0] - target[0]).max() > 0
         assert moved == released, spikes
+
+
+def test_check_predicts_the_time_to_the_target_with_both_samplings(tmp_path, capsys):
+    model = ROOT / "models" / "car_mujoco.yaml"
+    assert main(["check", str(model), "-o", str(tmp_path / "out")]) == 0
+    out = capsys.readouterr().out
+    line = next(line for line in out.splitlines() if "predicted time" in line)
+    fixed, adaptive = (float(value) for value in re.findall(r"([0-9.]+) s with", line))
+    assert adaptive < 0.5 * fixed, line
+    assert "controller.sampling: adaptive" in line
+    assert "no actuator limits" not in out  # the model declares them

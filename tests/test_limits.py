@@ -43,8 +43,9 @@ def stage_controls(package, trajectory, substeps, epsilon):
     return np.concatenate(rows)
 
 
-#: No bound, no warp, no hold: the paper's pi_eps (a model's rate limits or hold would apply).
-FREE = {"limits": {}, "rate_limits": {}, "smooth": False, "hold": 0}
+#: The paper's pi_eps: no bound, no warp, no hold, every interval eps long (a model's rate
+#: limits, hold or adaptive sampling would apply otherwise).
+FREE = {"limits": {}, "rate_limits": {}, "smooth": False, "hold": 0, "sampling": "fixed"}
 
 
 def nominal_limits(package, fraction, t_final=None):

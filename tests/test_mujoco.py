@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import re
 import sys
 
 import numpy as np
@@ -20,6 +21,28 @@ MODEL = ROOT / "models" / "diffdrive.yaml"
 PATH_TOLERANCE = 0.2
 #: Long enough to arrive within the wheel budget (about 33 s) and to sit there a while.
 T_FINAL = 50.0
+
+
+ROBOTS = ROOT / "docs" / "robots.md"
+
+
+def assert_documented(key: str, measured: float, relative: float = 0.05) -> None:
+    """docs/robots.md states, after ``<!-- measured:key -->``, the number this run measured
+    (within ``relative``): the page's numbers come from the suite's runs, not from memory."""
+    found = re.search(rf"<!-- measured:{re.escape(key)} -->\s*([-+0-9.eE]+)",
+                      ROBOTS.read_text(encoding="utf-8"))
+    assert found, f"docs/robots.md states no measured:{key}"
+    stated = float(found.group(1).rstrip("."))
+    assert abs(stated - measured) <= relative * abs(measured), (key, stated, measured)
+
+
+def first_within(run, target, angles, position=0.05, angle=0.05) -> float:
+    """The first time within `position` (m) of the target and `angle` (rad) of its angles."""
+    distance = np.hypot(run.pose[:, 0] - target[0], run.pose[:, 1] - target[1])
+    error = np.abs(np.remainder(run.pose[:, angles] - np.asarray(target)[angles] + math.pi,
+                                2 * math.pi) - math.pi).max(axis=1)
+    inside = np.flatnonzero((distance < position) & (error < angle))
+    return float(run.t[inside[0]]) if len(inside) else math.inf
 
 
 def example(name: str = "diffdrive"):
@@ -46,6 +69,9 @@ def test_the_robot_reaches_its_target_within_its_wheel_budget_on_the_plant(gener
     assert drive.deviation(run, package.simulate(t_final=T_FINAL)) < PATH_TOLERANCE
     # the controller was fed the tracker's heading in (-pi, pi]
     assert np.all(np.abs(run.measured) <= math.pi)
+    assert_documented("diffdrive.position", 100 * np.hypot(*(run.pose[-1, :2] - target[:2])))
+    assert_documented("diffdrive.heading", drive.heading_error(run, target[2]))
+    assert_documented("diffdrive.change", np.max(np.abs(np.diff(run.commands, axis=0))) * drive.RATE)
 
 
 @pytest.mark.slow
@@ -86,3 +112,66 @@ def test_the_car_parks_at_the_models_own_settings(generated):
     # the plant's side of it: no wheel spins, no servo sits at its torque limit
     assert report["spinning share"] < 0.01 and report["saturated share"] < 0.01, report
     assert run.controls[0].tolist() == [0.0, 0.0]  # no step from rest
+    assert_documented("car.parked", first_within(run, package.TARGET, [2]))
+    assert_documented("car.position", 100 * position)
+    assert_documented("car.heading", heading)
+    assert_documented("car.peak", float(np.max(report["peak / limit"])))
+    assert_documented("car.change", float(np.max(report["change / (rate limit dt)"])))
+    assert_documented("car.slip", report["largest slip"])
+
+
+TRUCK = ROOT / "models" / "truck_trailer.yaml"
+
+
+@pytest.mark.slow
+def test_the_truck_with_a_trailer_parks_within_150_s(generated):
+    """A 1:10 RC truck pulling a passive trailer on a hitch (degree 4), 0.3 m sideways, at the
+    model's own settings (1 m/s, 2.5 m/s^2, adaptive sampling): within 5 cm and 0.05 rad of
+    the spot (both headings) within 150 s, every command and tick-to-tick change within its
+    limits, no jack-knife (the hitch angle stays below 60 degrees); until it is parked the
+    rear tyres spin or their servos saturate on less than 3 % of the ticks (2.5 m/s^2 is
+    close to what 1.3 kg on the driven axle can transmit to a 2.7 kg train)."""
+    truck, package = example("truck_trailer"), generated(TRUCK)
+    run = truck.drive(package, t_final=80.0)  # (parked after about 54 s)
+    parked = truck.parked_at(run, package.TARGET)
+    assert parked <= 150.0
+    position, heading = truck.car_example.errors(run, package.TARGET)
+    assert position < 0.05 and heading < 0.05, (position, heading)
+    assert truck.largest_hitch_angle(run) < math.radians(60)
+    report = run.report(package)
+    assert np.all(report["peak / limit"] <= 1 + 1e-9), report
+    assert np.all(report["change / (rate limit dt)"] <= 1 + 1e-6), report
+    manoeuvre = run.t <= parked
+    spinning = np.mean(np.any(np.abs(run.slip[manoeuvre]) > truck.car_example.SPIN, axis=1))
+    saturated = np.mean(np.any(np.abs(run.torque[manoeuvre]) >= 0.99 * run.torque_limit,
+                               axis=1))
+    assert spinning < 0.03 and saturated < 0.03, (spinning, saturated)
+    assert_documented("truck.spinning", 100 * spinning, relative=0.1)
+    assert_documented("truck.parked", parked)
+    assert_documented("truck.position", 100 * position)
+    assert_documented("truck.hitch", truck.largest_hitch_angle(run))
+
+
+def releases_near(run, target, within: float = 0.02) -> int:
+    """How often the hold released (a held tick followed by one that is not) while the true
+    position was within `within` of the target."""
+    released = np.flatnonzero(run.held[:-1] & ~run.held[1:]) + 1
+    distance = np.hypot(run.pose[released, 0] - target[0], run.pose[released, 1] - target[1])
+    return int(np.sum(distance < within))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, t_final, seeds", [
+    ("diffdrive", 40.0, (1, 2)), ("car", 30.0, (1, 2)),
+    ("truck_trailer", 110.0, (1,)),  # (its first sample within the hold: about 96 s)
+])
+def test_noise_does_not_restart_a_manoeuvre_at_the_target(generated, name, t_final, seeds):
+    """2 mm / 0.01 rad of measurement noise: the hold starts at the target and no release
+    (a restarted manoeuvre) happens while the robot is within 2 cm of it."""
+    module = example(name)
+    package = generated({"diffdrive": MODEL, "car": CAR, "truck_trailer": TRUCK}[name])
+    target = np.asarray(package.TARGET)
+    for seed in seeds:
+        run = module.drive(package, t_final=t_final, noise=(0.002, 0.01), seed=seed)
+        assert np.any(run.held), (name, seed)
+        assert releases_near(run, target) == 0, (name, seed)

@@ -37,11 +37,13 @@ class Run:
     """One run on the plant, one row per control tick."""
 
     t: np.ndarray         # (N,)
-    pose: np.ndarray      # (N, 4) measured x, y, heading (unwrapped), steering angle phi
+    pose: np.ndarray      # (N, n) the measured state (x, y, heading, steering angle phi ...),
+                          # angles unwrapped
     controls: np.ndarray  # (N, 2) drive (m/s) and steer (rad/s) from the controller
     torque: np.ndarray    # (N, 2) the rear wheels' servo torques, N m
     torque_limit: float   # the rear servos' torque limit, N m
     slip: np.ndarray      # (N, 2) the rear wheels' slip speed (rim minus ground), m/s
+    held: np.ndarray      # (N,) whether the controller's interval holds at the target
 
     def report(self, package) -> dict:
         """What the run asked of the car: peaks and tick-to-tick changes against the limits,
@@ -57,31 +59,32 @@ class Run:
                     np.abs(self.torque) >= 0.99 * self.torque_limit, axis=1)))}
 
 
-def ackermann(phi: float, length: float) -> tuple[float, float]:
+def ackermann(phi: float, length: float, half_track: float = HALF_TRACK) -> tuple[float, float]:
     """(left, right) knuckle angles of the bicycle steering angle phi (the inner wheel turns
     more: both axles' normals meet on the rear axle's line)."""
     t = math.tan(phi)
-    return (math.atan(length * t / (length - HALF_TRACK * t)),
-            math.atan(length * t / (length + HALF_TRACK * t)))
+    return (math.atan(length * t / (length - half_track * t)),
+            math.atan(length * t / (length + half_track * t)))
 
 
-def bicycle(left: float, right: float, length: float) -> float:
+def bicycle(left: float, right: float, length: float, half_track: float = HALF_TRACK) -> float:
     """The bicycle angle the two knuckle angles stand for (their inverses, averaged)."""
-    from_left = math.atan(length * math.tan(left) / (length + HALF_TRACK * math.tan(left)))
-    from_right = math.atan(length * math.tan(right) / (length - HALF_TRACK * math.tan(right)))
+    from_left = math.atan(length * math.tan(left) / (length + half_track * math.tan(left)))
+    from_right = math.atan(length * math.tan(right) / (length - half_track * math.tan(right)))
     return 0.5 * (from_left + from_right)
 
 
 class Car:
     """The plant: MuJoCo's model and data, measured and commanded as the controller sees it."""
 
-    def __init__(self, length: float):
+    def __init__(self, length: float, mjcf: Path = MJCF, wheel_radius: float = WHEEL_RADIUS,
+                 half_track: float = HALF_TRACK):
         import mujoco
 
         self.mujoco = mujoco
-        self.model = mujoco.MjModel.from_xml_path(str(MJCF))
+        self.model = mujoco.MjModel.from_xml_path(str(mjcf))
         self.data = mujoco.MjData(self.model)
-        self.length = length
+        self.length, self.wheel_radius, self.half_track = length, wheel_radius, half_track
         mujoco.mj_forward(self.model, self.data)
         self.joint = {name: self.model.joint(name) for name in
                       ("steer_left", "steer_right", "rear_left", "rear_right")}
@@ -90,64 +93,84 @@ class Car:
         self.axle = self.model.site("rear_axle").id
         self.torque_limit = float(self.model.actuator("rear_left").forcerange[1])
 
+    def yaw(self) -> float:
+        """The chassis' yaw in (-pi, pi]."""
+        w, qx, qy, qz = self.data.qpos[3:7]
+        return math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+
     def measure(self) -> np.ndarray:
         """x, y of the rear axle, the yaw in (-pi, pi], the bicycle steering angle."""
         d = self.data
-        w, qx, qy, qz = d.qpos[3:7]
-        yaw = math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
         left = d.qpos[self.joint["steer_left"].qposadr[0]]
         right = d.qpos[self.joint["steer_right"].qposadr[0]]
         x, y = d.site_xpos[self.axle][:2]
-        return np.array([x, y, yaw, bicycle(left, right, self.length)])
+        return np.array([x, y, self.yaw(), bicycle(left, right, self.length, self.half_track)])
 
     def command(self, speed: float, phi: float) -> None:
         """Rear wheel speeds for the axle speed (each wheel on its own radius of the turn)
         and the knuckle angles of phi."""
         turn = math.tan(phi) / self.length
-        ctrl = self.data.ctrl
-        ctrl[self.actuator["rear_left"]] = speed * (1 - HALF_TRACK * turn) / WHEEL_RADIUS
-        ctrl[self.actuator["rear_right"]] = speed * (1 + HALF_TRACK * turn) / WHEEL_RADIUS
+        ctrl, half = self.data.ctrl, self.half_track
+        ctrl[self.actuator["rear_left"]] = speed * (1 - half * turn) / self.wheel_radius
+        ctrl[self.actuator["rear_right"]] = speed * (1 + half * turn) / self.wheel_radius
         ctrl[self.actuator["steer_left"]], ctrl[self.actuator["steer_right"]] = \
-            ackermann(phi, self.length)
+            ackermann(phi, self.length, half)
 
     def rear(self) -> tuple[np.ndarray, np.ndarray]:
         """The rear servos' torques and the rear wheels' slip speeds (rim minus the ground
         speed of the wheel's centre along the heading)."""
         d = self.data
         torque = np.array([d.actuator_force[self.actuator[n]] for n in ("rear_left", "rear_right")])
-        w, qx, qy, qz = d.qpos[3:7]
-        yaw = math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+        yaw = self.yaw()
         heading = np.array([math.cos(yaw), math.sin(yaw)])
         forward, spin = d.qvel[0:2] @ heading, d.qvel[5]  # the chassis' speed and yaw rate
         slip = []
         for name, side in (("rear_left", 1.0), ("rear_right", -1.0)):
-            rim = d.qvel[self.joint[name].dofadr[0]] * WHEEL_RADIUS
-            slip.append(rim - (forward - side * HALF_TRACK * spin))
+            rim = d.qvel[self.joint[name].dofadr[0]] * self.wheel_radius
+            slip.append(rim - (forward - side * self.half_track * spin))
         return torque, np.array(slip)
 
 
-def drive(package, t_final: float, rate: int = RATE) -> Run:
-    """Run the controller on the car for t_final seconds from rest at the origin."""
-    car = Car(package.PARAMETERS["L"])
+def drive(package, t_final: float, rate: int = RATE, car: Car | None = None,
+          noise: tuple[float, float] | None = None, seed: int = 0, **settings) -> Run:
+    """Run the controller (the model's eps, gamma, limits, rate limits, hold and sampling,
+    unless ``settings`` override them) on the car (default: car.xml) for t_final seconds
+    from rest at the origin. noise: (position m, angle rad) standard deviations of Gaussian
+    measurement noise added to what the controller is given (angle noise on the states in
+    radians)."""
+    car = car or Car(package.PARAMETERS["L"])
     substeps = round(1.0 / (rate * car.model.opt.timestep))
-    controller = package.SampledController()  # the model's eps, gamma, limits, rate limits
-    ticks = int(round(t_final * rate))
-    rows = {"t": np.empty(ticks), "pose": np.empty((ticks, 4)), "controls": np.empty((ticks, 2)),
-            "torque": np.empty((ticks, 2)), "slip": np.empty((ticks, 2))}
-    phi_command, heading = 0.0, None
+    controller = package.SampledController(**settings)
+    angles = [package.STATES.index(name) for name in package.ANGLES]
+    ticks, n = int(round(t_final * rate)), len(package.STATES)
+    rng = np.random.default_rng(seed)
+    radians = [k for k, name in enumerate(package.STATES)
+               if k in angles or package.UNITS["states"].get(name) == "rad"]
+    scale = np.array([noise[1] if k in radians else noise[0] for k in range(n)]) \
+        if noise else None
+    rows = {"t": np.empty(ticks), "pose": np.empty((ticks, n)), "controls": np.empty((ticks, 2)),
+            "torque": np.empty((ticks, 2)), "slip": np.empty((ticks, 2)),
+            "held": np.zeros(ticks, dtype=bool)}
+    phi_command, unwrapped = 0.0, None
     for k in range(ticks):
         t = k / rate
         measured = car.measure()
-        speed, steer = controller(measured, t)
+        given = measured if scale is None else measured + scale * rng.standard_normal(n)
+        speed, steer = controller(given, t)
         phi_command += steer / rate  # the steering rate, integrated over the tick
         car.command(speed, phi_command)
         car.mujoco.mj_step(car.model, car.data, nstep=substeps)
-        heading = measured[2] if heading is None else \
-            heading + math.remainder(measured[2] - heading, 2 * math.pi)
+        if unwrapped is None:
+            unwrapped = measured.copy()
+        else:
+            step = measured - unwrapped
+            step[angles] = np.remainder(step[angles] + math.pi, 2 * math.pi) - math.pi
+            unwrapped = unwrapped + step
         rows["t"][k] = t
-        rows["pose"][k] = (measured[0], measured[1], heading, measured[3])
+        rows["pose"][k] = unwrapped
         rows["controls"][k] = speed, steer
         rows["torque"][k], rows["slip"][k] = car.rear()
+        rows["held"][k] = controller.holding
     return Run(torque_limit=car.torque_limit, **rows)
 
 
@@ -195,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("-o", "--outdir", default=str(ROOT / "build" / "car_example"))
-    parser.add_argument("--t-final", type=float, default=60.0)
+    parser.add_argument("--t-final", type=float, default=30.0)
     args = parser.parse_args(argv)
     outdir = Path(args.outdir)
     outdir.mkdir(parents=True, exist_ok=True)

@@ -35,13 +35,14 @@ def run(args) -> int:
 
 def _feasibility(args, model, package) -> int:
     """The nominal runs' feasibility lines (and warnings) of a generated package."""
-    from ..analysis.feasibility import flat_potential_warning, jump_warning, manoeuvre
+    from ..analysis.feasibility import (REACH_TOLERANCE, flat_potential_warning, jump_warning,
+                                        manoeuvre, reach_time)
 
     flat = flat_potential_warning(package, model)
     print("feasibility along the nominal pi_eps run without limits (eps = "
           f"{model.controller.epsilon:g}), "
           "until the target is reached:")
-    free = {"limits": {}, "rate_limits": {}, "hold": 0, "smooth": False}
+    free = {"limits": {}, "rate_limits": {}, "hold": 0, "smooth": False, "sampling": "fixed"}
     try:
         nominal, arrived = manoeuvre(package, model, **free)
     except package.SimulationError as error:
@@ -51,21 +52,43 @@ def _feasibility(args, model, package) -> int:
     except package.ArgumentError as error:  # the model's own settings refused, as simulate does
         raise UsageError(f"the nominal run is refused: {error}", file=args.model,
                          field="simulation") from None
-    _print_run(package, model, nominal, arrived, free)
+    limited_model = bool(package.LIMITS or package.RATE_LIMITS)
+    _print_run(package, model, nominal, arrived, free, hint=not limited_model)
     for warning in (flat, jump_warning(package, model, nominal)):
         if warning is not None:
             print(warning)
-    if package.LIMITS or package.RATE_LIMITS:
+    if limited_model:
         bounds = {"limits": package.LIMITS, "rate_limits": package.RATE_LIMITS}
         print(f"with the model's limits {package.LIMITS}, rate limits {package.RATE_LIMITS}"
-              f"{', smooth controls' if model.robot.smoothing else ''}:")
+              f"{', smooth controls' if model.robot.smoothing else ''}, "
+              f"{model.robot.sampling} sampling:")
         try:
             limited, arrived = manoeuvre(package, model)
         except package.SimulationError as error:
             print(f"  the run fails: {error}")
             return 0
         _print_run(package, model, limited, arrived, bounds, nominal)
+        if package.TARGET is not None:
+            print(_predicted_times(package, model, limited, manoeuvre, reach_time,
+                                   REACH_TOLERANCE))
     return 0
+
+
+def _predicted_times(package, model, limited, manoeuvre, reach_time, tolerance) -> str:
+    """The model's predicted time to the target under its limits with fixed and with
+    adaptive sampling (the run just made is one of them)."""
+    times = {}
+    for sampling in ("fixed", "adaptive"):
+        try:
+            run = limited if sampling == model.robot.sampling else \
+                manoeuvre(package, model, sampling=sampling)[0]
+            times[sampling] = reach_time(package, run)
+        except package.SimulationError:
+            times[sampling] = float("nan")
+    said = {k: "not reached" if v != v else f"{v:.4g} s" for k, v in times.items()}
+    return (f"  predicted time to within {tolerance} of the target under the limits: "
+            f"{said['fixed']} with fixed sampling, {said['adaptive']} with adaptive sampling "
+            f"(the model's controller.sampling: {model.robot.sampling})")
 
 
 def _check_nominal_run(args, model, substeps: int) -> None:
@@ -84,9 +107,10 @@ def _check_nominal_run(args, model, substeps: int) -> None:
                          field="simulation") from None
 
 
-def _print_run(package, model, run, arrived: bool, settings: dict, unlimited=None) -> None:
+def _print_run(package, model, run, arrived: bool, settings: dict, unlimited=None,
+               hint: bool = True) -> None:
     ended = f"t = {run.t[-1]:.4g}"
     print(f"  run to {ended}" + ("" if package.TARGET is None or arrived
                                  else " (the cap: the target was not reached)"))
-    for line in feasibility_lines(package, model, run, settings, unlimited):
+    for line in feasibility_lines(package, model, run, settings, unlimited, hint=hint):
         print(line)

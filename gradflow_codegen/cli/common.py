@@ -120,9 +120,11 @@ def _put_back(kept: Path, target: Path) -> None:
             os.rename(kept, target)
 
 
-def feasibility_lines(package, model, trajectory, settings: dict, unlimited=None):
+def feasibility_lines(package, model, trajectory, settings: dict, unlimited=None,
+                      hint: bool = True):
     """The lines that say what a run asks of the actuators and what limits cost in time
-    (``settings``: the run's keyword arguments, with its limits and rate limits)."""
+    (``settings``: the run's keyword arguments, with its limits and rate limits; ``hint``:
+    say how to declare limits when the run has none)."""
     from ..analysis.feasibility import (REACH_TOLERANCE, control_statistics, format_statistics,
                                         reach_time, schedule_lag, schedule_lines)
 
@@ -132,7 +134,7 @@ def feasibility_lines(package, model, trajectory, settings: dict, unlimited=None
                                                  params=settings.get("params")))
     if trajectory.mode == "gradient":
         return lines
-    if not limits and not rates:
+    if not limits and not rates and hint:
         lines.append("  no actuator limits: declare controller.limits, rate_limits or "
                      "actuators, or give --limit NAME=U, --rate-limit NAME=A")
     reached = reach_time(package, trajectory)

@@ -271,13 +271,15 @@ static real_t ramp_stretch(const candidate_t* candidate, const options_t* option
  * c (without rate limits the gentlest, RAMPS[0]). smooth GRADFLOW_SMOOTH_AUTO warps when any
  * rate limit is finite. dense: the bounds from a dense evaluation where they are smaller
  * than the closed-form ones (sampling instants; the classical solution, which schedules at
- * every instant, keeps the closed form). */
+ * every instant, keeps the closed form), for the ramp the closed form prefers and its two
+ * neighbours in RAMPS (the dense evaluation is the costly part; the ratio of the two bounds
+ * changes little from one ramp to the next). */
 static void schedule_candidate(candidate_t* candidate, const options_t* options,
                                const real_t* actuators, const real_t* phase0, int warp,
                                int dense) {
   frozen_t* frozen = &candidate->frozen;
   rows_t rows;
-  int r, i, rated = 0, bounded = 0, smooth, tried;
+  int r, i, rated = 0, bounded = 0, smooth, tried, first, last, best = -1;
   fill_rows(actuators, &rows);
   for (r = 0; r < NR; ++r) {
     rated |= real_finite(options->rate_limits[r]);
@@ -285,10 +287,21 @@ static void schedule_candidate(candidate_t* candidate, const options_t* options,
   }
   smooth = options->smooth == GRADFLOW_SMOOTH_AUTO ? rated : options->smooth;
   tried = warp && smooth ? (rated ? NRAMPS : 1) : 0;
-  for (i = tried > 0 ? 0 : -1; i < tried; ++i) {  /* smoothed: every interval is warped */
+  first = tried > 0 ? 0 : -1;  /* smoothed: every interval is warped; -1: no warp */
+  last = tried > 0 ? tried - 1 : -1;
+  if (bounded && dense && tried > 1) {  /* the closed form's choice, then its neighbours */
+    real_t least = 0;
+    for (i = 0; i < tried; ++i) {
+      const real_t stretch = ramp_stretch(candidate, options, &rows, phase0, i + 1, 0);
+      if (i == 0 || stretch < least) { least = stretch; best = i; }
+    }
+    first = best > 0 ? best - 1 : 0;
+    last = best < tried - 1 ? best + 1 : tried - 1;
+  }
+  for (i = first; i <= last; ++i) {
     const real_t stretch = bounded
         ? ramp_stretch(candidate, options, &rows, phase0, i + 1, dense) : 1;
-    if (i <= 0 || stretch < frozen->stretch) {  /* ties: the gentler ramp, tried first */
+    if (i == first || stretch < frozen->stretch) {  /* ties: the gentler ramp, tried first */
       frozen->stretch = stretch;
       frozen->ramp = i < 0 ? 0 : RAMPS[i];
     }
