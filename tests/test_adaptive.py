@@ -218,3 +218,14 @@ def test_check_predicts_the_time_to_the_target_with_both_samplings(tmp_path, cap
     assert adaptive < 0.5 * fixed, line
     assert "controller.sampling: adaptive" in line
     assert "no actuator limits" not in out  # the model declares them
+
+
+def test_a_sweep_runs_adaptive_sampling(tmp_path):
+    from gradflow_codegen.studies.sweep import sweep
+
+    tables = {sampling: sweep(str(UNICYCLE), {"t_final": [60.0]}, x0=np.array([[0, 0, 0]]),
+                              limits=LIMITS, rate_limits=RATES, smooth=True, sampling=sampling,
+                              build=tmp_path / "build")
+              for sampling in ("fixed", "adaptive")}
+    fixed, adaptive = (float(tables[k]["time_to_tolerance"].iloc[0]) for k in tables)
+    assert adaptive < 0.6 * fixed, (fixed, adaptive)
