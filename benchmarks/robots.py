@@ -76,16 +76,20 @@ def reach_table(robots: dict) -> list[str]:
     from gradflow_codegen.analysis.feasibility import reach_time
 
     lines = ["| robot | speed limits | + rate limits (jumps left) | + rate limits, smooth | "
-             "one global slow-down (C) | smooth / rates only |", "|---|---|---|---|---|---|"]
+             "smooth, adaptive sampling | one global slow-down (C) | smooth / rates only |",
+             "|---|---|---|---|---|---|---|"]
     for name, (package, limits, rates) in robots.items():
         horizon = 400.0
-        runs = {"speed": dict(limits=limits, rate_limits={}, smooth=False),
-                "rates": dict(limits=limits, rate_limits=rates, smooth=False),
-                "smooth": dict(limits=limits, rate_limits=rates, smooth=True)}
+        fixed = {"sampling": "fixed"}  # every interval eps long, but in the adaptive column
+        runs = {"speed": dict(limits=limits, rate_limits={}, smooth=False, **fixed),
+                "rates": dict(limits=limits, rate_limits=rates, smooth=False, **fixed),
+                "smooth": dict(limits=limits, rate_limits=rates, smooth=True, **fixed),
+                "adaptive": dict(limits=limits, rate_limits=rates, smooth=True,
+                                 sampling="adaptive")}
         done = {key: package.simulate(t_final=horizon, hold=0, **kw) for key, kw in runs.items()}
         reached = {key: reach_time(package, run) for key, run in done.items()}
         free = package.simulate(t_final=horizon / 10, limits={}, rate_limits={}, smooth=False,
-                                hold=0)
+                                hold=0, **fixed)
         substeps = package.SIMULATION["substeps"]
         inside = (np.arange(1, len(free.t)) % substeps) != 0
         slopes = np.abs(np.diff(free.u, axis=0))[inside] / np.diff(free.t)[inside, None]
@@ -93,7 +97,7 @@ def reach_table(robots: dict) -> list[str]:
         A = np.array([rates[c] for c in package.CONTROLS])
         slow = float(max(1.0, np.max(np.max(np.abs(free.u), axis=0) / U),
                          np.sqrt(np.max(np.max(slopes, axis=0) / A))))
-        slowed = package.simulate(slow_down=slow, hold=0, limits={}, rate_limits={},
+        slowed = package.simulate(slow_down=slow, hold=0, limits={}, rate_limits={}, **fixed,
                                   smooth=False, t_final=horizon * slow / 10)
         done["global"] = slowed
 
@@ -102,15 +106,17 @@ def reach_table(robots: dict) -> list[str]:
 
         lines.append(f"| {name} | {reached['speed']:.1f} s (jumps {jump('speed'):.2f} U) | "
                      f"{reached['rates']:.1f} s (jumps {jump('rates'):.2f} U) | "
-                     f"{reached['smooth']:.1f} s (no jump) | "
+                     f"{reached['smooth']:.1f} s (no jump) | {reached['adaptive']:.1f} s | "
                      f"{reach_time(package, slowed):.1f} s (C = {slow:.0f}; jumps "
                      f"{jump('global'):.2f} U) | {reached['smooth'] / reached['rates']:.2f} |")
     lines += ["", "A jump at a sampling instant is an unbounded rate: only the smooth column meets "
               "the rate limits everywhere. "
               "The prototype before it (unicycle): 14.7, 28.2 and 63.5 s, smooth / rates only "
               "2.25 with the sine warp; the car's estimate 17, 18.5 and 39 s. Here each interval "
-              "takes the ramp of its warp that needs the least stretch (docs/method.md), and "
-              "degree-2 dithers are bounded by the root of the sum of squares.", ""]
+              "takes the ramp of its warp that needs the least stretch, the stretch comes from "
+              "tight bounds (a dense evaluation with a proven margin: the binding row reaches "
+              "about 0.97 of its bound) and adaptive sampling chooses each interval's length "
+              "(docs/method.md).", ""]
     return lines
 
 
@@ -142,10 +148,11 @@ def main() -> None:
 
     car_mujoco = import_package(generate(str(ROOT / "models" / "car_mujoco.yaml"),
                                          out / "m")[1].path)
+    car_bounds = (tuple(car_mujoco.LIMITS.values()), tuple(car_mujoco.RATE_LIMITS.values()))
     lines += reach_table({
         "unicycle (eps 0.1, U = (1, 3), A = (2, 10))":
             (unicycle, {"f1": 1.0, "f2": 3.0}, {"f1": 2.0, "f2": 10.0}),
-        "car, L = 0.4, 0.2 m sideways (eps 0.1, U = (0.9, 3), A = (4, 30))":
+        f"car, L = 0.4, 0.2 m sideways (eps 0.1, U = {car_bounds[0]}, A = {car_bounds[1]})":
             (car_mujoco, car_mujoco.LIMITS, car_mujoco.RATE_LIMITS)})
 
     car = import_package(generate(str(ROOT / "models" / "car_stabilize.yaml"), out / "c")[1].path)
