@@ -338,3 +338,57 @@ def test_complex_states_are_refused_not_truncated(generated):
                  lambda: package.simulate_batch(np.zeros((2, 3), dtype=complex), t_final=0.5)):
         with pytest.raises(package.ArgumentError, match="complex"):
             call()
+
+
+DIFFDRIVE = ROOT / "models" / "diffdrive.yaml"
+
+
+def test_a_run_refused_before_its_first_step_reports_no_garbage(generated):
+    """A wheel radius of 0 makes the actuator matrix infinite: the run is refused before
+    its first step, and neither the error nor a batch's failure_time shows the memory the
+    loop never wrote."""
+    import numpy as np
+
+    package = generated(DIFFDRIVE)
+    with pytest.raises(package.SimulationError, match="before the first step") as caught:
+        package.simulate(params={"r": 0.0}, t_final=1.0)
+    assert np.isnan(caught.value.time)
+    batch = package.simulate_batch(np.zeros((3, 3)), params={"r": 0.0}, t_final=1.0,
+                                   failures="keep")
+    assert np.all(batch.status != 0) and np.all(np.isnan(batch.failure_time))
+
+
+def test_to_pandas_keeps_every_column_when_names_collide():
+    import numpy as np
+
+    from gradflow_codegen.runtime.trajectory import Trajectory
+
+    run = Trajectory(np.arange(3.0), np.zeros((3, 2)), np.ones((3, 1)), "pi")
+    run.states, run.controls = ("t", "u_v"), ("v",)
+    frame = run.to_pandas()
+    assert list(frame.columns) == ["t", "x_t", "x_u_v", "u_v"]
+    assert frame.columns.is_unique and np.all(frame["u_v"] == 1)
+    run.states = ("x", "y")
+    assert list(run.to_pandas().columns) == ["t", "x", "y", "u_v"]
+
+
+@pytest.mark.parametrize("parameter, swept, message", [
+    ("gamma", "gamma=0.5,1", "names both the controller's gamma and a parameter"),
+    ("seed", "seed=0.5,1.5", "would share its column with the study table's own"),
+    ("status", "status=1,2", "would share its column"),
+])
+def test_a_swept_name_that_is_ambiguous_is_refused(tmp_path, capsys, parameter, swept,
+                                                   message):
+    from gradflow_codegen.cli import main
+
+    text = (ROOT / "models" / "unicycle_stabilize.yaml").read_text()
+    text = text.replace("parameters: {xs1: 1, xs2: -1, xs3: pi}",
+                        f"parameters: {{xs1: 1, xs2: -1, xs3: pi, {parameter}: 1}}")
+    model = tmp_path / "ambiguous.yaml"
+    model.write_text(text)
+    status = main(["sweep", str(model), "--set", swept, "-o", str(tmp_path / "study"),
+                   "--build", str(tmp_path / "build")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1, err
+    assert "--set" in err[0] and message in err[0], err[0]
+    assert not (tmp_path / "study").exists() and not (tmp_path / "build").exists()

@@ -12,6 +12,7 @@ the sampled controller raise :class:`NotCompiledError` naming what to install.
 from __future__ import annotations
 
 import ctypes
+import math
 from pathlib import Path
 
 import numpy as np
@@ -188,9 +189,13 @@ class Runtime:
         return f"the C controller refused {field} (t0 = {t0!r})"
 
     def fault(self, status: int, time: float, state, obstacle: int = -1) -> SimulationError:
+        what = STATUS[status] if status != COLLISION else self.collision(obstacle)
+        if math.isnan(time):  # refused before the first step: no time or state to report
+            return SimulationError(f"{what} before the first step (the actuator matrix or "
+                                   "another setting at these parameters)", time=time,
+                                   state=state, obstacle=None)
         described = ", ".join(f"{name} = {value:.6g}"
                               for name, value in zip(self.spec.states, state))
-        what = STATUS[status] if status != COLLISION else self.collision(obstacle)
         return SimulationError(f"{what} at {self.spec.time} = {time:.6g} "
                                f"(state {described})", time=time, state=state,
                                obstacle=None if status != COLLISION else obstacle)

@@ -117,6 +117,14 @@ def check_horizon(t0: float, t_final: float, epsilon: float, substeps) -> int:
     return interval_count(t0, t_final, epsilon)
 
 
+def unwritten_faults(members: int, n: int) -> np.ndarray:
+    """What the loop's fault arrays (time, last good state, obstacle entered) hold until it
+    writes them: NaN and no obstacle. A run refused before its first step writes nothing."""
+    fault = np.full((members, n + 2), np.nan)
+    fault[:, -1] = -1
+    return fault
+
+
 def kept_rows(intervals: int, substeps: int, keep: str) -> int:
     """The rows a run of ``intervals`` keeps, for the checks made before a package (and its
     C ``<name>_rows``, which a run asks) exists; the suite holds the two to one answer."""
@@ -179,7 +187,7 @@ def simulate(runtime: Runtime, x0=None, t0: float | None = None,
     t, x, u = np.empty(rows), np.empty((rows, n)), np.empty((rows, m))
     t_samples, stretch = np.empty(run.intervals + 1), np.empty(run.intervals + 1)
     u_end = np.full((run.intervals + 1, m), np.nan)
-    used, fault = np.zeros(1, dtype=np.int_), np.empty(n + 2)
+    used, fault = np.zeros(1, dtype=np.int_), unwritten_faults(1, n)[0]
     status = library["simulate"](
         x0=x0, t0=run.t0, intervals=run.intervals, substeps=run.substeps, eps=run.epsilon,
         gamma=run.gamma, p=run.p, options=run.structure, mode=MODES.index(mode),
@@ -286,7 +294,7 @@ class _BatchOutputs:
                    u=np.empty((B, rows, m)) if controls else None,
                    t_samples=np.full((B, J + 1), np.nan), stretch=np.full((B, J + 1), np.nan),
                    used=np.zeros(B, dtype=np.int_), status=np.zeros(B, dtype=np.intc),
-                   fault=np.empty((B, n + 2)), effort=np.zeros((B, m + 1)))
+                   fault=unwritten_faults(B, n), effort=np.zeros((B, m + 1)))
 
     def trajectory(self, run: Run, mode: str, longest: int) -> TrajectoryBatch:
         """The batch cut to the rows of its longest member."""

@@ -70,10 +70,15 @@ class Trajectory:
         return f"<code>{html.escape(repr(self))}</code>"
 
     def columns(self) -> list[str]:
-        """The column names of :meth:`to_numpy`: t, the states, u_<control>."""
+        """The column names of :meth:`to_numpy`: t, the states, u_<control>; when a state's
+        name would repeat another column (a state named t, or u_v beside control v), every
+        state is x_<name>."""
         states = list(self.states) or [f"x{k}" for k in range(self.x.shape[-1])]
-        controls = list(self.controls) or [f"u{k}" for k in range(self.u.shape[-1])]
-        return ["t", *states, *(f"u_{name}" for name in controls)]
+        controls = [f"u_{name}" for name in
+                    (list(self.controls) or [str(k) for k in range(self.u.shape[-1])])]
+        if len({"t", *states, *controls}) < 1 + len(states) + len(controls):
+            states = [f"x_{name}" for name in states]
+        return ["t", *states, *controls]
 
     def to_numpy(self) -> np.ndarray:
         """One row per time: t, x, u (an array (N, 1 + n + m))."""

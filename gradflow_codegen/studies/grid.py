@@ -325,6 +325,19 @@ def _check_horizons(model, grid: dict, field: str, substeps: int) -> None:
                          field=where("epsilon", "t_final"))
 
 
+def metric_columns(controls) -> list[str]:
+    """The metric columns of a study's table, in order (:func:`.metrics.columns`)."""
+    return (["final_distance", "final_potential", "time_to_tolerance", "min_clearance"]
+            + [f"max_abs_u_{name}" for name in controls]
+            + ["control_energy", "intervals", "status", "failure_time"])
+
+
+def _table_columns(model) -> set[str]:
+    """The columns a study's table has besides the swept inputs."""
+    return {"seed", "run", *(f"x0_{state}" for state in model.plant.states),
+            *metric_columns(model.plant.controls)}
+
+
 def _swept_values(model, name: str, values, field: str) -> tuple[float, ...]:
     """One swept input's values, checked."""
     parameters = dict(model.plant.parameters)
@@ -332,6 +345,14 @@ def _swept_values(model, name: str, values, field: str) -> tuple[float, ...]:
         raise UsageError(f"unknown swept name {name!r}: sweep {', '.join(SETTINGS)} or a "
                          f"parameter ({', '.join(parameters) or 'the model has none'})",
                          field=field)
+    if name in SETTINGS and name in parameters:
+        raise UsageError(f"{name!r} names both the controller's {name} and a parameter of the "
+                         "model, so a sweep cannot tell which to vary: rename the parameter "
+                         "in the model file", field=field)
+    if name in _table_columns(model):
+        raise UsageError(f"a parameter named {name!r} would share its column with the study "
+                         "table's own (seed, run, x0_<state> and the metrics): rename the "
+                         "parameter in the model file", field=field)
     try:
         values = tuple(float(v) for v in values)
     except (TypeError, ValueError):

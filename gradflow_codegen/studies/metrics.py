@@ -10,14 +10,12 @@ import numpy as np
 from ..analysis.feasibility import REACH_TOLERANCE, distance_to_target
 from ..runtime.constants import STATUS_NAMES
 from ..runtime.simulation import check_output, interval_count
-from .grid import Chunk
+from .grid import Chunk, metric_columns
 
 
 def columns(package) -> list[str]:
     """The metric columns of a study's table, in order."""
-    return (["final_distance", "final_potential", "time_to_tolerance", "min_clearance"]
-            + [f"max_abs_u_{name}" for name in package.CONTROLS]
-            + ["control_energy", "intervals", "status", "failure_time"])
+    return metric_columns(package.CONTROLS)
 
 
 _PACKAGES: dict = {}
