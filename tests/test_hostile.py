@@ -392,3 +392,16 @@ def test_a_swept_name_that_is_ambiguous_is_refused(tmp_path, capsys, parameter, 
     assert status == 2 and len(err) == 1, err
     assert "--set" in err[0] and message in err[0], err[0]
     assert not (tmp_path / "study").exists() and not (tmp_path / "build").exists()
+
+
+def test_sweep_names_build_when_its_package_folder_cannot_be_used(tmp_path, capsys):
+    from gradflow_codegen.cli import main
+
+    build = tmp_path / "a-file"
+    build.write_text("not a folder\n")
+    status = main(["sweep", str(ROOT / "models" / "unicycle_stabilize.yaml"), "--set",
+                   "gamma=1", "-o", str(tmp_path / "study"), "--build", str(build)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1, err
+    assert "--build" in err[0] and "-o" not in err[0].split("--build")[0][-6:], err[0]
+    assert build.read_text() == "not a folder\n"

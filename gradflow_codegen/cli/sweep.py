@@ -89,7 +89,7 @@ def run(args) -> int:
     except UsageError as error:
         raise error.located(**located) from None
     try:
-        package_path = str(generated(model, args.build, derivation).path)
+        package_path = str(_generated_in_build(model, args.build, derivation).path)
         prepare_outdir(study, outdir)
         start = time.perf_counter()
         try:
@@ -110,6 +110,20 @@ def run(args) -> int:
         raise error.located(**located) from None
     _report(model, study, totals, computed, time.perf_counter() - start, runner.name, written)
     return 0
+
+
+def _generated_in_build(model, build: str, derivation):
+    """The package generated in --build (the generator names its folder -o: here it is
+    --build's)."""
+    from ..codegen.pipeline import generate_model
+
+    try:
+        return generate_model(model, build, derivation)
+    except UsageError as error:
+        if error.field != "-o":
+            raise
+        raise UsageError(error.message, file=error.file, field="--build",
+                         line=error.line) from None
 
 
 def _report(model, study, totals, computed: int, seconds: float, engine_name: str,

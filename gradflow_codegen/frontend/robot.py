@@ -22,6 +22,8 @@ _ACTUATOR_KEYS = schema.keys("actuator")
 _UNITS_KEYS = schema.keys("units")
 #: The longest unit text (it goes into axis labels and report lines).
 MAX_UNIT_LENGTH = 32
+#: Characters a unit may not hold: matplotlib reads $...$ (and \ within it) as mathtext.
+UNIT_MARKUP = ("$", "\\")
 #: The most actuators a model may declare.
 MAX_ACTUATORS = 64
 
@@ -209,6 +211,10 @@ def read_units(reader: Reader, value: object, states: tuple[str, ...],
                 raise reader.fail(where + (name,), f"expected a unit as printable text of at "
                                                    f"most {MAX_UNIT_LENGTH} characters, got "
                                                    f"{describe(unit)}")
+            if set(unit) & set(UNIT_MARKUP):  # the figures' labels would parse it as TeX
+                raise reader.fail(where + (name,), f"a unit is plain text (m/s, rad/s^2); "
+                                                   f"{' '.join(UNIT_MARKUP)} are not allowed, "
+                                                   f"got {describe(unit)}")
             units[name] = unit
         result.append(tuple(units.items()))
     return result[0], result[1]
