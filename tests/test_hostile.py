@@ -296,6 +296,7 @@ def test_a_compiler_that_runs_too_long_is_killed_with_its_children(tmp_path):
                             env=env, timeout=120)
     assert result.returncode == 2, result.stderr
     assert "ran longer than 3 s" in result.stderr
+    assert not (tmp_path / "out").exists()  # the folder this run created is gone again
     children = [int(line) for line in marker.read_text().split()]
     assert children
     time.sleep(0.5)
@@ -405,3 +406,30 @@ def test_sweep_names_build_when_its_package_folder_cannot_be_used(tmp_path, caps
     assert status == 2 and len(err) == 1, err
     assert "--build" in err[0] and "-o" not in err[0].split("--build")[0][-6:], err[0]
     assert build.read_text() == "not a folder\n"
+
+
+def test_a_swept_range_that_spans_the_doubles_is_exact_and_silent():
+    import warnings
+
+    from gradflow_codegen.studies.grid import parse_values
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's overflow warning used to come first
+        assert parse_values("-1e308:1e308:3") == (-1e308, 0.0, 1e308)
+    assert parse_values("0:1:5") == (0.0, 0.25, 0.5, 0.75, 1.0)
+
+
+def test_a_control_character_in_the_study_folder_never_reaches_the_terminal(tmp_path, capsys):
+    from gradflow_codegen.cli import main
+
+    outdir = tmp_path / "st\x1b[31mudy\x07"
+    arguments = ["sweep", str(ROOT / "models" / "unicycle_stabilize.yaml"), "--set",
+                 "gamma=1", "-o", str(outdir), "--build", str(tmp_path / "build"), "--quiet"]
+    assert main(arguments) == 0
+    damaged = sorted((outdir / "chunks").glob("*.parquet"))[0]
+    damaged.write_bytes(b"not parquet")
+    capsys.readouterr()
+    assert main(arguments) == 0
+    err = capsys.readouterr().err
+    assert "ignored 1 chunk file" in err
+    assert not any(c in err for c in "\x1b\x07"), err

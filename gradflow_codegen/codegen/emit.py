@@ -91,6 +91,7 @@ def emit_package(derivation: Derivation, functions: Functions,
         return reused
     with stage("the C code"):
         sources = render_sources(derivation, functions, key)
+    created = not os.path.lexists(outdir)  # removed again if this build fails
     with _disk_errors(model.file, outdir):
         _prepare_outdir(outdir)
         _refuse_foreign(target)
@@ -108,6 +109,11 @@ def emit_package(derivation: Derivation, functions: Functions,
             write_manifest(scratch)
             seal(scratch)
             _install(scratch, target)
+    except BaseException:  # a failed or killed build leaves OUTDIR as it was
+        shutil.rmtree(scratch, ignore_errors=True)
+        if created:
+            _remove_if_empty(outdir)
+        raise
     finally:
         if scratch.exists():
             shutil.rmtree(scratch, ignore_errors=True)
@@ -144,6 +150,17 @@ def _prepare_outdir(outdir: Path) -> None:
     except OSError as error:
         raise UsageError(f"cannot create the output folder {outdir}: {error.strerror}",
                          field="-o") from None
+
+
+def _remove_if_empty(folder: Path) -> None:
+    """Remove a folder this build created, if nothing else was put in it meanwhile (its lock
+    file is this build's)."""
+    try:
+        for leftover in folder.glob(".*.lock"):
+            leftover.unlink()
+        folder.rmdir()
+    except OSError:
+        pass  # another run's files are in it: it stays
 
 
 def _umask() -> int:

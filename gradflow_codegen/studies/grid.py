@@ -54,7 +54,9 @@ def parse_values(text: str, option: str = "--set") -> tuple[float, ...]:
         if count != int(count) or not 1 <= count <= MAX_VALUES:
             raise UsageError(f"a:b:n needs a whole n from 1 to {MAX_VALUES:,}, got {parts[2]!r}",
                              field=option)
-        return tuple(float(v) for v in np.linspace(low, high, int(count)))
+        # low (1 - f) + high f: finite wherever low and high are (high - low may overflow)
+        shares = np.linspace(0.0, 1.0, int(count))
+        return tuple(float(low * (1 - f) + high * f) for f in shares)
     items = [item for item in text.split(",")]
     if not text.strip() or any(not item.strip() for item in items):
         raise UsageError(f"expected values, got {text!r}", field=option)

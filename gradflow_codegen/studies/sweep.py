@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import UsageError
+from ..errors import UsageError, printable
 from ..scratch import scratch_file
 from .engines import engine, worker_spec
 from .grid import CHUNK_RUNS, Study, plan
@@ -109,9 +109,9 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
     folder = outdir / "chunks"
     kept, ignored = _kept_chunks(chunks, folder)
     if ignored:
-        print(f"gradflow-gen: ignored {len(ignored)} chunk file(s) in {folder} that are not "
-              f"this study's or are damaged (e.g. {ignored[0]}); they are computed again",
-              file=sys.stderr)
+        print(f"gradflow-gen: ignored {len(ignored)} chunk file(s) in {printable(str(folder))} "
+              f"that are not this study's or are damaged (e.g. {printable(ignored[0])}); they "
+              "are computed again", file=sys.stderr)
     todo = [chunk for chunk in chunks if chunk.key not in kept]
     runner = engine_object or engine(scheduler)
     done_runs = sum(len(c.states) for c in chunks) - sum(len(c.states) for c in todo)
