@@ -433,3 +433,15 @@ def test_a_control_character_in_the_study_folder_never_reaches_the_terminal(tmp_
     err = capsys.readouterr().err
     assert "ignored 1 chunk file" in err
     assert not any(c in err for c in "\x1b\x07"), err
+
+
+def test_an_integer_too_large_for_a_double_in_the_x0_file_is_a_usage_error(tmp_path, capsys):
+    from gradflow_codegen.cli import main
+
+    states = tmp_path / "x0.csv"
+    states.write_text("x1,x2,x3\n1" + "0" * 400 + ",0,0\n")
+    status = main(["sweep", str(ROOT / "models" / "unicycle_stabilize.yaml"), "--x0-file",
+                   str(states), "-o", str(tmp_path / "study"), "--build",
+                   str(tmp_path / "build")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and "--x0-file" in err[0], err

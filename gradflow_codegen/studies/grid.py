@@ -152,7 +152,7 @@ def file_states(model, path: str) -> np.ndarray:
                          f"states {list(model.plant.states)})", field="--x0-file")
     try:
         states = table[list(model.plant.states)].to_numpy(dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # (an integer of 400 digits)
         raise UsageError(f"{path} holds values that are not numbers", field="--x0-file") \
             from None
     if not len(states) or not np.all(np.isfinite(states)):
