@@ -445,3 +445,26 @@ def test_an_integer_too_large_for_a_double_in_the_x0_file_is_a_usage_error(tmp_p
                    str(tmp_path / "build")])
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1 and "--x0-file" in err[0], err
+
+
+def test_a_failed_run_removes_only_what_it_made_in_the_output_folder(tmp_path):
+    """A run that created OUTDIR and then failed removed all of OUTDIR, with a package
+    another run had installed there meanwhile; now only its own package, and OUTDIR only
+    when nothing else is left in it."""
+    from gradflow_codegen.cli.common import removed_on_failure
+    from gradflow_codegen.errors import UsageError
+
+    out = tmp_path / "out"
+    with pytest.raises(UsageError):
+        with removed_on_failure(out, "mine"):
+            (out / "mine").mkdir(parents=True)
+            (out / "theirs").mkdir()  # another run's package, installed meanwhile
+            (out / "theirs" / "model.sha256").write_text("x\n")
+            raise UsageError("the run failed")
+    assert not (out / "mine").exists() and (out / "theirs" / "model.sha256").exists()
+    alone = tmp_path / "alone"
+    with pytest.raises(UsageError):
+        with removed_on_failure(alone, "mine"):
+            (alone / "mine").mkdir(parents=True)
+            raise UsageError("the run failed")
+    assert not alone.exists()

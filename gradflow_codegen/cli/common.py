@@ -70,15 +70,18 @@ def removed_on_failure(outdir, name: str):
     try:
         yield
     except (UsageError, ModelError):
-        if not existed and folder.is_dir() and not folder.is_symlink():
-            shutil.rmtree(folder, ignore_errors=True)  # the run made it: only its files
-        elif not package_existed and target.is_dir() and not target.is_symlink():
+        if not package_existed and target.is_dir() and not target.is_symlink():
             shutil.rmtree(target, ignore_errors=True)
             if not lock_existed and lock.is_file():
                 lock.unlink()
         elif kept is not None:
             _put_back(kept, target)
             kept = None
+        if not existed and folder.is_dir() and not folder.is_symlink():
+            try:  # the run made it: gone again unless another run put something there
+                folder.rmdir()
+            except OSError:
+                pass
         raise
     finally:
         if kept is not None:
