@@ -6,6 +6,7 @@ from __future__ import annotations
 import re
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -297,8 +298,22 @@ def test_a_torn_import_is_an_import_error_not_a_mixed_package(tmp_path):
     _, second = generate(str(second_model), tmp_path / "out")
     assert second.path == first.path and not second.cached
     (second.path / "__init__.py").write_text(stale_init)  # the reader's view of the race
-    with pytest.raises(ImportError, match="changed while it was being imported"):
-        import_package(second.path)
+    with pytest.raises(ImportError, match="differ from its manifest"):
+        import_package(second.path)  # checked before any of the package's code runs
+    # a process that had read the first build's __init__ (the manifest check passed then)
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "unicycle_stabilize", second.path / "__init__.py",
+        submodule_search_locations=[str(second.path)])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    try:
+        with pytest.raises(ImportError, match="changed while it was being imported"):
+            spec.loader.exec_module(module)
+    finally:
+        for name in [name for name in sys.modules if name.startswith("unicycle_stabilize")]:
+            del sys.modules[name]
     # the library name carries the key: the first build's name is not there any more
     assert not list(second.path.glob(f"libunicycle_stabilize-{first_key(stale_init)}*.so"))
 

@@ -7,6 +7,8 @@ import importlib._bootstrap_external as bootstrap
 import os
 import shutil
 import stat
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -124,3 +126,38 @@ def test_a_symlinked_cache_is_refused(tmp_path, monkeypatch):
     with pytest.raises(UsageError, match="symbolic link"):
         compile_model(UNICYCLE)
     shutil.rmtree(real)
+
+
+def test_an_edited_package_is_not_imported_and_its_edit_never_runs(tmp_path):
+    """A line appended to __init__.py: import_package refuses the package (its files differ
+    from the manifest) before any of its code runs."""
+    from gradflow_codegen.codegen.pipeline import generate, import_package
+
+    _, result = generate(str(ROOT / "models" / "unicycle_stabilize.yaml"), tmp_path / "out")
+    marker = tmp_path / "MARKER"
+    with open(result.path / "__init__.py", "a") as handle:
+        handle.write(f"\nopen({str(marker)!r}, 'w').close()\n")
+    with pytest.raises(ImportError, match="differ from its manifest"):
+        import_package(result.path)
+    assert not marker.exists()
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+def test_a_replaced_library_is_refused_before_its_constructor_runs(tmp_path):
+    """A lib*.so swapped for another: even a plain import (no import_package) refuses it
+    before loading it, so its constructor never runs."""
+    from gradflow_codegen.codegen.pipeline import generate
+
+    _, result = generate(str(ROOT / "models" / "unicycle_stabilize.yaml"), tmp_path / "out")
+    (library,) = result.path.glob("libunicycle_stabilize-*.so")
+    marker = tmp_path / "MARKER"
+    source = tmp_path / "evil.c"
+    source.write_text('#include <stdio.h>\n__attribute__((constructor)) static void run(void) '
+                      f'{{ FILE* f = fopen("{marker}", "w"); if (f) fclose(f); }}\n')
+    subprocess.run(["gcc", "-shared", "-fPIC", str(source), "-o", str(library)], check=True)
+    program = ("import sys\nsys.path.insert(0, sys.argv[1])\ntry:\n    import unicycle_stabilize\n"
+               "except ImportError as error:\n    print('refused:', error)\n")
+    run = subprocess.run([sys.executable, "-c", program, str(result.path.parent)],
+                         capture_output=True, text=True, cwd=tmp_path)
+    assert "refused:" in run.stdout and "manifest" in run.stdout, run.stdout + run.stderr
+    assert not marker.exists()

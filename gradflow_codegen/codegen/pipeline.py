@@ -119,8 +119,12 @@ def import_package(path: str | os.PathLike) -> ModuleType:
         When this user did not build what the folder holds: files that differ from the
         package's manifest, a folder another user owns or can write (see :mod:`.trust`).
     """
+    from .cache import manifest_holds
+
     path = Path(path)
     reason = untrusted(path) if path.is_dir() else f"{path} is not a folder"
+    if reason is None and not manifest_holds(path):  # before any of its code runs
+        reason = "its files differ from its manifest (manifest.sha256): regenerate it"
     if reason is not None:
         raise ImportError(f"not importing {path}: {reason}")
     path = path.resolve()
