@@ -307,6 +307,9 @@ def test_a_torn_import_is_an_import_error_not_a_mixed_package(tmp_path):
         "unicycle_stabilize", second.path / "__init__.py",
         submodule_search_locations=[str(second.path)])
     module = importlib.util.module_from_spec(spec)
+    # (this process's other tests keep the package modules they imported)
+    saved = {name: value for name, value in sys.modules.items()
+             if name.startswith("unicycle_stabilize")}
     sys.modules[spec.name] = module
     try:
         with pytest.raises(ImportError, match="changed while it was being imported"):
@@ -314,6 +317,7 @@ def test_a_torn_import_is_an_import_error_not_a_mixed_package(tmp_path):
     finally:
         for name in [name for name in sys.modules if name.startswith("unicycle_stabilize")]:
             del sys.modules[name]
+        sys.modules.update(saved)
     # the library name carries the key: the first build's name is not there any more
     assert not list(second.path.glob(f"libunicycle_stabilize-{first_key(stale_init)}*.so"))
 
