@@ -10,9 +10,10 @@ from pathlib import Path
 
 import casadi
 
+from ..runtime.manifest import MANIFEST_FILE, file_digest, listed_digests, read_capped
 from ..version import __version__
 from . import compiler
-from .files import BUILD_KEY_FILE, MANIFEST_FILE, RUNTIME_FOLDER, library_name
+from .files import BUILD_KEY_FILE, RUNTIME_FOLDER, library_name
 from .render import PACKAGE, template_folder
 from .trust import untrusted
 
@@ -74,7 +75,7 @@ def package_is_current(outdir: str | os.PathLike, name: str, model_hash: str,
 
 
 def write_manifest(folder: Path) -> None:
-    lines = [f"{_file_digest(path)}  {path.relative_to(folder).as_posix()}"
+    lines = [f"{file_digest(path)}  {path.relative_to(folder).as_posix()}"
              for path in sorted(folder.rglob("*")) if path.is_file() and path.name != MANIFEST_FILE]
     (folder / MANIFEST_FILE).write_text("\n".join(lines) + "\n")
 
@@ -83,8 +84,7 @@ def manifest_holds(folder: Path) -> bool:
     """Every file in the manifest has its digest, and no other file is there (bytecode
     caches aside: packages are imported from source)."""
     try:
-        lines = read_capped(folder / MANIFEST_FILE, MAX_MANIFEST_BYTES).decode().splitlines()
-        listed = dict(reversed(line.split("  ", 1)) for line in lines)
+        listed = listed_digests(folder)
     except (OSError, ValueError):
         return False
     present = {path.relative_to(folder).as_posix() for path in folder.rglob("*")
@@ -93,32 +93,7 @@ def manifest_holds(folder: Path) -> bool:
     try:
         return bool(listed) and present == set(listed) \
             and (folder / RUNTIME_FOLDER / "__init__.py").exists() \
-            and all(_file_digest(folder / relative) == digest
+            and all(file_digest(folder / relative) == digest
                     for relative, digest in listed.items())
     except OSError:
         return False
-
-
-#: The largest manifest read (a package lists a few dozen files).
-MAX_MANIFEST_BYTES = 2 ** 20
-
-
-def read_capped(path: Path, limit: int) -> bytes:
-    """A regular file's bytes, at most ``limit`` of them (ValueError beyond: a planted
-    /dev/zero or a huge file is never read whole; OSError for anything but a file)."""
-    if path.is_symlink() or not path.is_file():
-        raise OSError(f"{path} is not a regular file")
-    with path.open("rb") as handle:
-        data = handle.read(limit + 1)
-    if len(data) > limit:
-        raise ValueError(f"{path} is larger than {limit} bytes")
-    return data
-
-
-def _file_digest(path: Path) -> str:
-    """SHA-256 of a file, read in blocks (a package's library or C file may be large)."""
-    digest = hashlib.sha256()
-    with path.open("rb") as handle:
-        for block in iter(lambda: handle.read(2 ** 20), b""):
-            digest.update(block)
-    return digest.hexdigest()

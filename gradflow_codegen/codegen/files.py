@@ -3,6 +3,8 @@ checks and the runtime loads."""
 
 from __future__ import annotations
 
+from ..runtime import manifest
+
 HASH_FILE = "model.sha256"
 MODEL_FILE = "model.json"
 #: The cache key: the model hash plus everything else that shapes the package.
@@ -10,8 +12,8 @@ BUILD_KEY_FILE = "build.key"
 #: The package's runtime: gradflow_codegen/runtime/, copied whole into this subfolder.
 RUNTIME_FOLDER = "_runtime"
 #: SHA-256 of every file of a finished package (the library included), one line per file:
-#: a package with a deleted or truncated file is not reused.
-MANIFEST_FILE = "manifest.sha256"
+#: a package with a deleted or truncated file is not reused (runtime/manifest.py reads it).
+MANIFEST_FILE = manifest.MANIFEST_FILE
 
 
 def library_name(name: str, key: str) -> str:

@@ -12,7 +12,6 @@ the sampled controller raise :class:`NotCompiledError` naming what to install.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import math
 from pathlib import Path
 
@@ -25,6 +24,7 @@ from .constants import COLLISION, MIN_EPSILON, MIN_LIMIT, SETTING_FIELDS, STATUS
 from .errors import ArgumentError, NotCompiledError, SimulationError
 from .interface import options_type
 from .library import bind_library, library_constants
+from .manifest import file_digest, listed_digests
 from .spec import ControllerSpec
 from .options import Bounds, Options, checked_options
 from .trajectory import Trajectory, TrajectoryBatch
@@ -34,41 +34,6 @@ _MAPS_KEPT = 64
 #: The most points one CasADi map evaluates: larger stacks go in slices of this size (a map
 #: over 2 million points asked for 7 GB of work arrays).
 _MAP_POINTS = 8192
-
-
-#: The package's list of its files' SHA-256 digests (codegen/files.py MANIFEST_FILE).
-MANIFEST = "manifest.sha256"
-#: The largest manifest read.
-MAX_MANIFEST_BYTES = 2 ** 20
-
-
-def manifest_digest(folder: Path, name: str) -> str | None:
-    """The digest the package's manifest lists for its top-level file ``name`` (None: not
-    listed, or no readable manifest)."""
-    path = folder / MANIFEST
-    try:
-        if path.is_symlink() or not path.is_file():
-            return None
-        with path.open("rb") as handle:
-            text = handle.read(MAX_MANIFEST_BYTES + 1)
-    except OSError:
-        return None
-    if len(text) > MAX_MANIFEST_BYTES:
-        return None
-    for line in text.decode(errors="replace").splitlines():
-        digest, _, listed = line.partition("  ")
-        if listed == name:
-            return digest
-    return None
-
-
-def file_digest(path: Path) -> str:
-    """SHA-256 of a file, read in blocks."""
-    digest = hashlib.sha256()
-    with path.open("rb") as handle:
-        for block in iter(lambda: handle.read(2 ** 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 class Runtime:
@@ -113,7 +78,10 @@ class Runtime:
                               "imported; import it again")
         if not path.exists():
             return None
-        listed = manifest_digest(self._folder, path.name)
+        try:
+            listed = listed_digests(self._folder).get(path.name)
+        except (OSError, ValueError):
+            listed = None
         if listed is None or listed != file_digest(path):  # its constructor would run
             raise ImportError(f"{path} is not the library the package's manifest lists "
                               "(manifest.sha256): not loaded; regenerate the package")
