@@ -42,6 +42,7 @@ sys.path.insert(0, str(ROOT))
 
 from sections import replace_section  # noqa: E402
 
+from gradflow_codegen.analysis import feasibility  # noqa: E402
 from gradflow_codegen.codegen.pipeline import generate, import_package  # noqa: E402
 
 FIGURE = HERE / "parking.png"
@@ -111,12 +112,8 @@ def angle_indices(package) -> list[int]:
     return [package.STATES.index(name) for name in package.ANGLES]
 
 
-def parked_time(t, x, target, angles) -> float:
-    position = np.hypot(x[:, 0] - target[0], x[:, 1] - target[1])
-    error = np.zeros(len(t)) if not angles else np.abs(np.remainder(
-        x[:, angles] - target[angles] + math.pi, 2 * math.pi) - math.pi).max(axis=1)
-    inside = np.flatnonzero((position < PARKED[0]) & (error < PARKED[1]))
-    return float(t[inside[0]]) if len(inside) else math.inf
+def parked_time(t, x, target, headings) -> float:
+    return feasibility.parked_time(t, x, target, headings, *PARKED)
 
 
 def summary(t, x, u, task, package, target, ticks) -> Result:

@@ -10,6 +10,7 @@ import re
 import numpy as np
 import pytest
 
+from gradflow_codegen.analysis.feasibility import parked_time
 from gradflow_codegen.cli import main
 
 from .conftest import ROOT
@@ -24,12 +25,9 @@ TO_TARGET = ([0.0, 0.0, 0.0], None)                            # to (1, -1, pi)
 SIDEWAYS = ([0.0, 0.3, 0.0], {"xs1": 0, "xs2": 0, "xs3": 0})   # 0.3 m sideways
 
 
-def time_to(trajectory, target, position=0.05, angle=0.05) -> float:
-    """The first time within `position` of the target's (x1, x2) and `angle` of its x3."""
-    near = (np.linalg.norm(trajectory.x[:, :2] - target[:2], axis=1) < position) \
-        & (np.abs(trajectory.x[:, 2] - target[2]) < angle)
-    hits = np.flatnonzero(near)
-    return float(trajectory.t[hits[0]]) if len(hits) else np.inf
+def time_to(trajectory, target) -> float:
+    """The first time within 5 cm of the target's (x1, x2) and 0.05 rad of its x3."""
+    return parked_time(trajectory.t, trajectory.x, target, [2])
 
 
 def target_of(params) -> np.ndarray:

@@ -11,6 +11,8 @@ import sys
 import numpy as np
 import pytest
 
+from gradflow_codegen.analysis.feasibility import parked_time
+
 from .conftest import ROOT
 
 mujoco = pytest.importorskip("mujoco", reason="mujoco is a test dependency (pip install -e .[test])")
@@ -34,15 +36,6 @@ def assert_documented(key: str, measured: float, relative: float = 0.05) -> None
     assert found, f"docs/robots.md states no measured:{key}"
     stated = float(found.group(1).rstrip("."))
     assert abs(stated - measured) <= relative * abs(measured), (key, stated, measured)
-
-
-def first_within(t, states, target, angles, position=0.05, angle=0.05) -> float:
-    """The first time within `position` (m) of the target and `angle` (rad) of its angles."""
-    distance = np.hypot(states[:, 0] - target[0], states[:, 1] - target[1])
-    error = np.abs(np.remainder(states[:, angles] - np.asarray(target)[angles] + math.pi,
-                                2 * math.pi) - math.pi).max(axis=1)
-    inside = np.flatnonzero((distance < position) & (error < angle))
-    return float(t[inside[0]]) if len(inside) else math.inf
 
 
 def example(name: str = "diffdrive"):
@@ -112,7 +105,7 @@ def test_the_car_parks_at_the_models_own_settings(generated):
     # the plant's side of it: no wheel spins, no servo sits at its torque limit
     assert report["spinning share"] < 0.01 and report["saturated share"] < 0.01, report
     assert run.controls[0].tolist() == [0.0, 0.0]  # no step from rest
-    assert_documented("car.parked", first_within(run.t, run.pose, package.TARGET, [2]))
+    assert_documented("car.parked", parked_time(run.t, run.pose, package.TARGET, [2]))
     assert_documented("car.position", 100 * position)
     assert_documented("car.heading", heading)
     assert_documented("car.peak", float(np.max(report["peak / limit"])))
@@ -120,7 +113,7 @@ def test_the_car_parks_at_the_models_own_settings(generated):
     assert_documented("car.slip", report["largest slip"])
     # what the page says of fixed sampling on the same car
     fixed = drive.drive(package, t_final=50.0, sampling="fixed")
-    assert_documented("car.fixed_parked", first_within(fixed.t, fixed.pose, package.TARGET, [2]))
+    assert_documented("car.fixed_parked", parked_time(fixed.t, fixed.pose, package.TARGET, [2]))
 
 
 TRUCK = ROOT / "models" / "truck_trailer.yaml"
@@ -154,7 +147,7 @@ def test_the_truck_with_a_trailer_parks_within_150_s(generated):
     for sampling in ("fixed", "adaptive"):  # the kinematic model, as the page compares
         kinematic = package.simulate(t_final=250.0, sampling=sampling, hold=0)
         assert_documented(f"truck.kinematic_{sampling}",
-                          first_within(kinematic.t, kinematic.x, package.TARGET, [2, 4]))
+                          parked_time(kinematic.t, kinematic.x, package.TARGET, [2, 4]))
     assert_documented("truck.position", 100 * position)
     assert_documented("truck.hitch", truck.largest_hitch_angle(run))
 

@@ -180,8 +180,13 @@ def errors(run: Run, target) -> tuple[float, float]:
             abs(math.remainder(run.pose[-1, 2] - target[2], 2 * math.pi)))
 
 
-def figure(run: Run, kinematic, package, path: Path) -> None:
-    """The path against simulate()'s prediction, and both commands against their limits."""
+def figure(run: Run, kinematic, package, path: Path,
+           title: str = "car_mujoco: parallel parking, no slow-down",
+           robot: tuple[str, str] = ("MuJoCo car, 500 Hz", "tab:red"), extra=(),
+           legend_below: bool = False) -> None:
+    """The path against simulate()'s prediction, and both commands against their limits.
+    robot: the plant path's label and colour; extra: more paths on the plane, as (x, y,
+    colour, label); legend_below: the plane's legend under it (a wide, flat plane)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -190,14 +195,18 @@ def figure(run: Run, kinematic, package, path: Path) -> None:
     fig, (plane, speed, steer) = plt.subplots(1, 3, figsize=(14, 4))
     plane.plot(kinematic.x[:, 0], kinematic.x[:, 1], color="0.6", linewidth=2.5,
                label="simulate() (kinematic pi_eps)")
-    plane.plot(run.pose[:, 0], run.pose[:, 1], color="tab:red", linewidth=1,
-               label="MuJoCo car, 500 Hz")
+    plane.plot(run.pose[:, 0], run.pose[:, 1], color=robot[1], linewidth=1, label=robot[0])
+    for x, y, color, label in extra:
+        plane.plot(x, y, color=color, linewidth=0.6, label=label)
     plane.plot(*package.TARGET[:2], "k*", markersize=12, label="target")
     plane.set_aspect("equal")
     plane.set_xlabel("x (m)")
     plane.set_ylabel("y (m)")
-    plane.legend(loc="best", fontsize=8)
-    plane.set_title("car_mujoco: parallel parking, no slow-down")
+    if legend_below:
+        plane.legend(loc="upper center", bbox_to_anchor=(0.5, -0.45), fontsize=8, ncol=2)
+    else:
+        plane.legend(loc="best", fontsize=8)
+    plane.set_title(title)
     for ax, k, name in ((speed, 0, "drive"), (steer, 1, "steer")):
         unit = package.UNITS["controls"][name]
         ax.plot(run.t, run.controls[:, k], linewidth=0.7, label=f"{name} command")

@@ -67,12 +67,12 @@ def drive(package, t_final: float, **settings):
 
 
 def parked_at(run, target) -> float:
-    """The first time within PARKED of the target (inf: never)."""
-    position = np.hypot(run.pose[:, 0] - target[0], run.pose[:, 1] - target[1])
-    headings = np.abs(np.remainder(run.pose[:, [2, 4]] - np.asarray(target)[[2, 4]] + math.pi,
-                                   2 * math.pi) - math.pi).max(axis=1)
-    inside = np.flatnonzero((position < PARKED[0]) & (headings < PARKED[1]))
-    return float(run.t[inside[0]]) if len(inside) else math.inf
+    """The first time within PARKED of the target, truck and trailer headings both (inf:
+    never)."""
+    sys.path.insert(0, str(ROOT))
+    from gradflow_codegen.analysis.feasibility import parked_time
+
+    return parked_time(run.t, run.pose, target, (2, 4), *PARKED)
 
 
 def largest_hitch_angle(run) -> float:
@@ -82,39 +82,16 @@ def largest_hitch_angle(run) -> float:
 
 
 def figure(run, kinematic, package, path: Path) -> None:
-    """The truck's and the trailer's paths against simulate()'s, and both commands."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """The truck's and the trailer's paths against simulate()'s, and both commands (the
+    car's figure, with the trailer's axle)."""
     hitch = package.PARAMETERS["d"]
-    fig, (plane, speed, steer) = plt.subplots(1, 3, figsize=(14, 4))
-    plane.plot(kinematic.x[:, 0], kinematic.x[:, 1], color="0.6", linewidth=2.5,
-               label="simulate() (kinematic pi_eps)")
-    plane.plot(run.pose[:, 0], run.pose[:, 1], color="tab:blue", linewidth=0.8,
-               label="MuJoCo truck, 500 Hz")
-    plane.plot(run.pose[:, 0] - hitch * np.cos(run.pose[:, 4]),
-               run.pose[:, 1] - hitch * np.sin(run.pose[:, 4]), color="tab:orange",
-               linewidth=0.6, label="its trailer's axle")
-    plane.plot(*package.TARGET[:2], "k*", markersize=12, label="target")
-    plane.set_aspect("equal")
-    plane.set_xlabel("x (m)")
-    plane.set_ylabel("y (m)")
-    plane.legend(loc="upper center", bbox_to_anchor=(0.5, -0.3), fontsize=8, ncol=2)
-    plane.set_title("truck_trailer: 0.3 m sideways, adaptive sampling")
-    for ax, k, name in ((speed, 0, "drive"), (steer, 1, "steer")):
-        unit = package.UNITS["controls"][name]
-        ax.plot(run.t, run.controls[:, k], linewidth=0.7, label=f"{name} command")
-        for sign in (-1, 1):
-            ax.axhline(sign * package.LIMITS[name], color="k", linestyle=":", linewidth=1)
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel(f"{name} ({unit})")
-        ax.set_title(f"{name}: limit {package.LIMITS[name]:g} {unit}, rate limit "
-                     f"{package.RATE_LIMITS[name]:g} {unit}/s")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    trailer = (run.pose[:, 0] - hitch * np.cos(run.pose[:, 4]),
+               run.pose[:, 1] - hitch * np.sin(run.pose[:, 4]), "tab:orange",
+               "its trailer's axle")
+    car_example.figure(run, kinematic, package, path,
+                       title="truck_trailer: 0.3 m sideways, adaptive sampling",
+                       robot=("MuJoCo truck, 500 Hz", "tab:blue"), extra=(trailer,),
+                       legend_below=True)
 
 
 def main(argv: list[str] | None = None) -> int:

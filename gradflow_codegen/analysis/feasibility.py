@@ -77,6 +77,23 @@ def distance_to_target(package, x: np.ndarray, t=None, params=None) -> np.ndarra
     return np.sqrt(np.einsum("...i,...i->...", difference, difference))
 
 
+def parked_time(t, states, target, headings, position: float = 0.05,
+                angle: float = 0.05) -> float:
+    """The first time (inf: never) the position (the first two states) is within
+    ``position`` of the target's and every state in ``headings`` within ``angle`` of the
+    target's, modulo 2 pi: "parked", as the parking benchmark and the robots' tests say it."""
+    target = np.asarray(target, dtype=float)
+    states = np.asarray(states)
+    near = np.hypot(states[:, 0] - target[0], states[:, 1] - target[1]) < position
+    headings = list(headings)
+    if headings:
+        error = np.abs(np.remainder(states[:, headings] - target[headings] + math.pi,
+                                    2 * math.pi) - math.pi)
+        near &= error.max(axis=1) < angle
+    inside = np.flatnonzero(near)
+    return float(np.asarray(t)[inside[0]]) if len(inside) else math.inf
+
+
 def reach_time(package, trajectory, tolerance: float = REACH_TOLERANCE) -> float:
     """The first time the run comes within ``tolerance`` of the target (NaN: never, or no
     target declared)."""
