@@ -35,8 +35,7 @@ def run(args) -> int:
 
 def _feasibility(args, model, package) -> int:
     """The nominal runs' feasibility lines (and warnings) of a generated package."""
-    from ..analysis.feasibility import (REACH_TOLERANCE, flat_potential_warning, jump_warning,
-                                        manoeuvre, reach_time)
+    from ..analysis.feasibility import flat_potential_warning, jump_warning, manoeuvre
 
     flat = flat_potential_warning(package, model)
     print("feasibility along the nominal pi_eps run without limits (eps = "
@@ -69,14 +68,15 @@ def _feasibility(args, model, package) -> int:
             return 0
         _print_run(package, model, limited, arrived, bounds, nominal)
         if package.TARGET is not None:
-            print(_predicted_times(package, model, limited, manoeuvre, reach_time,
-                                   REACH_TOLERANCE))
+            print(_predicted_times(package, model, limited))
     return 0
 
 
-def _predicted_times(package, model, limited, manoeuvre, reach_time, tolerance) -> str:
+def _predicted_times(package, model, limited) -> str:
     """The model's predicted time to the target under its limits with fixed and with
     adaptive sampling (the run just made is one of them)."""
+    from ..analysis.feasibility import REACH_TOLERANCE, manoeuvre, reach_time
+
     times = {}
     for sampling in ("fixed", "adaptive"):
         try:
@@ -86,7 +86,7 @@ def _predicted_times(package, model, limited, manoeuvre, reach_time, tolerance) 
         except package.SimulationError:
             times[sampling] = float("nan")
     said = {k: "not reached" if v != v else f"{v:.4g} s" for k, v in times.items()}
-    return (f"  predicted time to within {tolerance} of the target under the limits: "
+    return (f"  predicted time to within {REACH_TOLERANCE} of the target under the limits: "
             f"{said['fixed']} with fixed sampling, {said['adaptive']} with adaptive sampling "
             f"(the model's controller.sampling: {model.robot.sampling})")
 

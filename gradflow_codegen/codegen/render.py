@@ -133,6 +133,7 @@ def _c_values(spec: ControllerSpec, functions: Functions) -> dict:
     """The values the C templates fill in: the spec's sizes, basis and defaults as C
     literals, CasADi's work array sizes, the runtime's shared numbers."""
     rows = spec.rows
+    tone = constants.fastest_tone(spec.degrees, spec.kappa)  # periods per interval
     return {
         "prefix": spec.name, "PREFIX": spec.name.upper(),
         "n": spec.n, "m": spec.m, "nb": len(spec.brackets), "n_params": len(spec.parameters),
@@ -149,8 +150,8 @@ def _c_values(spec: ControllerSpec, functions: Functions) -> dict:
         "default_max_epsilon": c_double(spec.max_epsilon or 0.0),
         "default_doublings": constants.DEFAULT_DOUBLINGS,
         "predict_steps": spec.simulation["substeps"],
-        "fastest_tone": max(1, constants.fastest_tone(spec.degrees, spec.kappa)),
-        "bound_cells": constants.bound_cells(constants.fastest_tone(spec.degrees, spec.kappa)),
+        "fastest_tone": max(1, tone),
+        "bound_cells": constants.bound_cells(tone),
         "ramps": [c_double(value) for value in constants.RAMPS],
         "default_gamma": c_double(spec.gamma), "default_epsilon": c_double(spec.epsilon),
         "default_parameters": [c_double(value) for value in spec.parameters.values()],
