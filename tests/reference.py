@@ -56,6 +56,12 @@ class Reference:
         p = self.params if p is None else p
         return np.asarray(self._law(a, t, t, p, epsilon), dtype=float).reshape(self.m)
 
+    def sampled_law(self, a, t, t_sample, epsilon, p=None):
+        """u^eps(a, t) with a frozen at t_sample, as derived: the clock PHASE is t - t_sample
+        (it drives the dithers at degrees 3 and 4; degree 2 runs on t)."""
+        p = self.params if p is None else p
+        return np.asarray(self._law(a, t, t - t_sample, p, epsilon), dtype=float).reshape(self.m)
+
     def pi_samples(self, x0, t0, intervals, epsilon, gamma, rtol=1e-10, atol=1e-12):
         """x(t_j) of the pi_eps-solution, integrated by DOP853 interval by interval."""
         x = np.asarray(x0, dtype=float)

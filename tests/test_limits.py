@@ -181,6 +181,24 @@ def test_control_law_is_the_papers_law_in_absolute_time(generated, derived, rng)
         package.control_law(a, 1.0, 1.5)
 
 
+@pytest.mark.parametrize("model", ["unicycle_track_kitty_feasible", "chained_form_4",
+                                   "chained_form_5"])
+def test_the_c_law_is_the_derived_law_at_every_degree(generated, derived, rng, model):
+    """control_law runs the C law (gradflow_law.c freeze and dithers): at degrees 2, 3 and 4,
+    with a feedforward, for one point and a stack, it is the law sympy derived (eq. (4) with
+    the dithers (6), the degree-3/4 amplitudes c eps^(1/d - 1))."""
+    path = ROOT / "models" / f"{model}.yaml"
+    package, reference = generated(path), Reference(derived(path))
+    eps = package.EPSILON
+    for scale in (1e-6, 1.0, 1e3):
+        a = scale * rng.standard_normal((6, len(package.STATES)))
+        t_sample = rng.uniform(0, 5, 6)
+        t = t_sample + rng.uniform(0, eps, 6)
+        expected = np.array([reference.sampled_law(*point, eps) for point in zip(a, t, t_sample)])
+        assert_close(package.control_law(a, t, t_sample), expected, 1e-12, f"{model} stack")
+        assert_close(package.control_law(a[0], t[0], t_sample[0]), expected[0], 1e-12, model)
+
+
 def test_batches_keep_one_clock_per_member(generated):
     package = generated(UNICYCLE)
     limits = {"f1": 1.0, "f2": 3.0}

@@ -16,7 +16,7 @@ from gradflow_codegen import runtime
 from gradflow_codegen.runtime import constants
 from gradflow_codegen.runtime.library import library_constants
 
-from .conftest import ROOT, assert_close
+from .conftest import ROOT
 
 TESTS = ROOT / "tests" / "models"
 MODELS = ROOT / "models"
@@ -66,9 +66,7 @@ def test_a_compiler_that_rejects_the_generated_code_is_an_error_not_a_slow_packa
     assert not (outdir / "unicycle_stabilize").exists()
 
 
-def test_solve_checked_is_the_c_loops_singularity_test():
-    F = np.array([[1.0, 2.0], [3.0, 4.0]])
-    assert_close(runtime.solve_checked(F, [1.0, 1.0]), np.linalg.solve(F, [1.0, 1.0]), 1e-14)
+def test_is_singular_pivots_against_the_largest_entry():
     # A pivot at the tolerance of the largest entry is singular; just above it is not.
     scale = 1e3
     almost = np.array([[scale, 0.0], [0.0, scale * constants.SINGULAR_TOL]])
@@ -76,10 +74,32 @@ def test_solve_checked_is_the_c_loops_singularity_test():
     almost[1, 1] *= 1.01
     assert not runtime.is_singular(almost)
     assert runtime.is_singular(np.array([[1.0, np.nan], [0.0, 1.0]]))
-    assert runtime.solve_checked(np.eye(2), [np.inf, 0.0]) is None
+    assert not runtime.is_singular(np.array([[0.0, 1.0], [1.0, 0.0]]))  # needs a row swap
     # Tall matrices: whether the columns are dependent.
     assert runtime.is_singular(np.array([[1.0, 2.0], [2.0, 4.0], [3.0, 6.0]]))
     assert not runtime.is_singular(np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]))
+
+
+def test_is_singular_decides_as_the_c_law_does(generated):
+    """The basis choice's Python test and the C law's elimination (coefficients) give one
+    decision on F either side of the tolerance: singular_at_t1's F has pivots (t - 1)
+    against entries of order 1."""
+    package = generated(ROOT / "tests" / "models" / "singular_at_t1.yaml")
+    rng = np.random.default_rng(7)
+    decisions = []
+    for exponent in np.linspace(-13.5, -10.5, 61):
+        x = rng.uniform(-2, 2, 3)
+        t = 1.0 + rng.choice([-1.0, 1.0]) * 10.0 ** exponent
+        expected = runtime.is_singular(package.F(x, t))
+        try:
+            package.coefficients(x, t)
+            singular = False
+        except package.SimulationError as error:
+            assert "singular" in str(error), error
+            singular = True
+        assert singular == expected, (x, t)
+        decisions.append(singular)
+    assert any(decisions) and not all(decisions), "the points must straddle the tolerance"
 
 
 def test_bad_arguments_are_argument_errors(generated):

@@ -17,8 +17,7 @@ from ..translate import TranslationError, matrix_to_casadi
 
 #: The functions every generated package has, in the order they are emitted.
 FUNCTION_NAMES = (
-    "vector_fields", "brackets", "F", "potential", "gradient", "sampling", "control_law",
-    "feedforward", "target", "actuator_map", "safety", "field_action", "step_pi",
+    "vector_fields", "brackets", "F", "potential", "gradient", "sampling", "feedforward", "target", "actuator_map", "safety", "field_action", "step_pi",
     "step_gradient", "log_potential", "predict_step",
 )
 
@@ -28,9 +27,10 @@ FUNCTION_NAMES = (
 CONTROLLER_FUNCTIONS = ("sampling", "feedforward", "target", "actuator_map", "safety",
                         "log_potential", "predict_step")
 #: The functions the package's Python side calls (from the library, or serialized where
-#: there is no compiler): the model's own functions and the control law.
-PYTHON_FUNCTIONS = ("vector_fields", "brackets", "F", "potential", "gradient",
-                    "control_law", "target", "actuator_map")
+#: there is no compiler): the model's own functions. The control law is C's (the loop
+#: library's ``control_law``): its amplitudes and waveforms exist once.
+PYTHON_FUNCTIONS = ("vector_fields", "brackets", "F", "potential", "gradient", "target",
+                    "actuator_map")
 #: The functions of the simulation library's own C file (<name>_casadi.c): what Python binds
 #: by name and what the loop steps with. The controller's file keeps its own copies of
 #: target and actuator_map, internal to it.
@@ -106,7 +106,6 @@ def _expressions(derivation: Derivation, inputs: _Inputs) -> dict[str, ca.SX]:
          if derivation.basis.brackets else ca.SX(model.n, 0),
          "F": translate(derivation.F, "basis"),
          "potential": translate(derivation.potential_matrix(), "potential"),
-         "law": translate(derivation.control_law, "controller"),
          "feedforward": translate(derivation.feedforward, "controller.feedforward"),
          "target": translate(sympy.Matrix(model.objective.target), "target")
          if model.objective.target else ca.SX(model.n, 1) + float("nan"),
@@ -219,7 +218,6 @@ def build_functions(derivation: Derivation, *, cse: bool = True) -> Functions:
         "F": function("F", "x t p", [expressions["F"]]),
         "potential": function("potential", "x t p", [expressions["potential"]]),
         "gradient": function("gradient", "x t p", [expressions["gradient"]]),
-        "control_law": function("control_law", "a t tau p eps", [expressions["law"]]),
         "feedforward": function("feedforward", "t p", [expressions["feedforward"]]),
         "target": function("target", "t p", [expressions["target"]]),
         "actuator_map": function("actuator_map", "p", [expressions["actuators"]]),

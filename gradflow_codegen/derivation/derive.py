@@ -106,6 +106,11 @@ def control_law(model: Model, basis: Basis, a: sympy.Matrix) -> sympy.Matrix:
     time since the sampling instant t_j in a pi_eps-solution (the frequency screen's
     averaging holds for the family started together at phase 0), absolute time in the
     classical feedback (docs/method.md, the nominal clock).
+
+    This expression is the law's formula for the report and the tests' independent
+    reference; the numbers every package computes come from its C law (``freeze`` and
+    ``dithers`` in runtime/c/gradflow_law.c), which tests/test_limits.py holds to it at
+    degrees 2, 3 and 4.
     """
     u = [sympy.Integer(0)] * model.m
     for position, field in enumerate(basis.fields):

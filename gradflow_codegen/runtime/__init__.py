@@ -19,10 +19,10 @@ from .constants import KEEP, MODES, STATUS
 from .controller import SampledController
 from .core import Runtime
 from .errors import ArgumentError, NotCompiledError, SimulationError
-from .linalg import is_singular, solve_checked
+from .linalg import is_singular
 from .spec import ControllerSpec
 from .trajectory import BasisTable, Trajectory, TrajectoryBatch
 
 __all__ = ["KEEP", "MODES", "STATUS", "SampledController", "Runtime", "ControllerSpec",
            "ArgumentError", "NotCompiledError", "SimulationError", "is_singular",
-           "solve_checked", "BasisTable", "Trajectory", "TrajectoryBatch"]
+           "BasisTable", "Trajectory", "TrajectoryBatch"]

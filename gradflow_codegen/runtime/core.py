@@ -159,7 +159,8 @@ class Runtime:
         """(gamma, epsilon) (None: the model's), checked with p, t0 and the options by the C
         controller's ``check_settings`` (the one rule of what a setting may be): an
         ArgumentError names the first it refuses. A package without a compiled library
-        checks epsilon alone, against the same MIN_EPSILON (its CasADi control law)."""
+        checks epsilon alone, against the same MIN_EPSILON, before the call that needs the
+        library says so."""
         gamma = self.spec.gamma if gamma is None else finite(gamma, "gamma")
         epsilon = self.spec.epsilon if epsilon is None else finite(epsilon, "epsilon")
         if not self.compiled:
@@ -365,12 +366,17 @@ class Runtime:
         return self._law(a, t, t - t_sample, p, epsilon)
 
     def _law(self, a, t, tau, p: np.ndarray, epsilon: float) -> np.ndarray:
-        """control_law at checked arguments (one point, or a stack with times (N,))."""
-        if np.ndim(a) == 1:
-            return self.call("control_law", a, t, tau, p, epsilon).reshape(self.m)
-        out = np.asarray(self._mapped("control_law", len(a))(
-            a.T, np.asarray(t)[None, :], np.asarray(tau)[None, :], p, epsilon))
-        return out.T.copy()
+        """control_law at checked arguments (one point, or a stack with times (N,)): the C
+        law the loops and the controller run (its amplitudes exist once, in C)."""
+        points = np.ascontiguousarray(np.atleast_2d(a), dtype=np.float64)
+        times = np.ascontiguousarray(np.broadcast_to(t, len(points)), dtype=np.float64)
+        taus = np.ascontiguousarray(np.broadcast_to(tau, len(points)), dtype=np.float64)
+        u = np.empty((len(points), self.m))
+        status = self.c["control_law"](count=len(points), a=points, t=times, tau=taus, p=p,
+                                       eps=epsilon, u=u)
+        if status:  # settings() checked eps already: this is a C/Python mismatch
+            raise ArgumentError(f"the C law refused its arguments: {STATUS[status]}")
+        return u.reshape(self.m) if np.ndim(a) == 1 else u
 
     # -- simulation (simulation.py) --------------------------------------------------------
 

@@ -80,6 +80,8 @@ LOOP_API = (
        "double* effort", "int mode", "int keep", "int threads", "int t_per_member",
        "double* t_out", "double* x_out", "double* u_out", "double* t_samples",
        "double* stretch", "long* used", "int* status", "double* fault", typed=False),
+    _f("control_law", "int", "long count", "const double* a", "const double* t",
+       "const double* tau", "const double* p", "double eps", "double* u", typed=False),
     _f("dimensions", "void", "int* dims", typed=False),
     _f("constants", "int", "double* out", "int capacity", typed=False),
 )

@@ -196,3 +196,24 @@ static int integrate_continuous(const run_t* run, loop_work_t* work, const doubl
   return finished(out, row);
 }
 
+
+/* u^eps(a_k, t_k) of paper eqs. (4), (6) at `count` points (a: (count, n), u: (count, m),
+ * row-major), each a frozen tau_k before t_k: the law the loops and the controller run,
+ * for the Python API's control_law. With brackets of degree 2 only the dithers run on t,
+ * with degree 3 or 4 on tau; the feedforward runs on t. */
+int GRADFLOW_PUBLIC(control_law)(long count, const double* a, const double* t,
+                                 const double* tau, const double* p, double eps, double* u) {
+  double firsts[NB + 1], seconds[NB + 1], ff[NU + 1];
+  work_t work;
+  frozen_t frozen;
+  long k;
+  if (count < 0 || !double_finite(eps) || !(eps >= GRADFLOW_MIN_EPSILON))
+    return GRADFLOW_STATUS_BADARG;
+  for (k = 0; k < count; ++k) {
+    const int has_feedforward = feedforward_at(&work, p, t[k], ff);
+    freeze(a + k * NX, eps, &frozen);
+    dithers(NO_PHASE, MAX_DEGREE > 2 ? tau[k] : t[k], eps, firsts, seconds);
+    frozen_controls(&frozen, firsts, seconds, has_feedforward ? ff : NULL, 1.0, u + k * NU);
+  }
+  return GRADFLOW_STATUS_OK;
+}
