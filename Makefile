@@ -80,6 +80,7 @@ bench: $(BENCH_STAMP) cross-compiler
 	$(BIN)/python benchmarks/firmware.py
 	$(BIN)/python benchmarks/degree4.py
 	$(BIN)/python benchmarks/parking.py
+	$(BIN)/python benchmarks/batches.py
 
 ## figures: regenerate docs/figures/ (the README's gallery)
 figures: $(STAMP)

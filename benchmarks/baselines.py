@@ -74,6 +74,103 @@ def numba_pi_rk4():
     return run
 
 
+def numba_pi_rk4_final():
+    """The numba reference's loop keeping only the final state (a compiled function of
+    (x0, t0, intervals, substeps, eps, gamma, target)): the batch baseline."""
+    import numba
+
+    @numba.njit(cache=False)
+    def rhs(x, t, a1, a2, amp_cos, amp_sin, eps, out):
+        phase = 2.0 * math.pi * t / eps
+        u1 = a1 + amp_cos * math.cos(phase)
+        u2 = a2 + amp_sin * math.sin(phase)
+        out[0] = u1 * math.cos(x[2])
+        out[1] = u1 * math.sin(x[2])
+        out[2] = u2
+
+    @numba.njit(cache=False)
+    def simulate(x0, t0, intervals, substeps, eps, gamma, target):
+        h = eps / substeps
+        x = x0.copy()
+        k1, k2, k3, k4, stage = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+        for j in range(intervals):
+            tj = t0 + j * eps
+            g0, g1, g2 = 2 * (x[0] - target[0]), 2 * (x[1] - target[1]), 2 * (x[2] - target[2])
+            c, s = math.cos(x[2]), math.sin(x[2])
+            a1 = -gamma * (g0 * c + g1 * s)
+            a2 = -gamma * g2
+            a12 = -gamma * (g0 * s - g1 * c)
+            amplitude = 2.0 * math.sqrt(math.pi * abs(a12) / eps)
+            amp_cos = amplitude * (1.0 if a12 > 0 else (-1.0 if a12 < 0 else 0.0))
+            for step in range(substeps):
+                t = tj + step * h
+                rhs(x, t, a1, a2, amp_cos, amplitude, eps, k1)
+                for i in range(3):
+                    stage[i] = x[i] + 0.5 * h * k1[i]
+                rhs(stage, t + 0.5 * h, a1, a2, amp_cos, amplitude, eps, k2)
+                for i in range(3):
+                    stage[i] = x[i] + 0.5 * h * k2[i]
+                rhs(stage, t + 0.5 * h, a1, a2, amp_cos, amplitude, eps, k3)
+                for i in range(3):
+                    stage[i] = x[i] + h * k3[i]
+                rhs(stage, t + h, a1, a2, amp_cos, amplitude, eps, k4)
+                for i in range(3):
+                    x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        return x
+
+    simulate(np.zeros(3), 0.0, 2, 4, 0.1, 1.0, TARGET)  # compile outside the timings
+    return simulate
+
+
+def jax_pi_rk4(run: dict):
+    """The same loop in JAX (float64, jit + lax.scan over intervals and steps; jax.vmap over
+    members): (one run's final state from x0, the batch's from X0), or None without JAX."""
+    try:
+        import jax
+    except ImportError:
+        return None
+    jax.config.update("jax_enable_x64", True)
+    import jax.numpy as jnp
+
+    eps, gamma, substeps = run["eps"], run["gamma"], run["substeps"]
+    intervals = int(round((run["t_final"] - run["t0"]) / eps))
+    h, target = eps / substeps, jnp.asarray(TARGET)
+
+    def final(x0):
+        def interval(x, j):
+            tj = run["t0"] + j * eps
+            g = 2 * (x - target)
+            c, s = jnp.cos(x[2]), jnp.sin(x[2])
+            a1, a2 = -gamma * (g[0] * c + g[1] * s), -gamma * g[2]
+            a12 = -gamma * (g[0] * s - g[1] * c)
+            amplitude = 2.0 * jnp.sqrt(jnp.pi * jnp.abs(a12) / eps)
+            amp_cos = amplitude * jnp.sign(a12)
+
+            def rhs(y, t):
+                phase = 2.0 * jnp.pi * t / eps
+                u1 = a1 + amp_cos * jnp.cos(phase)
+                u2 = a2 + amplitude * jnp.sin(phase)
+                return jnp.stack([u1 * jnp.cos(y[2]), u1 * jnp.sin(y[2]), u2])
+
+            def step(y, k):
+                t = tj + k * h
+                k1 = rhs(y, t)
+                k2 = rhs(y + 0.5 * h * k1, t + 0.5 * h)
+                k3 = rhs(y + 0.5 * h * k2, t + 0.5 * h)
+                k4 = rhs(y + h * k3, t + h)
+                return y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), None
+
+            return jax.lax.scan(step, x, jnp.arange(substeps))[0], None
+
+        return jax.lax.scan(interval, x0, jnp.arange(intervals))[0]
+
+    one, many = jax.jit(final), jax.jit(jax.vmap(final))
+    one(jnp.zeros(3)).block_until_ready()
+    many(jnp.zeros((2000, 3))).block_until_ready()
+    return (lambda x0: np.asarray(one(jnp.asarray(x0)).block_until_ready()),
+            lambda X0: np.asarray(many(jnp.asarray(X0)).block_until_ready()))
+
+
 def sympy_solve_ivp(matrix_form: bool = True):
     """sympy + lambdify + scipy's DOP853 per interval (the by-hand Python route).
 

@@ -257,10 +257,11 @@ def optimisations(package_path: Path, lines: list[str]) -> None:
                                 used=None, fault=fault)
 
     def build(flags: list[str], path: Path, c_source: Path = source) -> Path:
-        loops = package_path / c_sources(name)[1]  # the controller and the loops
+        # the lane kernel (libm lanes here: the section times single runs) and the loops
+        others = [package_path / unit for unit in c_sources(name)[1:]]
         subprocess.run(["gcc", *flags, "-fPIC", "-shared", "-std=c99", "-pthread",
-                        f"-I{package_path}", str(c_source), str(loops), "-o", str(path),
-                        "-lm"], check=True)
+                        f"-I{package_path}", str(c_source), *map(str, others), "-o",
+                        str(path), "-lm"], check=True)
         return path
 
     variants = [("as generated: -O3, dither table, CSE", ["-O3"], source)]

@@ -27,7 +27,8 @@ STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 OPTION_MODELS = ("unicycle_stabilize", "nonholonomic_integrator_3", "car_stabilize",
                  "omnidirectional_robot", "unicycle_moving_obstacles")
 CASES = [(path, []) for path in MODELS] + [
-    (path, ["-DGRADFLOW_DIRECT_DITHERS", "-DGRADFLOW_NO_THREADS"]) for path in MODELS
+    (path, ["-DGRADFLOW_DIRECT_DITHERS", "-DGRADFLOW_NO_THREADS", "-DGRADFLOW_MVEC"])
+    for path in MODELS
     if path.stem in OPTION_MODELS]
 
 

@@ -209,8 +209,9 @@ def test_batches_keep_one_clock_per_member(generated):
         single = package.simulate(x0, t_final=6, limits=limits)
         rows = len(single.t)
         assert batch.intervals[b] == len(single.stretch)
-        assert np.array_equal(batch.t[b, :rows], single.t)
-        assert np.array_equal(batch.x[b, :rows], single.x)
+        # (the batch's vector sin and cos are within 4 ulp: tests/test_lanes.py)
+        assert_close(batch.t[b, :rows], single.t, 1e-12, "times")
+        assert_close(batch.x[b, :rows], single.x, 1e-12, "states")
         assert np.all(np.isnan(batch.x[b, rows:]))
     assert len(set(batch.intervals)) > 1
 

@@ -150,12 +150,16 @@ def test_batch_equals_single_runs_on_any_thread_count(generated, rng):
     package = generated(UNICYCLE)
     X0 = rng.standard_normal((7, 3))
     singles = np.stack([package.simulate(x0, 0, 1.0).x for x0 in X0])
-    for threads in (1, 2, 3):
-        batch = package.simulate_batch(X0, 0, 1.0, threads=threads)
-        assert batch.x.shape == (7, 501, 3) and batch.u.shape == (7, 501, 2)
-        assert np.array_equal(batch.x, singles)
-    final = package.simulate_batch(X0, 0, 1.0, keep="final", controls=False)
-    assert final.u is None and np.array_equal(final.x[:, 0], singles[:, -1])
+    try:  # libm lane by lane: the single runs bit for bit (vector lanes: tests/test_lanes.py)
+        package.lane_math("libm")
+        for threads in (1, 2, 3):
+            batch = package.simulate_batch(X0, 0, 1.0, threads=threads)
+            assert batch.x.shape == (7, 501, 3) and batch.u.shape == (7, 501, 2)
+            assert np.array_equal(batch.x, singles)
+        final = package.simulate_batch(X0, 0, 1.0, keep="final", controls=False)
+        assert final.u is None and np.array_equal(final.x[:, 0], singles[:, -1])
+    finally:
+        package.lane_math("best")
 
 
 def test_parameters_and_gains_change_at_run_time(generated):

@@ -26,12 +26,14 @@ OUTPUT_SOURCES = ("frontend", "derivation", "codegen", "runtime", "translate.py"
 def build_key(model_hash: str) -> str:
     """What a package is reused on: everything that shapes it. The model hash, the tool's
     version, a hash of the sources that shape the output (:data:`OUTPUT_SOURCES` and the
-    templates), the CasADi version, the compile flags and the compiler's
-    identity and version."""
-    identity = compiler.compiler_identity(compiler.find_compiler())
+    templates), the CasADi version, the compile flags (libmvec's among them) and the
+    compiler's identity and version."""
+    found = compiler.find_compiler()
+    identity = compiler.compiler_identity(found)
+    vector = compiler.vector_math_flags(found)
     digest = hashlib.sha256(
         f"{model_hash}\ngradflow-codegen {__version__}\ncasadi {casadi.__version__}\n"
-        f"flags {' '.join(compiler.COMPILE_FLAGS)}\n"
+        f"flags {' '.join(compiler.COMPILE_FLAGS)} {' '.join(vector[0] + vector[1])}\n"
         f"large {compiler.LARGE_SOURCE_BYTES} {compiler.LARGE_SOURCE_FLAG}\n"
         f"compiler {identity}\n".encode())
     digest.update(generator_digest())

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import functools
 import os
+import platform
 import shutil
 import signal
 import subprocess
@@ -24,6 +25,26 @@ COMPILE_FLAGS = ("-O3", "-fPIC", "-shared", "-std=c99", "-pthread", "-fvisibilit
 #: (1,000 disks: 24 s and 1.1 GB per file at -O2, 11 s and 0.5 GB at -O1).
 LARGE_SOURCE_BYTES = 256 * 1024
 LARGE_SOURCE_FLAG = "-O1"
+
+
+@functools.lru_cache(maxsize=8)
+def vector_math_flags(compiler: str | None) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(compile flags, link flags) of the lane kernel's vector sin and cos: glibc's libmvec
+    on an x86-64 host whose compiler finds libmvec.so (``-print-file-name``), else none
+    (libm lane by lane). Which functions run is the CPU's choice at run time
+    (runtime/c/gradflow_lanes.c). A compiler that does not answer within 5 s is killed with
+    its children and counts as none."""
+    if compiler is None or platform.machine() not in ("x86_64", "AMD64"):
+        return (), ()
+    command = [compiler, "-print-file-name=libmvec.so"]
+    try:
+        found = _finished(command, _started(command, Path.cwd()),
+                          time.monotonic() + 5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return (), ()
+    if os.path.isabs(found) and os.path.exists(found):
+        return ("-DGRADFLOW_MVEC",), ("-lmvec",)
+    return (), ()
 
 
 def find_compiler() -> str | None:
@@ -82,7 +103,8 @@ def _run_compiler(compiler: str, folder: Path, name: str, key: str, seconds: flo
     Each compiler runs in its own process group, killed whole when time runs out or a step
     fails (a compiler driver's children, cc1 and as, would run on)."""
     deadline = time.monotonic() + seconds
-    flags = [flag for flag in COMPILE_FLAGS if flag != "-shared"]
+    vector_compile, vector_link = vector_math_flags(compiler)
+    flags = [flag for flag in COMPILE_FLAGS if flag != "-shared"] + list(vector_compile)
     objects, running = [], []
     try:
         for source in c_sources(name):
@@ -95,7 +117,8 @@ def _run_compiler(compiler: str, folder: Path, name: str, key: str, seconds: flo
             result = _finished(command, process, deadline)
             if result.returncode != 0:
                 return result
-        link = [compiler, *COMPILE_FLAGS, "-o", library_name(name, key), *objects, "-lm"]
+        link = [compiler, *COMPILE_FLAGS, "-o", library_name(name, key), *objects,
+                *vector_link, "-lm"]
         running.append((link, _started(link, folder)))
         return _finished(link, running[-1][1], deadline)
     finally:

@@ -25,6 +25,7 @@ def library_name(name: str, key: str) -> str:
 
 def c_sources(name: str) -> list[str]:
     """The translation units of a package's library, in compile order: CasADi's code of the
-    model functions Python and the loop call, and the controller with the loop (which
-    includes ``<name>_controller.c``, the firmware's unit, and the static sources)."""
-    return [f"{name}_casadi.c", f"{name}.c"]
+    model functions Python and the loop call, the batch's lane kernel, and the controller
+    with the loop (which includes ``<name>_controller.c``, the firmware's unit, and the
+    static sources)."""
+    return [f"{name}_casadi.c", f"{name}_lanes.c", f"{name}.c"]

@@ -19,6 +19,7 @@ from ..derivation.derive import Derivation
 from ..runtime import constants, interface
 from ..runtime.spec import SPEC_FILE, ControllerSpec
 from ..version import __version__
+from . import lanes
 from .files import BUILD_KEY_FILE, HASH_FILE, MODEL_FILE, RUNTIME_FOLDER
 from .functions import (CONTROLLER_FUNCTIONS, FUNCTION_NAMES, LIBRARY_FUNCTIONS, PYTHON_FUNCTIONS,
                         Functions)
@@ -89,6 +90,7 @@ def render_sources(derivation: Derivation, functions: Functions, key: str) -> di
         f"{name}_controller.c": render("controller.c.j2",
                                        casadi=_internal_casadi_code(controller_c)),
         f"{name}_casadi.c": _quiet_casadi_warnings(casadi_c).encode(),
+        f"{name}_lanes.c": lanes.lanes_source(name, functions["step_pi"]).encode(),
         f"{name}.h": render("loop.h.j2"),
         f"{name}.c": render("library.c.j2"),
         MODEL_FILE: (json.dumps(normalized, indent=2, sort_keys=False) + "\n").encode(),
@@ -164,6 +166,9 @@ def _c_values(spec: ControllerSpec, functions: Functions) -> dict:
         "signs": list(spec.signs), "degrees": list(spec.degrees),
         **_second_waveforms(spec.degrees),
         "has_feedforward": spec.feedforward,
+        "has_lanes": lanes.has_kernel(functions["step_pi"]),
+        "lanes": constants.LANES, "lane_kinds": [k.upper() for k in constants.LANE_KINDS],
+        "lanes_sz_w": functions["step_pi"].sz_w() + 1,
         "angles": list(spec.angle_indices), "angle_names": list(spec.angles),
         **_work_sizes([functions[short] for short in LIBRARY_FUNCTIONS]),
         **_work_sizes([functions[short] for short in CONTROLLER_FUNCTIONS], "controller_"),

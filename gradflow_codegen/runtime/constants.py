@@ -164,6 +164,11 @@ SETTING_FIELDS = (
 
 #: The kinds of run, in the C loop's mode order.
 MODES = ("pi", "classical", "gradient")
+#: Batch members the lane kernel steps together (8 doubles fill one AVX-512 register), and
+#: what steps a batch's pi_eps members, in the C's GRADFLOW_LANES_* order: one at a time,
+#: libm lane by lane, glibc's AVX2 or AVX-512 vector functions (runtime/c/gradflow_lanes.c).
+LANES = 8
+LANE_KINDS = ("none", "libm", "avx2", "avx512")
 #: What ``keep=`` accepts, in the C loop's KEEP order: every RK4 step, the sampling
 #: instants t_j only, or the final state.
 KEEP = ("all", "samples", "final")
@@ -198,6 +203,8 @@ def _c_constants() -> tuple[tuple[str, float], ...]:
     scalars += [(f"GRADFLOW_MODE_{mode.upper()}", code) for code, mode in enumerate(MODES)]
     scalars += [(f"GRADFLOW_KEEP_{keep.upper()}", code) for code, keep in enumerate(KEEP)]
     scalars += [(f"GRADFLOW_SAMPLING_{mode.upper()}", code) for code, mode in enumerate(SAMPLING)]
+    scalars += [("GRADFLOW_LANES", LANES)]
+    scalars += [(f"GRADFLOW_LANES_{kind.upper()}", code) for code, kind in enumerate(LANE_KINDS)]
     return tuple(scalars)
 
 

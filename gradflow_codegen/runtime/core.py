@@ -20,7 +20,7 @@ import numpy as np
 from . import simulation
 from .arguments import epsilon as checked_epsilon
 from .arguments import finite, refuse_complex
-from .constants import COLLISION, MIN_EPSILON, MIN_LIMIT, SETTING_FIELDS, STATUS
+from .constants import COLLISION, LANE_KINDS, MIN_EPSILON, MIN_LIMIT, SETTING_FIELDS, STATUS
 from .errors import ArgumentError, NotCompiledError, SimulationError
 from .interface import options_type
 from .library import bind_library, library_constants
@@ -148,6 +148,20 @@ class Runtime:
     def options(self, bounds: Bounds = Bounds()) -> Options:
         """The bounds of a run or a controller (see :mod:`.options`; None: the model's)."""
         return checked_options(self.spec, bounds)
+
+    def lane_math(self, choice: str | None = None) -> str:
+        """How simulate_batch steps pi_eps members, for this process: "avx512" or "avx2"
+        (8 at a time, glibc's vector sin, cos, tan, exp and log: within 4 ulp, so batches
+        agree with single runs to about 1e-15 relative), "libm" (8 at a time, libm lane by
+        lane: bit for bit the single runs) or "none" (one at a time: a step with an
+        operation the lane kernel lacks, or chosen). ``choice``: "best" (the default the
+        machine runs), "libm" or "none" to choose, None to ask."""
+        requests = {None: -1, "best": -2, "none": LANE_KINDS.index("none"),
+                    "libm": LANE_KINDS.index("libm")}
+        if choice not in requests:
+            raise ArgumentError(f"lane_math: choice must be 'best', 'libm', 'none' or None, "
+                                f"got {choice!r}")
+        return LANE_KINDS[self.c["lanes"](request=requests[choice])]
 
     def actuator_matrix(self, params: dict | None = None) -> np.ndarray:
         """M of the actuators y = M u at these parameters, an array (actuators, m)."""

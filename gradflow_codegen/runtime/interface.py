@@ -82,6 +82,7 @@ LOOP_API = (
        "double* stretch", "long* used", "int* status", "double* fault", typed=False),
     _f("control_law", "int", "long count", "const double* a", "const double* t",
        "const double* tau", "const double* p", "double eps", "double* u", typed=False),
+    _f("lanes", "int", "int request", typed=False),
     _f("dimensions", "void", "int* dims", typed=False),
     _f("constants", "int", "double* out", "int capacity", typed=False),
 )

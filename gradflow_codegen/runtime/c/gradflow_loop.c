@@ -14,6 +14,7 @@
 #endif
 
 #include "gradflow_common.h"
+#include "gradflow_lanes.h"
 
 /* The simulation library is double precision (the controller alone may be built in float). */
 typedef char gradflow_simulation_needs_double[sizeof(real_t) == sizeof(double) ? 1 : -1];
@@ -34,6 +35,9 @@ typedef struct {
   double* res[SIMULATION_SZ_RES];
   long long int iw[SIMULATION_SZ_IW];
   double w[SIMULATION_SZ_W];
+#if HAS_LANES
+  double lanes[LANES_SZ_W][GRADFLOW_LANES];  /* the lane kernel's work */
+#endif
   work_t controller;  /* for the controller's functions */
 } loop_work_t;
 
@@ -83,23 +87,6 @@ static void account(double* effort, const double* u, double h) {
     squared += u[k] * u[k];
   }
   effort[NU] += squared * h;
-}
-
-/* The pi_eps controls at stage i of an interval (the dither table's row i unless the
- * interval is warped; feedforward row i). */
-static void stage_controls(const run_t* run, const frozen_t* frozen, const double* feedforward,
-                           int i, double* u) {
-  double firsts[NB + 1], seconds[NB + 1], share, rate;
-  const double* ff = feedforward ? feedforward + i * NU : NULL;
-  time_law(frozen, 0.5 * i / run->substeps, &share, &rate);
-#ifndef GRADFLOW_DIRECT_DITHERS
-  if (!(frozen->ramp > 0)) {
-    frozen_controls(frozen, run->firsts + i * NB, run->seconds + i * NB, ff, rate, u);
-    return;
-  }
-#endif
-  dithers(run->phase0, frozen->length * share, frozen->length, firsts, seconds);
-  frozen_controls(frozen, firsts, seconds, ff, rate, u);
 }
 
 static void record(long row, double t, const double* x, const double* u, double* t_out,
@@ -162,125 +149,33 @@ static int guard_step(const run_t* run, loop_work_t* work, guard_t* guard, const
   return GRADFLOW_STATUS_OK;
 }
 
-/* The law sampled at (x, t) (the shared controller code: hold, a, the interval and its
- * schedule on the model clock from theta) and the feedforward at the interval's 2 substeps +
- * 1 stage times. */
-static int sample(const run_t* run, loop_work_t* work, const double* x, double t, double theta,
-                  int* holding, frozen_t* frozen, double* feedforward) {
-  double a[NX], share, rate;
-  int i, status = sample_law(&work->controller, run->p, run->gamma, &run->options,
-                             run->actuators, run->phase0, x, t, theta, run->eps, holding, a,
-                             frozen);
-  if (status) return status;
-  for (i = 0; feedforward && i <= 2 * run->substeps; ++i) {
-    time_law(frozen, 0.5 * i / run->substeps, &share, &rate);
-    feedforward_at(&work->controller, run->p, theta + frozen->length * share,
-                   feedforward + i * NU);
-  }
-  return GRADFLOW_STATUS_OK;
-}
-
-/* One RK4 step of the pi_eps-solution (a frozen: the controls at t, t + h/2, t + h are
- * known in advance) as one straight-line CasADi function: u holds the control at stage i on
- * entry (the previous step's last) and at stage i + 2 on return. */
-static int pi_step(const run_t* run, loop_work_t* work, const frozen_t* frozen,
-                   const double* feedforward, const double* x, double t, double h, int i,
-                   double* next, double* u) {
-  double u2[NU + 1], u4[NU + 1];
-  stage_controls(run, frozen, feedforward, i + 1, u2);
-  stage_controls(run, frozen, feedforward, i + 2, u4);
-  work->arg[0] = x; work->arg[1] = &t; work->arg[2] = &h; work->arg[3] = run->plant_p;
-  work->arg[4] = u; work->arg[5] = u2; work->arg[6] = u4; work->res[0] = next;
-  if (GRADFLOW_MODEL(step_pi)(work->arg, work->res, work->iw, work->w, 0))
-    return GRADFLOW_STATUS_NONFINITE;
-  memcpy(u, u4, sizeof(double) * NU);
-  return GRADFLOW_STATUS_OK;
-}
-
-/* The pi_eps-solution: interval j starts at t_j = t0 + eps (c_0 n_0 + ... + c_{j-1}
- * n_{j-1}) and runs substeps RK4 steps of c_j n_j h with the law frozen at t_j, stretched c_j
- * times (c_j = 1 without limits) over n_j nominal eps (n_j = 1 unless adaptive sampling chose
- * a longer interval). Under limits or adaptive sampling the run ends at the first t_j at or
- * after the unlimited run's end, so it has at most `intervals` intervals. */
-/* noise: NULL, or (intervals x NX) measurement errors added to the state the controller
- * samples at each sampling instant (the plant integrates the true state). */
-static int integrate_pi(const run_t* run, loop_work_t* work, const double* x0, double* t_out,
-                        double* x_out, double* u_out, double* fault, const schedule_t* out,
-                        double* feedforward, const double* noise) {
-  frozen_t frozen;
-  double x[NX], next[NX], u[NU + 1], u_next[NU + 1], measured[NX];
-  const double t_end = run->t0 + (double)run->intervals * run->eps;
-  double elapsed = 0.0, tj = run->t0;
-  long j, row = 0, nominal = 0;  /* nominal: the schedule's eps since t0 */
-  int s, status, holding = 0;
-  guard_t guard;
-  memcpy(x, x0, sizeof(double) * NX);
-  memset(&frozen, 0, sizeof frozen);
-  memset(&guard, 0, sizeof guard);
-  status = guard_step(run, work, &guard, x, run->t0, 1, fault);
-  if (status) return failed(out, row, status, run->t0, x, fault);
-  for (j = 0; j < run->intervals; ++j) {
-    double h;
-    tj = run->t0 + elapsed * run->eps;
-    if (run->own_clock && tj >= t_end - GRADFLOW_SAMPLE_TOLERANCE * run->eps) break;
-    memcpy(measured, x, sizeof(double) * NX);
-    for (s = 0; noise && s < NX; ++s) measured[s] += noise[j * NX + s];
-    status = sample(run, work, measured, tj, run->t0 + (double)nominal * run->eps, &holding,
-                    &frozen, feedforward);
-    if (status) return failed(out, row, status, tj, x, fault);
-    h = frozen.stretch * (run->h * (double)frozen.units);
-    if (out->t_samples) out->t_samples[j] = tj;
-    if (out->stretch) out->stretch[j] = frozen.stretch;
-    stage_controls(run, &frozen, feedforward, 0, u_next);
-    for (s = 0; s < run->substeps; ++s) {
-      const double t = tj + (double)s * h;
-      memcpy(u, u_next, sizeof(double) * NU);  /* u_next becomes the control at the step's end */
-      status = pi_step(run, work, &frozen, feedforward, x, t, h, 2 * s, next, u_next);
-      if (status) return failed(out, row, status, t, x, fault);
-      account(out->effort, u, h);
-      if (run->keep == GRADFLOW_KEEP_ALL || (run->keep == GRADFLOW_KEEP_SAMPLES && s == 0))
-        record(row++, t, x, u, t_out, x_out, u_out);
-      if (!finite_all(next, NX)) return failed(out, row, GRADFLOW_STATUS_NONFINITE, t + h, x, fault);
-      status = guard_step(run, work, &guard, next, t + h, 0, fault);
-      if (status) return failed(out, row, status, t + h, x, fault);
-      memcpy(x, next, sizeof(double) * NX);
-    }
-    if (out->u_end) memcpy(out->u_end + j * NU, u_next, sizeof(double) * NU);
-    elapsed += frozen.stretch * (double)frozen.units;
-    nominal += frozen.units;
-  }
-  tj = run->t0 + elapsed * run->eps;
-  /* The last row: the state at the end and the control that continues the last interval
-   * (or, with no interval, the law sampled there). */
-  if (j == 0) {
-    status = sample(run, work, x, tj, run->t0, &holding, &frozen, feedforward);
-    if (status) return failed(out, row, status, tj, x, fault);
-  }
-  stage_controls(run, &frozen, feedforward, j ? 2 * run->substeps : 0, u);
-  if (run->keep == GRADFLOW_KEEP_FINAL) row = 0;
-  record(row, tj, x, u, t_out, x_out, u_out);
-  if (out->t_samples) out->t_samples[j] = tj;
-  if (out->used) *out->used = j;
-  return finished(out, row);
-}
-
+#include "gradflow_pi.c"
 #include "gradflow_classical.c"
 
-static int integrate(const run_t* run, const double* x0, double* t_out, double* x_out,
-                     double* u_out, double* fault, const schedule_t* out,
-                     const double* noise) {
+/* The runs of a group of members (count <= GRADFLOW_LANES; several only in pi_eps batches),
+ * each member's status in its own; lanes: step pi_eps groups with the lane kernel. */
+static void integrate(const run_t* run, member_t* group, int count, int lanes) {
+  const size_t stages = (2 * (size_t)run->substeps + 1) * NU;
   loop_work_t work;
   double* feedforward = NULL;
-  int status;
-  if (run->mode != GRADFLOW_MODE_PI)
-    return integrate_continuous(run, &work, x0, t_out, x_out, u_out, fault, out);
-  if (HAS_FEEDFORWARD) {
-    feedforward = (double*)malloc(sizeof(double) * (2 * (size_t)run->substeps + 1) * NU);
-    if (!feedforward) return failed(out, 0, GRADFLOW_STATUS_NOMEM, run->t0, x0, fault);
+  int i;
+  if (run->mode != GRADFLOW_MODE_PI) {
+    for (i = 0; i < count; ++i)
+      group[i].status = integrate_continuous(run, &work, group[i].x0, group[i].t_out,
+                                             group[i].x_out, group[i].u_out, group[i].fault,
+                                             group[i].out);
+    return;
   }
-  status = integrate_pi(run, &work, x0, t_out, x_out, u_out, fault, out, feedforward, noise);
+  if (HAS_FEEDFORWARD) {
+    feedforward = (double*)malloc(sizeof(double) * stages * (size_t)count);
+    for (i = 0; !feedforward && i < count; ++i)
+      group[i].status = failed(group[i].out, 0, GRADFLOW_STATUS_NOMEM, run->t0, group[i].x0,
+                               group[i].fault);
+    if (!feedforward) return;
+  }
+  for (i = 0; i < count; ++i) group[i].feedforward = feedforward ? feedforward + stages * i : NULL;
+  integrate_pi(run, &work, group, count, lanes);
   free(feedforward);
-  return status;
 }
 
 /* The run's settings, checked (the controller's check_settings, then the loop's own: the
@@ -327,12 +222,17 @@ int GRADFLOW_PUBLIC(simulate)(const double* x0, double t0, long intervals, int s
                           double* fault) {
   run_t run;
   schedule_t out;
+  member_t member;
   double* table = NULL;
   int status = setup(&run, t0, intervals, substeps, eps, gamma, p, options, mode, keep, &table);
   out.t_samples = t_samples; out.stretch = stretch; out.used = used; out.effort = NULL;
   out.rows = NULL; out.u_end = u_end;
-  if (status == GRADFLOW_STATUS_OK)
-    status = integrate(&run, x0, t_out, x_out, u_out, fault, &out, NULL);
+  member.x0 = x0; member.noise = NULL; member.t_out = t_out; member.x_out = x_out;
+  member.u_out = u_out; member.fault = fault; member.out = &out;
+  if (status == GRADFLOW_STATUS_OK) {
+    integrate(&run, &member, 1, 0);
+    status = member.status;
+  }
   free(table);
   return status;
 }
@@ -344,6 +244,7 @@ typedef struct {
   double* effort;       /* (B, NU + 1) or NULL */
   long first, last, rows;
   int t_per_member;
+  int lanes;  /* pi_eps members step GRADFLOW_LANES at a time in the lane kernel */
   double *t_out, *x_out, *u_out, *t_samples, *stretch, *fault;
   long* used;
   int* status;
@@ -364,24 +265,39 @@ static void pad(const batch_part_t* part, long b, double* t_out, long written) {
 static void* batch_worker(void* argument) {
   batch_part_t* part = (batch_part_t*)argument;
   const long intervals = part->run->intervals;
-  long b, written;
-  for (b = part->first; b < part->last; ++b) {
-    schedule_t out;
-    double* t_out = part->t_per_member ? part->t_out + b * part->rows
-                                       : (b == 0 ? part->t_out : NULL);
-    out.t_samples = part->t_samples ? part->t_samples + b * (intervals + 1) : NULL;
-    out.stretch = part->stretch ? part->stretch + b * (intervals + 1) : NULL;
-    out.used = part->used ? part->used + b : NULL;
-    out.effort = part->effort ? part->effort + b * (NU + 1) : NULL;
-    out.rows = &written;
-    out.u_end = NULL;
-    written = 0;
-    part->status[b] = integrate(part->run, part->X0 + b * NX, t_out,
-                                part->x_out + b * part->rows * NX,
-                                part->u_out ? part->u_out + b * part->rows * NU : NULL,
-                                part->fault + b * FAULT, &out,
-                                part->noise ? part->noise + b * intervals * NX : NULL);
-    pad(part, b, t_out, written);
+  const int size = part->lanes ? GRADFLOW_LANES : 1;
+  member_t group[GRADFLOW_LANES];
+  schedule_t outs[GRADFLOW_LANES];
+  long b, written[GRADFLOW_LANES];
+  int i, count;
+  for (b = part->first; b < part->last; b += count) {
+    count = part->last - b < GRADFLOW_LANES ? (int)(part->last - b) : GRADFLOW_LANES;
+    if (count > size) count = size;
+    for (i = 0; i < count; ++i) {
+      const long k = b + i;
+      member_t* m = &group[i];
+      schedule_t* out = &outs[i];
+      out->t_samples = part->t_samples ? part->t_samples + k * (intervals + 1) : NULL;
+      out->stretch = part->stretch ? part->stretch + k * (intervals + 1) : NULL;
+      out->used = part->used ? part->used + k : NULL;
+      out->effort = part->effort ? part->effort + k * (NU + 1) : NULL;
+      out->rows = &written[i];
+      out->u_end = NULL;
+      written[i] = 0;
+      m->x0 = part->X0 + k * NX;
+      m->noise = part->noise ? part->noise + k * intervals * NX : NULL;
+      m->t_out = part->t_per_member ? part->t_out + k * part->rows
+                                    : (k == 0 ? part->t_out : NULL);
+      m->x_out = part->x_out + k * part->rows * NX;
+      m->u_out = part->u_out ? part->u_out + k * part->rows * NU : NULL;
+      m->fault = part->fault + k * FAULT;
+      m->out = out;
+    }
+    integrate(part->run, group, count, part->lanes);
+    for (i = 0; i < count; ++i) {
+      part->status[b + i] = group[i].status;
+      pad(part, b + i, group[i].t_out, written[i]);
+    }
   }
   return NULL;
 }
@@ -404,7 +320,7 @@ long GRADFLOW_PUBLIC(simulate_batch)(long B, const double* X0, double t0, long i
   double* table = NULL;
   batch_part_t parts[GRADFLOW_MAX_THREADS];
   long b, failed = 0, rows = GRADFLOW_PUBLIC(rows)(intervals, substeps, keep);
-  int k, code = threads < 1 || threads > GRADFLOW_MAX_THREADS ? GRADFLOW_STATUS_BADARG
+  int k, lanes, code = threads < 1 || threads > GRADFLOW_MAX_THREADS ? GRADFLOW_STATUS_BADARG
       : setup(&run, t0, intervals, substeps, eps, gamma, p, options, mode, keep, &table);
   if (code != GRADFLOW_STATUS_OK) {
     for (b = 0; b < B; ++b) status[b] = code;
@@ -412,12 +328,15 @@ long GRADFLOW_PUBLIC(simulate_batch)(long B, const double* X0, double t0, long i
     return B;
   }
   if (plant_p) run.plant_p = plant_p;
+  lanes = HAS_LANES && mode == GRADFLOW_MODE_PI
+      && GRADFLOW_MODEL(lane_mode)(-1) != GRADFLOW_LANES_NONE;
   if (threads > B) threads = (int)(B > 0 ? B : 1);
   for (k = 0; k < threads; ++k) {
     parts[k].run = &run; parts[k].X0 = X0; parts[k].rows = rows; parts[k].noise = noise;
     parts[k].effort = effort;
     parts[k].first = B * k / threads; parts[k].last = B * (k + 1) / threads;
     parts[k].t_per_member = t_per_member;
+    parts[k].lanes = lanes;
     parts[k].t_out = t_out; parts[k].x_out = x_out; parts[k].u_out = u_out;
     parts[k].t_samples = t_samples; parts[k].stretch = stretch; parts[k].used = used;
     parts[k].fault = fault; parts[k].status = status;
@@ -441,6 +360,8 @@ long GRADFLOW_PUBLIC(simulate_batch)(long B, const double* X0, double t0, long i
   free(table);
   return failed;
 }
+
+int GRADFLOW_PUBLIC(lanes)(int request) { return GRADFLOW_MODEL(lane_mode)(request); }
 
 void GRADFLOW_PUBLIC(dimensions)(int* dims) {
   dims[0] = NX; dims[1] = NU; dims[2] = NB; dims[3] = NP;

@@ -1,0 +1,154 @@
+"""Batches and final-state runs against their peers, in CPU time (RESULTS.md section 15).
+
+    python benchmarks/batches.py            (make bench runs it)
+
+The unicycle pi_eps run of run.py (x* = (1, -1, pi), eps = 0.1, T = 10, 50 RK4 substeps:
+5,000 RK4 steps), final states only, 2,000 runs:
+
+- simulate_batch on one thread with each lane math (glibc's vector functions, libm lane by
+  lane, one member at a time), and on every core;
+- the serial loop of run.py's hand-written numba RK4 (the baseline), and its prange loop;
+- JAX (jit + lax.scan, float64; jax.vmap for the batch) when the bench extra installed it.
+
+CPU time (time.process_time: every thread of the process) is what a busy machine does not
+inflate; each figure is the median of rounds interleaved across the implementations. The
+floor: what the step's 4 sin/cos pairs alone cost with glibc's vector functions.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(HERE))
+
+import baselines  # noqa: E402
+from sections import replace_section  # noqa: E402
+
+from gradflow_codegen.codegen.pipeline import generate, import_package  # noqa: E402
+
+UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"
+RUN = dict(t0=0.0, t_final=10.0, eps=0.1, gamma=1.0, substeps=50)
+MEMBERS = 2000
+ROUNDS = 5
+
+
+def cpu(function) -> float:
+    start = time.process_time()
+    function()
+    return time.process_time() - start
+
+
+def numba_final(numba_run):
+    """The numba reference's batch as a user would write it: a prange loop of the scalar
+    run (final states), compiled once; and its serial loop."""
+    import numba
+
+    del numba_run
+    simulate = baselines.numba_pi_rk4_final()
+
+    @numba.njit(parallel=True, cache=False)
+    def many(X0, t0, intervals, substeps, eps, gamma, target):
+        out = np.empty_like(X0)
+        for b in numba.prange(X0.shape[0]):
+            out[b] = simulate(X0[b], t0, intervals, substeps, eps, gamma, target)
+        return out
+
+    intervals = int(round((RUN["t_final"] - RUN["t0"]) / RUN["eps"]))
+
+    def serial(X0):
+        return np.array([simulate(x0, RUN["t0"], intervals, RUN["substeps"], RUN["eps"],
+                                  RUN["gamma"], baselines.TARGET) for x0 in X0])
+
+    def parallel(X0):
+        return many(X0, RUN["t0"], intervals, RUN["substeps"], RUN["eps"], RUN["gamma"],
+                    baselines.TARGET)
+
+    parallel(np.zeros((2, 3)))
+    return serial, parallel
+
+
+def main() -> None:
+    out = HERE / "out" / "batches"
+    _, result = generate(str(UNICYCLE), out)
+    package = import_package(result.path)
+    X0 = np.random.default_rng(0).normal(size=(MEMBERS, 3))
+    settings = dict(t_final=RUN["t_final"], epsilon=RUN["eps"], gamma=RUN["gamma"],
+                    substeps=RUN["substeps"], keep="final", controls=False)
+    best = package.lane_math("best")
+
+    def ours(kind, threads):
+        def run():
+            package.lane_math(kind)
+            return package.simulate_batch(X0, RUN["t0"], threads=threads, **settings).x[:, 0]
+        return run
+
+    serial, parallel = numba_final(None)
+    rows = {f"`simulate_batch(threads=1)`, {best} lanes": ours("best", 1),
+            "`simulate_batch(threads=1)`, libm lanes": ours("libm", 1),
+            "`simulate_batch(threads=1)`, one member at a time": ours("none", 1),
+            f"`simulate_batch()`, {best} lanes, {os.cpu_count()} threads": ours("best", None),
+            "numba serial loop (baseline)": lambda: serial(X0),
+            f"numba prange, {os.cpu_count()} threads": lambda: parallel(X0)}
+    jax_rows = baselines.jax_pi_rk4(RUN)
+    if jax_rows is not None:
+        single_jax, vmapped = jax_rows
+        rows["JAX jit + vmap (float64)"] = lambda: vmapped(X0)
+    finals = {label: function() for label, function in rows.items()}
+    package.lane_math("best")
+    reference = finals["numba serial loop (baseline)"]
+    times = {label: [] for label in rows}
+    for _ in range(ROUNDS):
+        for label, function in rows.items():
+            times[label].append(cpu(function))
+    package.lane_math("best")
+    base = statistics.median(times["numba serial loop (baseline)"])
+    floor = vector_floor(package)
+    lines = [f"## 15. Final states of {MEMBERS:,} runs, CPU time (5,000 RK4 steps each)", "",
+             f"CPU time of the process (every thread), median of {ROUNDS} interleaved rounds; "
+             f"load average {os.getloadavg()[0]:.2f} when the section ran. The floor: the "
+             f"step's 4 sin/cos pairs in glibc's vector functions alone, {floor * 1e3:.0f} ms "
+             "for the batch.", "",
+             "| implementation | CPU s (median) | speed-up over serial numba | × floor | "
+             "max |x - x_numba| |", "|---|---|---|---|---|"]
+    for label in rows:
+        median = statistics.median(times[label])
+        lines.append(f"| {label} | {median:.3f} | {base / median:.2f} | "
+                     f"{median / floor:.1f} | {np.max(np.abs(finals[label] - reference)):.1e} |")
+    one = statistics.median(times[f"`simulate_batch(threads=1)`, {best} lanes"])
+    every = statistics.median(times[f"`simulate_batch()`, {best} lanes, {os.cpu_count()} threads"])
+    lines += ["", "| target | measured | met |", "|---|---|---|",
+              f"| one thread ≥ 5 × faster than serial numba | {base / one:.2f} × | "
+              f"{base / one >= 5} |"]
+    if jax_rows is not None:
+        jax = statistics.median(times["JAX jit + vmap (float64)"])
+        lines.append(f"| all cores ≥ 3 × faster than jax.vmap | {jax / every:.2f} × | "
+                     f"{jax / every >= 3} |")
+    else:
+        lines.append("| all cores ≥ 3 × faster than jax.vmap | JAX not installed (pip install "
+                     "'.[bench]') | - |")
+    print(replace_section("batches", "\n".join(lines) + "\n\n"))
+
+
+def vector_floor(package) -> float:
+    """CPU seconds of the batch's sin and cos alone: 8 vector sin/cos pairs per RK4 step and
+    lane group (4 stages, one sin and one cos each), timed through numpy's own sin and cos
+    (SIMD where numpy was built with it) as a lower bound no loop beats."""
+    del package
+    values = np.random.default_rng(1).uniform(-math.pi, math.pi, 1_000_000)
+    seconds = min(cpu(lambda: (np.sin(values), np.cos(values))) for _ in range(5))
+    pairs = MEMBERS * 5000 * 4
+    return seconds * pairs / len(values)
+
+
+if __name__ == "__main__":
+    main()
