@@ -12,14 +12,15 @@ The unicycle pi_eps run of run.py (x* = (1, -1, pi), eps = 0.1, T = 10, 50 RK4 s
 
 CPU time (time.process_time: every thread of the process) is what a busy machine does not
 inflate; each figure is the median of rounds interleaved across the implementations. The
-floor: what the step's 4 sin/cos pairs alone cost with glibc's vector functions.
+floor: what the step's 4 sin/cos pairs alone cost in the lane math (glibc's vector
+functions where the machine has them), for 8 members at a time.
 """
 
 from __future__ import annotations
 
-import math
 import os
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -34,6 +35,7 @@ sys.path.insert(0, str(HERE))
 import baselines  # noqa: E402
 from sections import replace_section  # noqa: E402
 
+from gradflow_codegen.codegen.compiler import find_compiler, vector_math_flags  # noqa: E402
 from gradflow_codegen.codegen.pipeline import generate, import_package  # noqa: E402
 
 UNICYCLE = ROOT / "models" / "unicycle_stabilize.yaml"
@@ -116,7 +118,7 @@ def main() -> None:
     lines = [f"## 15. Final states of {MEMBERS:,} runs, CPU time (5,000 RK4 steps each)", "",
              f"CPU time of the process (every thread), median of {ROUNDS} interleaved rounds; "
              f"load average {os.getloadavg()[0]:.2f} when the section ran. The floor: the "
-             f"step's 4 sin/cos pairs in glibc's vector functions alone, {floor * 1e3:.0f} ms "
+             f"step's 4 sin/cos pairs in the lane math alone ({best}), {floor * 1e3:.0f} ms "
              "for the batch.", "",
              "| implementation | CPU s (median) | speed-up over serial numba | × floor | "
              "max |x - x_numba| |", "|---|---|---|---|---|"]
@@ -140,14 +142,20 @@ def main() -> None:
 
 
 def vector_floor(package) -> float:
-    """CPU seconds of the batch's sin and cos alone: 8 vector sin/cos pairs per RK4 step and
-    lane group (4 stages, one sin and one cos each), timed through numpy's own sin and cos
-    (SIMD where numpy was built with it) as a lower bound no loop beats."""
-    del package
-    values = np.random.default_rng(1).uniform(-math.pi, math.pi, 1_000_000)
-    seconds = min(cpu(lambda: (np.sin(values), np.cos(values))) for _ in range(5))
-    pairs = MEMBERS * 5000 * 4
-    return seconds * pairs / len(values)
+    """CPU seconds of the batch's sin and cos alone: one 8-lane sin and one 8-lane cos per
+    RK4 stage and lane group (the unicycle's step has 4 of each), timed in C through the
+    package's own lane math (benchmarks/lane_floor.c)."""
+    folder = Path(package.__file__).parent
+    program = HERE / "out" / "lane_floor"
+    vector = vector_math_flags(find_compiler())
+    subprocess.run([find_compiler(), "-O2", "-march=native", "-std=c99", f"-I{folder}",
+                    *vector[0],
+                    str(HERE / "lane_floor.c"), "-o", str(program), *vector[1], "-lm"],
+                   check=True)
+    kind, seconds, _ = subprocess.run([str(program)], check=True, capture_output=True,
+                                      text=True).stdout.split()
+    groups = -(-MEMBERS // 8)
+    return float(seconds) * groups * 5000 * 4
 
 
 if __name__ == "__main__":

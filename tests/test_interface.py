@@ -140,6 +140,7 @@ def test_python_asks_the_c_controller_about_every_setting(generated, monkeypatch
                  lambda eps: package.control([1.0, 1.0, 0.0], epsilon=eps),
                  lambda eps: package.control_law(np.ones(3), 0.0, 0.0, epsilon=eps)):
         asked.clear()
+        runtime.settings_cache.clear()  # (a run's checked settings are kept for its next call)
         call(0.1)
         assert asked == [0.1]
         with pytest.raises(package.ArgumentError, match="epsilon must be at least 1e-09"):

@@ -293,3 +293,40 @@ def test_a_failed_members_rows_after_its_failure_are_nan(generated):
     assert np.all(np.isfinite(batch.x[1, :failed_at])) and np.all(np.isnan(batch.x[1, failed_at + 1:]))
     assert np.all(np.isnan(batch.u[1, failed_at + 1:]))
     assert np.all(np.isfinite(batch.x[[0, 2]])) and np.array_equal(batch.x[0], batch.x[2])
+
+
+def test_repeated_settings_are_checked_once_and_never_confused(generated):
+    """A call with the arguments of an earlier one reuses its checked settings; a changed
+    dict, a value of another type or a bad value is checked again (and refused alike)."""
+    package = generated(UNICYCLE)
+    runtime = package._RUNTIME
+    runtime.settings_cache.clear()
+    first = package.simulate(t_final=0.5, limits={"f1": 1.0})
+    kept = len(runtime.settings_cache)
+    again = package.simulate(t_final=0.5, limits={"f1": 1.0})
+    assert len(runtime.settings_cache) == kept and np.array_equal(first.x, again.x)
+    limits = {"f1": 1.0}
+    package.simulate(t_final=0.5, limits=limits)
+    limits["f1"] = 0.5  # the same dict, changed: checked and run with its new value
+    slower = package.simulate(t_final=0.5, limits=limits)
+    assert np.abs(slower.u[:, 0]).max() <= 0.5 * (1 + 1e-12) < np.abs(first.u[:, 0]).max()
+    with pytest.raises(package.ArgumentError, match="hold must be"):
+        package.simulate(t_final=0.5, hold=-1.0)
+    with pytest.raises(package.ArgumentError, match="hold must be"):
+        package.simulate(t_final=0.5, hold=-1.0)  # refused again, not remembered
+    with pytest.warns(RuntimeWarning, match="coarse"):
+        package.simulate(t_final=0.5, substeps=2)
+    with pytest.warns(RuntimeWarning, match="coarse"):
+        package.simulate(t_final=0.5, substeps=2)  # warned at every call
+    package.simulate(t_final=0.5, params=None, epsilon=0.1)
+    assert package.simulate(t_final=0.5, epsilon=np.float64(0.05)).epsilon == 0.05
+
+
+def test_a_run_without_controls_keeps_none(generated):
+    package = generated(UNICYCLE)
+    full = package.simulate(t_final=1.0)
+    lean = package.simulate(t_final=1.0, controls=False)
+    assert lean.u is None and np.array_equal(lean.x, full.x) and np.array_equal(lean.t, full.t)
+    assert lean.to_numpy().shape == (len(full.t), 4) and lean.columns() == ["t", "x1", "x2", "x3"]
+    with pytest.raises(ValueError, match="controls=True"):
+        lean.jumps()

@@ -54,6 +54,7 @@ class Runtime:
         self.compiled = self._c is not None
         self.functions = self._load_functions(folder)
         self._maps: dict = {}  # (function, N) -> its CasADi map over N points
+        self.settings_cache: dict = {}  # a call's arguments -> its checked Run (simulation.py)
         self.options_type = options_type(self.m + len(spec.actuators))
 
     # -- loading ---------------------------------------------------------------------------
@@ -128,7 +129,7 @@ class Runtime:
             array = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
         except (TypeError, ValueError):
             raise ArgumentError(f"{name} must be {self.n} numbers, got {x!r}") from None
-        if not np.all(np.isfinite(array)):
+        if not np.isfinite(array).all():
             raise ArgumentError(f"{name} must be {self.n} finite numbers, got {x!r}")
         if array.shape != (self.n,):
             raise ArgumentError(f"{name} must have {self.n} entries "
@@ -400,12 +401,12 @@ class Runtime:
                  keep: str = "all", limits: dict | None = None,
                  rate_limits: dict | None = None, hold: float | None = None,
                  smooth: bool | None = None, sampling: str | dict | None = None,
-                 slow_down: float | None = None) -> Trajectory:
+                 slow_down: float | None = None, controls: bool = True) -> Trajectory:
         return simulation.simulate(self, x0, t0, t_final, mode=mode, params=params,
                                    gamma=gamma, epsilon=epsilon, substeps=substeps,
                                    keep=keep,
                                    bounds=Bounds(limits, rate_limits, hold, smooth, sampling),
-                                   slow_down=slow_down)
+                                   slow_down=slow_down, controls=controls)
 
     def simulate_batch(self, X0, t0: float | None = None, t_final: float | None = None, *,
                        mode: str = "pi", params: dict | None = None,

@@ -194,6 +194,10 @@ class Bound:
         self._names = frozenset(name for _, name in function.arguments)
         self._scalars = all(_pointee(ctype) is None for ctype, _ in function.arguments)
 
+    def plan(self, **fixed) -> Plan:
+        """This call with ``fixed`` arguments converted once (see :class:`Plan`)."""
+        return Plan(self, fixed)
+
     def __call__(self, **arguments):
         if arguments.keys() != self._names:
             missing = sorted(self._names - arguments.keys())
@@ -213,6 +217,38 @@ class Bound:
                 except TypeError as error:
                     raise TypeError(f"{self.function.name}: {name} {error}") from None
             values.append(value)
+        return self._c(*values)
+
+
+class Plan:
+    """A C call with some arguments fixed (checked and converted once, kept alive here) and
+    the others given at each call, by name: pointers as addresses (ints) into memory the
+    caller holds, scalars as numbers. What a hot call runs (no conversion but the names'
+    check): :meth:`Bound.plan` makes one."""
+
+    def __init__(self, bound: "Bound", fixed: dict):
+        unknown = sorted(fixed.keys() - bound._names)
+        if unknown:
+            raise TypeError(f"{bound.function.name}: unknown arguments {unknown}")
+        self._c, self.name = bound._c, bound.function.name
+        self._fixed = fixed  # the arrays and structures whose addresses the plan holds
+        self._template, self._slots = [], []
+        for index, (name, _, passer) in enumerate(bound._arguments):
+            if name in fixed:
+                value = fixed[name]
+                self._template.append(passer(value) if passer is not None else value)
+            else:
+                self._template.append(None)
+                self._slots.append((index, name))
+        self.free = frozenset(name for _, name in self._slots)
+
+    def __call__(self, **free):
+        if free.keys() != self.free:
+            raise TypeError(f"{self.name}: expected the arguments {sorted(self.free)}, got "
+                            f"{sorted(free)}")
+        values = list(self._template)
+        for index, name in self._slots:
+            values[index] = free[name]
         return self._c(*values)
 
 

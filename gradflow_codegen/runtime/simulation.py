@@ -9,6 +9,7 @@ where a bracket coefficient changes sign.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import warnings
@@ -43,6 +44,9 @@ class Run:
     options: Options     # the bounds, the hold and the smoothing
     structure: object    # options as the C struct (kept alive while the call runs)
     count_rows: object   # the C's <name>_rows (keyword call): the one rule of kept rows
+    coarse: str | None = None  # the warning a step too coarse for the dithers gets
+    single: object = None      # simulate's C call with these settings fixed (a Plan)
+    kept: int = 0              # the rows the whole run keeps (the C's count)
 
     @property
     def limited(self) -> bool:
@@ -51,8 +55,10 @@ class Run:
     def rows(self, intervals: int | None = None) -> int:
         """Rows of output for ``intervals`` intervals (default: the unlimited run's), as the
         C loop counts them."""
-        j = self.intervals if intervals is None else intervals
-        return self.count_rows(intervals=j, substeps=self.substeps, keep=KEEP.index(self.keep))
+        if intervals is None or intervals == self.intervals:
+            return self.kept
+        return self.count_rows(intervals=intervals, substeps=self.substeps,
+                               keep=KEEP.index(self.keep))
 
 
 def interval_count(t0: float, t_final: float, epsilon: float) -> int:
@@ -61,9 +67,62 @@ def interval_count(t0: float, t_final: float, epsilon: float) -> int:
     return int(round((t_final - t0) / epsilon))
 
 
-def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=None,
-             substeps=None, mode="pi", keep="all", params=None, bounds: Bounds = Bounds(),
-             slow_down=None) -> Run:
+#: Checked settings kept per package (argument sets): a repeated call is not checked again.
+SETTINGS_KEPT = 32
+
+
+def settings(runtime: Runtime, **arguments) -> Run:
+    """A run's settings, checked (see :func:`checked_settings`); the same arguments again
+    (numbers, names, dicts of them: not arrays) reuse the first call's checked Run. Every
+    call warns of a step too coarse for the fastest dither tone."""
+    key = _settings_key(arguments)
+    run = runtime.settings_cache.get(key) if key is not None else None
+    if run is None:
+        run = checked_settings(runtime, **arguments)
+        if key is not None:
+            if len(runtime.settings_cache) >= SETTINGS_KEPT:
+                runtime.settings_cache.clear()
+            runtime.settings_cache[key] = run
+    if run.coarse:
+        warnings.warn(run.coarse, RuntimeWarning, stacklevel=4)
+    return run
+
+
+#: Argument types a settings key takes as they are (with their type: 1, 1.0 and True differ).
+_PLAIN = frozenset({type(None), str, int, float, bool})
+_NO_BOUNDS = Bounds()
+
+
+def _settings_key(arguments: dict):
+    """A hashable key of a call's arguments (its callers pass them in one order), or None
+    when one cannot be frozen (an array, an object without a hash)."""
+    def frozen(value):
+        if type(value) in _PLAIN:
+            return type(value), value
+        if isinstance(value, dict):
+            return dict, tuple(sorted(((key, frozen(item)) for key, item in value.items()),
+                                      key=repr))
+        if isinstance(value, Bounds):
+            if value == _NO_BOUNDS:
+                return Bounds
+            return Bounds, (frozen(value.limits), frozen(value.rate_limits),
+                            frozen(value.hold), frozen(value.smooth), frozen(value.sampling))
+        if isinstance(value, np.ndarray):
+            raise TypeError("arrays are not kept")
+        return type(value), value
+
+    try:
+        key = tuple([(type(value), value) if type(value) in _PLAIN else frozen(value)
+                     for value in arguments.values()])
+        hash(key)
+    except TypeError:
+        return None
+    return key
+
+
+def checked_settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=None,
+                     substeps=None, mode="pi", keep="all", params=None,
+                     bounds: Bounds = Bounds(), slow_down=None) -> Run:
     """A run's settings, checked (defaults from the model's ``simulation``). ``slow_down``
     C runs the whole controller C times slower: C eps, gamma / C and, unless t_final is
     given, a horizon C times longer."""
@@ -86,12 +145,17 @@ def settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, gamma=Non
     substeps = simulation["substeps"] if substeps is None else substeps
     intervals = check_horizon(t0, t_final, epsilon, substeps)
     fastest = fastest_tone(runtime.degrees, runtime.spec.kappa)
+    coarse = None
     if mode != "gradient" and runtime.nb and 2 * substeps < STEPS_PER_TONE * fastest:
-        warnings.warn(f"{runtime.spec.name}: the step eps/{substeps} is coarse for the fastest "
-                      f"dither tone ({fastest} periods per interval); use substeps >= "
-                      f"{STEPS_PER_TONE * fastest}", RuntimeWarning, stacklevel=4)
+        coarse = (f"{runtime.spec.name}: the step eps/{substeps} is coarse for the fastest "
+                  f"dither tone ({fastest} periods per interval); use substeps >= "
+                  f"{STEPS_PER_TONE * fastest}")
+    single = runtime.c["simulate"].plan(
+        t0=t0, intervals=intervals, substeps=int(substeps), eps=epsilon, gamma=gamma, p=p,
+        options=structure, mode=MODES.index(mode), keep=KEEP.index(keep))
+    kept = runtime.c["rows"](intervals=intervals, substeps=int(substeps), keep=KEEP.index(keep))
     return Run(t0, intervals, int(substeps), epsilon, gamma, p, mode, keep, options,
-               structure, runtime.c["rows"])
+               structure, runtime.c["rows"], coarse, single, kept)
 
 
 def check_horizon(t0: float, t_final: float, epsilon: float, substeps) -> int:
@@ -147,7 +211,7 @@ def simulate(runtime: Runtime, x0=None, t0: float | None = None,
              t_final: float | None = None, *, mode: str = "pi", params: dict | None = None,
              gamma: float | None = None, epsilon: float | None = None,
              substeps: int | None = None, keep: str = "all", bounds: Bounds = Bounds(),
-             slow_down: float | None = None) -> Trajectory:
+             slow_down: float | None = None, controls: bool = True) -> Trajectory:
     """Integrate the closed loop in compiled code on the grid of steps h = eps / substeps.
 
     mode ``"pi"``: the pi_eps-solution (a and sign(a) frozen at the sampling instants, RK4
@@ -173,33 +237,65 @@ def simulate(runtime: Runtime, x0=None, t0: float | None = None,
     predicts to decrease log P fastest per second of its stretched interval; never one whose
     predicted P increases; the run keeps its own clock as under limits).
     ``slow_down`` C runs the controller C times slower (C eps, gamma / C, a horizon C times
-    longer unless t_final is given). Raises SimulationError naming the time and state if F turns singular or a
-    state becomes NaN/Inf, and NotCompiledError when the package has no compiled library.
+    longer unless t_final is given). ``controls=False`` does not record the controls (``u``
+    is None; the C loop writes none), as in :func:`simulate_batch`. Raises
+    SimulationError naming the time and state if F turns singular or a state becomes
+    NaN/Inf, and NotCompiledError when the package has no compiled library.
     """
-    library = runtime.c
+    runtime.c  # NotCompiledError first
     x0 = runtime.state(runtime.spec.simulation["x0"] if x0 is None else x0, "x0")
     run = settings(runtime, t0=t0, t_final=t_final, epsilon=epsilon, gamma=gamma,
                    substeps=substeps, mode=mode, keep=keep, params=params, bounds=bounds,
                    slow_down=slow_down)
-    rows = run.rows()
     n, m = runtime.n, runtime.m
-    check_output(rows, 1, 1 + n + m, keep, run.intervals)
-    t, x, u = np.empty(rows), np.empty((rows, n)), np.empty((rows, m))
-    t_samples, stretch = np.empty(run.intervals + 1), np.empty(run.intervals + 1)
-    u_end = np.full((run.intervals + 1, m), np.nan)
-    used, fault = np.zeros(1, dtype=np.int_), unwritten_faults(1, n)[0]
-    status = library["simulate"](
-        x0=x0, t0=run.t0, intervals=run.intervals, substeps=run.substeps, eps=run.epsilon,
-        gamma=run.gamma, p=run.p, options=run.structure, mode=MODES.index(mode),
-        keep=KEEP.index(keep), t_out=t, x_out=x, u_out=u, t_samples=t_samples,
-        stretch=stretch, u_end=u_end, used=used, fault=fault)
+    check_output(run.kept, 1, 1 + n + m, keep, run.intervals)
+    buffer, addresses, (t, x, u, t_samples, stretch, u_end, used, fault) = _outputs(
+        run.kept, run.intervals, n, m)
+    if not controls:
+        addresses["u_out"], u = 0, None  # NULL: the loop records no control
+    status = run.single(x0=x0.ctypes.data, **addresses)
     if status:
         raise runtime.fault(status, float(fault[0]), fault[1:n + 1], int(fault[n + 1]))
     j = int(used[0])
     rows = run.rows(j)
-    return runtime.named(Trajectory(t[:rows], x[:rows], u[:rows], mode, t_samples[:j + 1],
+    return runtime.named(Trajectory(t[:rows], x[:rows], None if u is None else u[:rows], mode,
+                                    t_samples[:j + 1],
                                     stretch[:j], u_end[:j] if mode == "pi" else None,
                                     run.epsilon, run.substeps))
+
+
+_OUTPUTS = ("t_out", "x_out", "u_out", "t_samples", "stretch", "u_end", "used", "fault")
+
+
+@functools.lru_cache(maxsize=64)
+def _layout(rows: int, intervals: int, n: int, m: int) -> tuple:
+    """Where one run's outputs lie in its buffer: (size, ((name, shape, dtype, byte offset),
+    ...)) for t (rows,), x (rows, n), u (rows, m), t_samples and stretch (J + 1,), u_end
+    (J + 1, m), used (1, C long), fault (n + 2)."""
+    shapes = ((rows,), (rows, n), (rows, m), (intervals + 1,), (intervals + 1,),
+              (intervals + 1, m), (1,), (n + 2,))
+    offset, fields = 0, []
+    for name, shape in zip(_OUTPUTS, shapes):
+        fields.append((name, shape, np.dtype(np.int_ if name == "used" else np.float64),
+                       8 * offset))
+        offset += math.prod(shape)
+    return offset, tuple(fields)
+
+
+def _outputs(rows: int, intervals: int, n: int, m: int):
+    """What one run's C call fills in, as views of one buffer (one allocation, one address
+    taken): (the buffer, the views' addresses by argument name, the views in
+    :func:`_layout`'s order); u_end NaN until written, used 0, fault NaN with no obstacle."""
+    size, fields = _layout(rows, intervals, n, m)
+    buffer = np.empty(size)
+    base = buffer.ctypes.data
+    views = [np.ndarray(shape, dtype, buffer, offset) for _, shape, dtype, offset in fields]
+    addresses = {name: base + offset for name, _, _, offset in fields}
+    views[5].fill(np.nan)
+    views[6][0] = 0
+    views[7].fill(np.nan)
+    views[7][-1] = -1
+    return buffer, addresses, views
 
 
 def simulate_batch(runtime: Runtime, X0, t0: float | None = None,

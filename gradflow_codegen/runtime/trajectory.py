@@ -54,6 +54,8 @@ class Trajectory:
         t_(J-1): the control that starts interval j + 1 minus the one that ended interval j,
         an array (J - 1, m). Empty in continuous modes (their controls do not jump); NaN
         where the run did not keep every step."""
+        if self.u is None:
+            raise ValueError("jumps() needs the controls: run with controls=True")
         if self.u_end is None:
             return np.zeros((0, self.u.shape[-1]))
         intervals = len(self.u_end)
@@ -74,15 +76,16 @@ class Trajectory:
         name would repeat another column (a state named t, or u_v beside control v), every
         state is x_<name>."""
         states = list(self.states) or [f"x{k}" for k in range(self.x.shape[-1])]
-        controls = [f"u_{name}" for name in
-                    (list(self.controls) or [str(k) for k in range(self.u.shape[-1])])]
+        controls = [] if self.u is None else [
+            f"u_{name}" for name in (list(self.controls) or [str(k) for k in range(self.u.shape[-1])])]
         if len({"t", *states, *controls}) < 1 + len(states) + len(controls):
             states = [f"x_{name}" for name in states]
         return ["t", *states, *controls]
 
     def to_numpy(self) -> np.ndarray:
-        """One row per time: t, x, u (an array (N, 1 + n + m))."""
-        return np.column_stack([self.t, self.x, self.u])
+        """One row per time: t, x, u (an array (N, 1 + n + m); without u when the run kept
+        no controls)."""
+        return np.column_stack([self.t, self.x] + ([] if self.u is None else [self.u]))
 
     def to_pandas(self):
         """A pandas DataFrame of :meth:`to_numpy` with :meth:`columns` (needs pandas)."""
