@@ -138,7 +138,35 @@ def main() -> None:
     else:
         lines.append("| all cores ≥ 3 × faster than jax.vmap | JAX not installed (pip install "
                      "'.[bench]') | - |")
+    lines += [""] + start_lines(result.path)
     print(replace_section("batches", "\n".join(lines) + "\n\n"))
+
+
+def start_lines(package_path: Path) -> list[str]:
+    """A fresh process's cache-hit compile_model and first run against importing the
+    package directly (wall time of whole processes, interleaved rounds)."""
+    cache = HERE / "out" / "start-cache"
+    env = {**os.environ, "GRADFLOW_CACHE": str(cache)}
+    hit = (f"import gradflow_codegen as g; g.compile_model({str(UNICYCLE)!r})"
+           ".simulate(keep='final')")
+    direct = None
+    subprocess.run([sys.executable, "-c", hit], check=True, env=env)  # build it once
+    folder = next(cache.glob("*/unicycle_stabilize"))
+    direct = (f"import sys; sys.path.insert(0, {str(folder.parent)!r}); "
+              "import unicycle_stabilize as m; m.simulate(keep='final')")
+    times = {"direct": [], "hit": []}
+    for _ in range(7):
+        for label, script in (("direct", direct), ("hit", hit)):
+            start = time.perf_counter()
+            subprocess.run([sys.executable, "-c", script], check=True, env=env)
+            times[label].append(time.perf_counter() - start)
+    del package_path
+    ratio = statistics.median(times["hit"]) / statistics.median(times["direct"])
+    return ["| start of a fresh process (wall, median of 7) | s |", "|---|---|",
+            f"| import the generated package, first run (baseline) | "
+            f"{statistics.median(times['direct']):.3f} |",
+            f"| `compile_model` cache hit, first run | {statistics.median(times['hit']):.3f} "
+            f"({ratio:.2f} ×; target ≤ 1.3 ×: {ratio <= 1.3}) |"]
 
 
 def vector_floor(package) -> float:

@@ -6,36 +6,44 @@ The folders are the pipeline: ``frontend`` (model file -> Model: ``load_model``)
 disk: ``emit_package``; ``generate`` chains them and ``compile_model`` also imports the
 package), ``runtime`` (what every package runs), ``analysis``, ``studies``, ``viz`` and ``cli``.
 
-The symbolic stages are imported here (sympy and numpy); the CasADi ones (build, emit,
-pipeline, studies) on first use, so that importing the tool to load or define a model does
-not load CasADi (tested).
+Importing the tool loads neither sympy nor CasADi: every name below is imported on first
+use, so that a cache hit of ``compile_model`` (a package this cache built from the same model
+file) starts as fast as importing the package itself (tested).
 """
 
-from .derivation.basis import Basis, lie_bracket
-from .derivation.derive import Derivation
 from .errors import BasisError, ExpressionError, ModelError, UsageError
-from .frontend.expressions import parse_expression
-from .frontend.model import Model, load_model
-from .frontend.python_api import load_model_text, model_from_dict, model_from_sympy
 from .version import __version__
 
-#: The CasADi stages' public names, by the module that defines them (imported on first use).
+#: The public names, by the module that defines them (imported on first use).
 _LAZY = {
+    "derivation.basis": ("Basis", "lie_bracket"),
+    "derivation.derive": ("Derivation",),
+    "frontend.expressions": ("parse_expression",),
+    "frontend.model": ("Model", "load_model"),
+    "frontend.python_api": ("load_model_text", "model_from_dict", "model_from_sympy"),
     "codegen.functions": ("Functions", "build_functions"),
     "codegen.emit": ("EmitResult", "emit_package"),
     "codegen.pipeline": ("generate", "generate_model", "import_package", "compile_model",
                          "cache_folder"),
     "studies.sweep": ("sweep",),
 }
-__all__ = ["__version__", "Basis", "lie_bracket", "Derivation", "BasisError",
-           "ExpressionError", "ModelError", "UsageError", "parse_expression", "Model",
-           "load_model", "load_model_text", "model_from_sympy", "model_from_dict",
+__all__ = ["__version__", "BasisError", "ExpressionError", "ModelError", "UsageError",
            *(name for names in _LAZY.values() for name in names)]
 
 
 def __getattr__(name: str):
-    """A CasADi stage's public name, imported on first use (each import written out)."""
-    if name in _LAZY["codegen.functions"]:
+    """A public name, imported on first use (each import written out)."""
+    if name in _LAZY["derivation.basis"]:
+        from .derivation import basis as module
+    elif name in _LAZY["derivation.derive"]:
+        from .derivation import derive as module
+    elif name in _LAZY["frontend.expressions"]:
+        from .frontend import expressions as module
+    elif name in _LAZY["frontend.model"]:
+        from .frontend import model as module
+    elif name in _LAZY["frontend.python_api"]:
+        from .frontend import python_api as module
+    elif name in _LAZY["codegen.functions"]:
         from .codegen import functions as module
     elif name in _LAZY["codegen.emit"]:
         from .codegen import emit as module

@@ -1,8 +1,3 @@
-"""The tool's version, from the installed distribution's metadata (pyproject.toml's)."""
+"""The tool's version: the one place it is written (pyproject.toml reads it from here)."""
 
-from importlib import metadata
-
-try:
-    __version__ = metadata.version("gradflow-codegen")
-except metadata.PackageNotFoundError:  # a source tree on sys.path, never installed
-    __version__ = "0+unknown"
+__version__ = "0.1.0"

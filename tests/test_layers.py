@@ -70,9 +70,12 @@ SOURCES = sorted(PACKAGE.rglob("*.py"))
 
 def test_importing_the_tool_to_load_a_model_does_not_load_casadi():
     script = ("import sys, gradflow_codegen as g\n"
+              "assert 'sympy' not in sys.modules and 'numpy' not in sys.modules\n"
               "g.load_model('models/unicycle_stabilize.yaml')\n"
               "assert 'casadi' not in sys.modules, 'casadi loaded'\n"
               "g.compile_model\n"
+              "assert 'casadi' not in sys.modules, 'the pipeline loaded casadi'\n"
+              "g.build_functions\n"
               "assert 'casadi' in sys.modules\n")
     result = subprocess.run([PYTHON, "-c", script], capture_output=True, text=True, cwd=ROOT,
                             env=clean_env(), timeout=120)
@@ -139,3 +142,32 @@ def test_modules_and_functions_are_small(path):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
             and _function_lines(node) > MAX_FUNCTION_LINES]
     assert not long, f"functions over {MAX_FUNCTION_LINES} lines: {long}"
+
+
+def test_a_cache_hit_loads_no_sympy(tmp_path):
+    """compile_model on a model file whose bytes this cache built a current package from
+    imports that package without loading the model (no sympy); other bytes are loaded."""
+    model = tmp_path / "unicycle.yaml"
+    model.write_text((ROOT / "models" / "unicycle_stabilize.yaml").read_text())
+    env = {**clean_env(), "GRADFLOW_CACHE": str(tmp_path / "cache")}
+    script = ("import sys, gradflow_codegen as g\n"
+              f"package = g.compile_model({str(model)!r})\n"
+              "package.simulate(t_final=0.2)\n"
+              "print('sympy' in sys.modules)\n")
+
+    def run():
+        result = subprocess.run([PYTHON, "-c", script], capture_output=True, text=True,
+                                cwd=ROOT, env=env, timeout=300)
+        assert result.returncode == 0, result.stderr
+        return result.stdout.split()[-1]
+
+    assert run() == "True"    # built: the model was loaded
+    assert run() == "False"   # the same bytes: the package alone
+    model.write_text(model.read_text() + "\n# the same model, other bytes\n")
+    assert run() == "True"    # other bytes: loaded (and its package reused by model hash)
+    assert run() == "False"
+    entries = list((tmp_path / "cache" / "sources").iterdir())
+    assert len(entries) == 2 and all(entry.stat().st_mode & 0o077 == 0 for entry in entries)
+    entries[0].write_text("0123456789abcdef/unicycle_stabilize\n" + "0" * 64 + "\n")
+    entries[1].write_text("garbage")  # neither entry names a current package: loaded again
+    assert run() == "True"

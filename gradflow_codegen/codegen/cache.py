@@ -8,13 +8,10 @@ import hashlib
 import os
 from pathlib import Path
 
-import casadi
-
 from ..runtime.manifest import MANIFEST_FILE, file_digest, listed_digests, read_capped
 from ..version import __version__
 from . import compiler
-from .files import BUILD_KEY_FILE, RUNTIME_FOLDER, library_name
-from .render import PACKAGE, template_folder
+from .files import BUILD_KEY_FILE, PACKAGE, RUNTIME_FOLDER, library_name, template_folder
 from .trust import untrusted
 
 #: What shapes a package's files, below PACKAGE (the build key hashes these sources with the
@@ -32,12 +29,20 @@ def build_key(model_hash: str) -> str:
     identity = compiler.compiler_identity(found)
     vector = compiler.vector_math_flags(found)
     digest = hashlib.sha256(
-        f"{model_hash}\ngradflow-codegen {__version__}\ncasadi {casadi.__version__}\n"
+        f"{model_hash}\ngradflow-codegen {__version__}\ncasadi {_casadi_version()}\n"
         f"flags {' '.join(compiler.COMPILE_FLAGS)} {' '.join(vector[0] + vector[1])}\n"
         f"large {compiler.LARGE_SOURCE_BYTES} {compiler.LARGE_SOURCE_FLAG}\n"
         f"compiler {identity}\n".encode())
     digest.update(generator_digest())
     return digest.hexdigest()
+
+
+def _casadi_version() -> str:
+    """The CasADi the packages run (imported here, not at the module's import: the package
+    a cache hit imports loads it anyway)."""
+    import casadi
+
+    return casadi.__version__
 
 
 def generator_digest() -> bytes:

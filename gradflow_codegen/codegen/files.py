@@ -3,7 +3,15 @@ checks and the runtime loads."""
 
 from __future__ import annotations
 
+from importlib import resources
+from pathlib import Path
+
 from ..runtime import manifest
+
+#: gradflow_codegen's folder.
+PACKAGE = Path(__file__).resolve().parent.parent
+#: The static C sources every package compiles against its generated <name>_model.h.
+STATIC_C = PACKAGE / "runtime" / "c"
 
 HASH_FILE = "model.sha256"
 MODEL_FILE = "model.json"
@@ -29,3 +37,12 @@ def c_sources(name: str) -> list[str]:
     with the loop (which includes ``<name>_controller.c``, the firmware's unit, and the
     static sources)."""
     return [f"{name}_casadi.c", f"{name}_lanes.c", f"{name}.c"]
+
+
+def template_folder():
+    """The templates: installed as ``gradflow_codegen.templates`` (pyproject maps the top-level
+    ``templates/`` there), or ``templates/`` beside the package in a source checkout."""
+    try:
+        return resources.files("gradflow_codegen.templates")
+    except ModuleNotFoundError:
+        return PACKAGE.parent / "templates"

@@ -3,18 +3,27 @@ per-user cache that :func:`compile_model` (and ``sweep``) generate into."""
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import os
+import re
 import sys
+import tempfile
 from pathlib import Path
 from types import ModuleType
+from typing import TYPE_CHECKING
 
 from ..errors import ModelError, UsageError
-from ..frontend.expressions import describe
-from ..frontend.model import Model, load_model
-from .emit import EmitResult, emit_package, reused_package
+from ..runtime.manifest import read_capped
 from .files import RUNTIME_FOLDER
 from .trust import SourceLoader, private_folder, source_finder, untrusted
+
+if TYPE_CHECKING:
+    from ..frontend.model import Model
+    from .emit import EmitResult
+
+# The model, the derivation and the code generator (sympy, CasADi) are imported by the
+# functions that need them: a cache hit of compile_model loads neither (docs/python.md).
 
 
 def generate(model_path: str, outdir: str | os.PathLike = "build") -> tuple[Model, EmitResult]:
@@ -41,6 +50,8 @@ def generate(model_path: str, outdir: str | os.PathLike = "build") -> tuple[Mode
     CompileError, BudgetExceeded
         The C compiler failed, or a stage ran out of its time budget.
     """
+    from ..frontend.model import load_model
+
     model = load_model(model_path)
     return model, generate_model(model, outdir)
 
@@ -66,6 +77,8 @@ def generate_model(model: Model, outdir: str | os.PathLike = "build",
     UsageError, CompileError, BudgetExceeded
         As :func:`generate`.
     """
+    from .emit import emit_package, reused_package
+
     reused = reused_package(model, outdir)
     if reused is not None:
         return reused
@@ -85,6 +98,8 @@ def package_substeps(model: Model, outdir: str | os.PathLike = "build"):
     before anything is generated. The derivation is the one made to learn it (None when the
     model gives substeps or its package in OUTDIR is current): pass it on to
     :func:`generate_model`, which then does not derive again."""
+    from .emit import reused_package
+
     if model.simulation.substeps is not None:
         return model.simulation.substeps, None
     reused = reused_package(model, outdir)
@@ -190,7 +205,9 @@ def compile_model(model_or_path, outdir=None) -> ModuleType:
     outdir : str or PathLike, optional
         The folder that gets ``<name>/``. By default the per-user cache
         (:func:`cached_outdir`), keyed like every package: a changed model, tool or compiler
-        rebuilds it.
+        rebuilds it. A model file whose bytes this cache built a current package from is
+        not loaded at all (no sympy, no CasADi before the package's own): the start costs
+        about what importing the package does.
 
     Returns
     -------
@@ -213,6 +230,15 @@ def compile_model(model_or_path, outdir=None) -> ModuleType:
     >>> unicycle.simulate(mode="pi").x[-1].round(3)  # doctest: +SKIP
     array([ 1.   , -1.   ,  3.142])
     """
+    raw = None
+    if isinstance(model_or_path, (str, os.PathLike)) and outdir is None:
+        raw = _model_bytes(os.fspath(model_or_path))
+        module = _cached_by_source(raw) if raw is not None else None
+        if module is not None:
+            return module
+    from ..frontend.expressions import describe
+    from ..frontend.model import Model, load_model
+
     if isinstance(model_or_path, Model):
         chosen = model_or_path
     elif isinstance(model_or_path, (str, os.PathLike)):
@@ -220,4 +246,72 @@ def compile_model(model_or_path, outdir=None) -> ModuleType:
     else:
         raise ModelError(f"expected a Model or a model file's path, got {describe(model_or_path)}")
     folder = Path(outdir) if outdir is not None else cached_outdir(chosen)
-    return import_package(generate_model(chosen, folder).path)
+    module = import_package(generate_model(chosen, folder).path)
+    if raw is not None:
+        _remember_source(raw, chosen)
+    return module
+
+
+#: The source index's entries: <cache>/sources/<sha256 of a model file's bytes>, holding
+#: "<hash prefix>/<name>" and the model hash of the package built from those bytes.
+SOURCES = "sources"
+_ENTRY = re.compile(r"([0-9a-f]{16})/([A-Za-z_][A-Za-z0-9_]*)\n([0-9a-f]{64})\n")
+
+
+def _model_bytes(path: str) -> bytes | None:
+    """The model file's bytes (None when unreadable or too large: the model loader then
+    says why)."""
+    from ..frontend.sizes import MAX_FILE_BYTES
+
+    try:
+        with open(path, "rb") as handle:
+            raw = handle.read(MAX_FILE_BYTES + 1)
+    except OSError:
+        return None
+    return raw if len(raw) <= MAX_FILE_BYTES else None
+
+
+def _cached_by_source(raw: bytes) -> ModuleType | None:
+    """The cached package this cache built from a model file of exactly these bytes, still
+    current for this tool and compiler (its build key and manifest), imported without
+    loading the model: no sympy and no CasADi. None when there is none (a model file holds
+    the whole model: the bytes decide it)."""
+    cache = cache_folder()
+    try:
+        match = _ENTRY.fullmatch(read_capped(cache / SOURCES / hashlib.sha256(raw).hexdigest(),
+                                             256).decode())
+    except (OSError, ValueError):
+        return None
+    if match is None:
+        return None
+    from .cache import package_is_current
+
+    prefix, name, model_hash = match.groups()
+    outdir = cache / prefix
+    if any(private_folder(entry) is not None for entry in (cache, cache / SOURCES, outdir)) \
+            or not package_is_current(outdir, name, model_hash):
+        return None
+    try:
+        return import_package(outdir / name)
+    except ImportError:
+        return None
+
+
+def _remember_source(raw: bytes, model: Model) -> None:
+    """Record which cached package these model bytes made (atomically; a cache that cannot
+    be written is only slower next time)."""
+    folder = cache_folder() / SOURCES
+    entry = f"{model.hash[:16]}/{model.name}\n{model.hash}\n"
+    try:
+        folder.mkdir(mode=0o700, exist_ok=True)
+        if private_folder(folder) is not None:
+            return
+        handle, temporary = tempfile.mkstemp(dir=folder, prefix=".entry-")
+    except OSError:
+        return
+    try:
+        with os.fdopen(handle, "w") as stream:
+            stream.write(entry)
+        os.replace(temporary, folder / hashlib.sha256(raw).hexdigest())
+    except OSError:
+        Path(temporary).unlink(missing_ok=True)

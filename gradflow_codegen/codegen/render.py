@@ -9,7 +9,6 @@ import math
 import os
 import re
 import tempfile
-from importlib import resources
 from pathlib import Path
 
 import casadi
@@ -20,25 +19,11 @@ from ..runtime import constants, interface
 from ..runtime.spec import SPEC_FILE, ControllerSpec
 from ..version import __version__
 from . import lanes
-from .files import BUILD_KEY_FILE, HASH_FILE, MODEL_FILE, RUNTIME_FOLDER
+from .files import (BUILD_KEY_FILE, HASH_FILE, MODEL_FILE, PACKAGE, RUNTIME_FOLDER, STATIC_C,
+                    template_folder)
 from .functions import (CONTROLLER_FUNCTIONS, FUNCTION_NAMES, LIBRARY_FUNCTIONS, PYTHON_FUNCTIONS,
                         Functions)
 from .spec import controller_spec
-
-#: gradflow_codegen's folder.
-PACKAGE = Path(__file__).resolve().parent.parent
-#: The static C sources every package compiles against its generated <name>_model.h.
-STATIC_C = PACKAGE / "runtime" / "c"
-
-
-def template_folder():
-    """The templates: installed as ``gradflow_codegen.templates`` (pyproject maps the top-level
-    ``templates/`` there), or ``templates/`` beside the package in a source checkout."""
-    try:
-        return resources.files("gradflow_codegen.templates")
-    except ModuleNotFoundError:
-        return PACKAGE.parent / "templates"
-
 
 def template_environment() -> jinja2.Environment:
     """Jinja2 over the packaged templates, strict about undefined values."""

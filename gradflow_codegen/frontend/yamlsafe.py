@@ -16,9 +16,8 @@ from dataclasses import field as dataclass_field
 import yaml
 
 from ..errors import ModelError
+from .sizes import MAX_FILE_BYTES
 
-#: Largest model file accepted, in bytes.
-MAX_FILE_BYTES = 2_000_000
 #: Most values a document may expand to (aliases counted every time they are used).
 MAX_VALUES = 100_000
 #: Deepest nesting of lists and mappings.

@@ -15,14 +15,37 @@ options struct, keyword bindings), ``library`` (loading it), ``options``, ``argu
 ``errors``, ``linalg``.
 """
 
-from .constants import KEEP, MODES, STATUS
-from .controller import SampledController
-from .core import Runtime
-from .errors import ArgumentError, NotCompiledError, SimulationError
-from .linalg import is_singular
-from .spec import ControllerSpec
-from .trajectory import BasisTable, Trajectory, TrajectoryBatch
+#: The public names, by the module that defines them: imported on first use, so that the
+#: generator's light modules (manifest, constants, interface, spec) come without numpy and
+#: the loop.
+_NAMES = {
+    "constants": ("KEEP", "MODES", "STATUS"),
+    "controller": ("SampledController",),
+    "core": ("Runtime",),
+    "errors": ("ArgumentError", "NotCompiledError", "SimulationError"),
+    "linalg": ("is_singular",),
+    "spec": ("ControllerSpec",),
+    "trajectory": ("BasisTable", "Trajectory", "TrajectoryBatch"),
+}
+__all__ = [name for names in _NAMES.values() for name in names]
 
-__all__ = ["KEEP", "MODES", "STATUS", "SampledController", "Runtime", "ControllerSpec",
-           "ArgumentError", "NotCompiledError", "SimulationError", "is_singular",
-           "BasisTable", "Trajectory", "TrajectoryBatch"]
+
+def __getattr__(name: str):
+    """A public name, imported on first use (each import written out)."""
+    if name in _NAMES["constants"]:
+        from . import constants as module
+    elif name in _NAMES["controller"]:
+        from . import controller as module
+    elif name in _NAMES["core"]:
+        from . import core as module
+    elif name in _NAMES["errors"]:
+        from . import errors as module
+    elif name in _NAMES["linalg"]:
+        from . import linalg as module
+    elif name in _NAMES["spec"]:
+        from . import spec as module
+    elif name in _NAMES["trajectory"]:
+        from . import trajectory as module
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(module, name)
