@@ -301,3 +301,29 @@ def test_a_default_search_that_finds_nothing_stops_and_says_so(tmp_path, capsys,
     err = capsys.readouterr().err
     assert "basis.brackets: none of the first 400 frequency families" in err and "give kappa" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_the_default_search_order_is_generated_not_sorted_from_the_whole_product():
+    """search_order gives the candidates the full sort of every choice would (fastest tone,
+    then sum, then the numbers), and four degree-3 entries (10^8 choices) cost kilobytes."""
+    import itertools
+    import tracemalloc
+
+    from gradflow_codegen.derivation.frequencies import (MAX_DEFAULT_CANDIDATES,
+                                                         MAX_DEFAULT_TONE, search_order)
+
+    def by_sorting(factors):
+        ranges = [range(1, MAX_DEFAULT_TONE // f + 1) for f in factors]
+        return sorted(itertools.product(*ranges), key=lambda ks: (
+            max(f * k for f, k in zip(factors, ks)), sum(ks), ks))[:MAX_DEFAULT_CANDIDATES]
+
+    for factors in ([2], [9], [2, 2], [2, 9], [9, 2], [9, 9], [2, 2, 2], [9, 2, 9]):
+        assert search_order(factors) == by_sorting(factors), factors
+    tracemalloc.start()
+    try:
+        assert len(search_order([2, 2, 2, 2])) == MAX_DEFAULT_CANDIDATES
+        assert len(search_order([9] * 6)) == MAX_DEFAULT_CANDIDATES
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 2 ** 20, peak

@@ -243,3 +243,14 @@ def test_a_time_varying_model_in_float_after_an_hour_of_uptime(generated, tmp_pa
     single = uptime_controls(package, tmp_path, "float", 3600.0, 0)
     double = uptime_controls(package, tmp_path, "double", 3600.0, 0)
     assert np.max(np.abs(single - double)) <= 1e-3 * np.max(np.abs(double))
+
+
+@needs_target
+@pytest.mark.parametrize("name", ["stdout", "NAN"])
+def test_a_model_named_like_a_c_macro_builds_and_runs(tmp_path, name):
+    """stdout (stdio.h) and NAN (math.h) are macros: the firmware pastes the model's name
+    into its API names without expanding it."""
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(UNICYCLE.read_text().replace("name: unicycle_stabilize", f"name: {name}"))
+    _, _, final, status = run_on_target(path, tmp_path, 500, 2.0, 0)
+    assert status == 0 and np.all(np.isfinite(final))

@@ -468,3 +468,42 @@ def test_a_failed_run_removes_only_what_it_made_in_the_output_folder(tmp_path):
             (alone / "mine").mkdir(parents=True)
             raise UsageError("the run failed")
     assert not alone.exists()
+
+
+def test_a_chunk_folder_removed_mid_run_names_the_output_folder(tmp_path):
+    """Writing a chunk into a folder that went away is -o's error, not stdout's."""
+    import pandas as pd
+
+    from gradflow_codegen.errors import UsageError
+    from gradflow_codegen.studies.sweep import _write_chunk
+
+    with pytest.raises(UsageError, match="removed while the study ran") as caught:
+        _write_chunk(pd.DataFrame({"run": [0]}), "0" * 32, tmp_path / "gone" / "chunks")
+    assert caught.value.field == "-o"
+
+
+def test_the_nearest_disk_of_many_samples_is_computed_in_blocks(monkeypatch):
+    """Obstacles.nearest is the row minimum of distances() however the rows are blocked,
+    and no block holds more than NEAREST_BLOCK_VALUES distances."""
+    import numpy as np
+
+    from gradflow_codegen import load_model_text
+    from gradflow_codegen.frontend import obstacles as module
+    from gradflow_codegen.maps import random_disks, unicycle_map_model
+
+    model = load_model_text(unicycle_map_model("blocks", random_disks(3, 40)))
+    obstacles = model.objective.obstacles
+    positions = np.random.default_rng(0).uniform(-9, 9, (1000, 2))
+    whole = np.min(obstacles.distances(positions), axis=1)
+    sizes = []
+    distances = type(obstacles).distances
+
+    def recorded(self, rows, *args, **kwargs):
+        values = distances(self, rows, *args, **kwargs)
+        sizes.append(values.size)
+        return values
+
+    monkeypatch.setattr(module, "NEAREST_BLOCK_VALUES", 2_000)
+    monkeypatch.setattr(type(obstacles), "distances", recorded)
+    assert np.array_equal(obstacles.nearest(positions), whole)
+    assert len(sizes) > 1 and max(sizes) <= 2_000

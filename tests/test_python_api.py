@@ -138,8 +138,31 @@ def _nested(depth: int):
     (lambda: sp.Rational(1, 10 ** 600) * x1 ** 2, "a number has more than 399 digits"),
     (lambda: _nested(150), "nested"),
     (lambda: _nested(900), "nested"),
-], ids=["symbol-name-is-text", "10**5000", "1/10**600", "150-deep", "900-deep"])
+    (lambda: 10 ** 5000, "a number has more than 399 digits"),
+    (lambda: -10 ** 5000, "a number has more than 399 digits"),
+    (lambda: sp.Add(*sp.symbols("y0:20001", real=True)) + x1 ** 2,
+     "more than 20000 subexpressions"),
+], ids=["symbol-name-is-text", "10**5000", "1/10**600", "150-deep", "900-deep",
+        "python-int-10**5000", "python-int--10**5000", "20000-terms"])
 def test_hostile_sympy_objects_are_model_errors_naming_the_field(potential, message):
     with pytest.raises(g.ModelError, match=message) as caught:
         unicycle(potential=potential())
     assert caught.value.field == "potential"
+
+
+@pytest.mark.parametrize("where", ["potential", "controller", "simulation", "vector_fields"])
+def test_a_python_int_of_5000_digits_in_a_dict_is_a_model_error(where):
+    data = {"name": "big", "states": ["x1", "x2", "x3"],
+            "vector_fields": {"f1": ["cos(x3)", "sin(x3)", 0], "f2": [0, 0, 1]},
+            "potential": "x1**2 + x2**2 + x3**2"}
+    huge = 10 ** 5000
+    if where == "potential":
+        data["potential"] = huge
+    elif where == "controller":
+        data["controller"] = {"gamma": huge, "epsilon": 0.1}
+    elif where == "simulation":
+        data["simulation"] = {"x0": [huge, 0, 0], "t0": 0, "t_final": 1}
+    else:
+        data["vector_fields"]["f2"] = [0, 0, huge]
+    with pytest.raises(g.ModelError, match="more than 399 digits"):
+        g.model_from_dict(data)

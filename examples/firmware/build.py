@@ -63,8 +63,9 @@ def build(model_path: str, outdir: Path, rate: int = 1000, t_final: float | None
     (outdir / f"{model.name}-plant.h").write_text(plant_header(model, rate, horizon, printed))
     folder = Path(result.path)
     elf = outdir / f"{model.name}-m4f.elf"
-    subprocess.run([compiler, *M4F, "-O2", "-std=c99", f"-DMODEL={model.name}",
-                    f"-DUPPER={model.name.upper()}", f"-DHEADER=\"{model.name}_controller.h\"",
+    subprocess.run([compiler, *M4F, "-O2", "-std=c99", f"-DAPI(f)={model.name}##f",
+                    f"-DCONSTANT(f)={model.name.upper()}##f",
+                    f"-DHEADER=\"{model.name}_controller.h\"",
                     f"-DPLANT=\"{model.name}-plant.h\"", f"-I{folder}", f"-I{outdir}",
                     "--specs=rdimon.specs", "-T", str(HERE / "mps2" / "mps2.ld"),
                     str(HERE / "mps2" / "startup.c"), str(HERE / "plant_loop.c"),

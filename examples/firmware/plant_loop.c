@@ -1,8 +1,10 @@
 /* A closed loop on the target: the generated controller (float on a Cortex-M4F, on its
  * tick clock: no double arithmetic per call) steps a kinematic plant that this program
  * integrates in double (RK4, the control held over each tick). examples/firmware/build.py writes the plant file (the model's fields, x0, the tick
- * rate, the run's length) and builds it with -DMODEL=<name>, -DUPPER=<NAME>,
- * -DHEADER='"<name>_controller.h"' and -DPLANT='"<name>-plant.h"'.
+ * rate, the run's length) and builds it with -D'API(f)=<name>##f',
+ * -D'CONSTANT(f)=<NAME>##f', -DHEADER='"<name>_controller.h"' and
+ * -DPLANT='"<name>-plant.h"'. The names are pasted, never expanded: a model named stdout or
+ * NAN (macros of stdio.h and math.h) builds as any other.
  *
  * stdout: "r t x_1 ... x_n u_1 ... u_m" for the first PLANT_PRINTED ticks (t and the state
  * exactly as the controller got them: %.17g and %.9g), then "f x_1 ... x_n" (the final
@@ -13,11 +15,8 @@
 #include HEADER
 #include PLANT
 
-#define CONCAT_(a, b) a##b
-#define CONCAT(a, b) CONCAT_(a, b)
-#define API(name) CONCAT(MODEL, name)
-#define REAL CONCAT(MODEL, _real)
-#define CONTROLLER CONCAT(MODEL, _controller)
+#define REAL API(_real)
+#define CONTROLLER API(_controller)
 
 static CONTROLLER controller;
 
@@ -35,13 +34,13 @@ static void rk4(double* x, const double* u, double h) {
 }
 
 int main(void) {
-  const REAL p[] = CONCAT(UPPER, _DEFAULT_PARAMETERS);
+  const REAL p[] = CONSTANT(_DEFAULT_PARAMETERS);
   double x[PLANT_N], u[PLANT_M];
   long k;
   int i, status = 0;
   for (i = 0; i < PLANT_N; ++i) x[i] = PLANT_X0[i];
-  if (API(_controller_init)(&controller, p, CONCAT(UPPER, _DEFAULT_GAMMA),
-                            CONCAT(UPPER, _DEFAULT_EPSILON), 0.0, NULL)) return 3;
+  if (API(_controller_init)(&controller, p, CONSTANT(_DEFAULT_GAMMA),
+                            CONSTANT(_DEFAULT_EPSILON), 0.0, NULL)) return 3;
   if (API(_controller_set_tick)(&controller, (REAL)(1.0 / PLANT_RATE))) return 4;
   for (k = 0; k < PLANT_TICKS; ++k) {
     const double t = (double)k / PLANT_RATE;

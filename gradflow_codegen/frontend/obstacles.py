@@ -107,6 +107,21 @@ class Obstacles:
         return self._per_disk(positions, t, params, lambda offset, radius:
                               np.sqrt(offset) - radius)
 
+    def nearest(self, positions, t=0.0, params=None) -> np.ndarray:
+        """The smallest signed distance of each row of ``positions`` (N,): the row minimum
+        of :meth:`distances`, computed in blocks of rows so that no block holds more than
+        NEAREST_BLOCK_VALUES distances (a study of 1,000 samples among 100 disks would
+        otherwise hold gigabytes)."""
+        positions = np.asarray(positions, dtype=float).reshape(-1, len(self.coordinates))
+        times = np.asarray(t, dtype=float).reshape(-1)
+        rows = max(1, NEAREST_BLOCK_VALUES // (1 + len(self.disks)))
+        nearest = np.empty(len(positions))
+        for start in range(0, len(positions), rows):
+            block = times if len(times) == 1 else times[start:start + rows]
+            nearest[start:start + rows] = np.min(self.distances(
+                positions[start:start + rows], block, params), axis=1)
+        return nearest
+
     def clearances(self, positions, t=0.0, params=None) -> np.ndarray:
         """The paper's obstacle functions phi_i (|p - c_i|^2 - r_i^2; r_0^2 - |p - c_0|^2
         in column 0), laid out as :meth:`distances`."""
@@ -132,6 +147,10 @@ class Obstacles:
             return np.hstack([np.full((len(positions), 1), np.inf), values])
         values[:, 0] = -values[:, 0]
         return values
+
+
+#: The most signed distances :meth:`Obstacles.nearest` computes at once (32 MB of doubles).
+NEAREST_BLOCK_VALUES = 4_000_000
 
 
 def _squared(p, center) -> sympy.Expr:

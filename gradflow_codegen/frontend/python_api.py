@@ -18,7 +18,7 @@ import sympy
 from sympy.printing.str import StrPrinter
 
 from ..errors import ModelError
-from .expressions import MAX_DEPTH, describe
+from .expressions import MAX_CHARS, MAX_DEPTH, describe
 from .model import Model, build_model
 from .yamlsafe import (MAX_FILE_BYTES, MAX_INTEGER_BITS, MAX_NESTING, MAX_VALUES, Document,
                        parse_document)
@@ -113,7 +113,10 @@ def _plain(value, path: tuple, name: str, count: list) -> object:
         return result
     if isinstance(value, (list, tuple)):
         return [_plain(item, path + (index,), name, count) for index, item in enumerate(value)]
-    if value is None or isinstance(value, (str, bool, int)):
+    if isinstance(value, int) and not isinstance(value, bool):
+        _check_integer(value, render_path(path) or None, name)
+        return value
+    if value is None or isinstance(value, (str, bool)):
         return value
     if isinstance(value, float):
         return value
@@ -160,6 +163,8 @@ def _text(expr, field: str, name: str) -> object:
     if isinstance(expr, (int, float)):
         if isinstance(expr, float) and not math.isfinite(expr):
             raise ModelError(f"expected a finite number, got {expr!r}", file=name, field=field)
+        if isinstance(expr, int):
+            _check_integer(expr, field, name)
         return expr
     if isinstance(expr, str):
         return expr  # text is parsed by the tool's own parser, like a file's
@@ -183,15 +188,27 @@ def _text(expr, field: str, name: str) -> object:
         raise ModelError(str(error), file=name, field=field) from None
 
 
+def _check_integer(value: int, field, name: str) -> None:
+    """A whole number no longer than a model file may write (Python's int has no bound)."""
+    if abs(value).bit_length() > MAX_INTEGER_BITS:
+        raise ModelError(f"a number has more than {MAX_INTEGER_BITS * 3 // 10} digits",
+                         file=name, field=field)
+
+
 def _check_leaves(expr: sympy.Basic, field: str, name: str) -> None:
     """Walk the expression without recursion: no deeper than the language allows, no number
-    longer than a model file may write, no Symbol whose name would read back as text."""
+    longer than a model file may write, no Symbol whose name would read back as text, and
+    no more distinct subexpressions than the text limit has characters (each prints as one
+    at least: refused before any printing)."""
     stack, seen = [(expr, 1)], set()
     while stack:
         node, depth = stack.pop()
         if node in seen:  # a shared subexpression is checked once (a DAG stays linear)
             continue
         seen.add(node)
+        if len(seen) > MAX_CHARS:
+            raise ModelError(f"the expression has more than {MAX_CHARS} subexpressions; the "
+                             f"text limit is {MAX_CHARS} characters", file=name, field=field)
         if depth > MAX_DEPTH:
             raise ModelError(f"the expression is nested deeper than {MAX_DEPTH} levels",
                              file=name, field=field)

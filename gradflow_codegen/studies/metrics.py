@@ -102,9 +102,9 @@ def metrics(package, batch, chunk: Chunk, settings: dict, obstacles) -> dict:
         position = x[..., list(obstacles.coordinates)].reshape(-1, len(obstacles.coordinates))
         finite = np.all(np.isfinite(position), axis=1)
         distances = np.full(len(position), np.inf)
-        distances[finite] = np.min(obstacles.distances(
+        distances[finite] = obstacles.nearest(
             position[finite], times.reshape(-1)[finite] if obstacles.moving else 0.0,
-            chunk.params), axis=1)
+            chunk.params)
         out["min_clearance"] = np.min(distances.reshape(B, -1), axis=1)
     # accumulated by the compiled loop over every RK4 step (of a failed run: until it failed)
     for k, name in enumerate(package.CONTROLS):

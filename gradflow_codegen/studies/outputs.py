@@ -3,6 +3,7 @@ summary, the figures and report.html (all of it on one self-contained page)."""
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import os
@@ -132,19 +133,26 @@ def write_outputs(study: Study, outdir: Path, tables) -> tuple[list[Path], Total
     totals, pending = Totals(), None
     with _StreamedFile(parquet) as parquet_file, _StreamedFile(csv) as csv_file:
         writer = None
-        for table in tables:
-            if writer is None:
-                writer = _parquet_writer(parquet_file, table)
-            writer.write_table(_arrow(table, writer.schema))
-            table.to_csv(csv_file, index=False, header=csv_file.tell() == 0,
-                         float_format="%.17g")
-            for point, rows in table.groupby(table["run"] // per_point, sort=True):
-                if pending is not None and pending[0] != point:
-                    _close_point(totals, names, pending[1])
-                    pending = None
-                pending = (point, rows if pending is None else pd.concat([pending[1], rows]))
-        if pending is not None:
-            _close_point(totals, names, pending[1])
+        try:
+            for table in tables:
+                if writer is None:
+                    writer = _parquet_writer(parquet_file, table)
+                writer.write_table(_arrow(table, writer.schema))
+                table.to_csv(csv_file, index=False, header=csv_file.tell() == 0,
+                             float_format="%.17g")
+                for point, rows in table.groupby(table["run"] // per_point, sort=True):
+                    if pending is not None and pending[0] != point:
+                        _close_point(totals, names, pending[1])
+                        pending = None
+                    pending = (point, rows if pending is None
+                               else pd.concat([pending[1], rows]))
+            if pending is not None:
+                _close_point(totals, names, pending[1])
+        except BaseException:
+            if writer is not None:  # closed now, quietly: not by its finalizer at exit,
+                with contextlib.suppress(Exception):  # after the one-line error
+                    writer.close()
+            raise
         if writer is not None:
             writer.close()
     points = pd.DataFrame(totals.points)

@@ -120,14 +120,7 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
     computed = {}
     try:
         for chunk, table in runner.run(package_path, worker_spec(study), todo):
-            target = folder / f"{chunk.key}.parquet"
-            scratch = scratch_file(target)
-            try:
-                table.assign(**{CHUNK_COLUMN: chunk.key}).to_parquet(scratch, index=False)
-                os.replace(scratch, target)
-            except BaseException:
-                scratch.unlink(missing_ok=True)
-                raise
+            _write_chunk(table, chunk.key, folder)
             if collect:
                 computed[chunk.key] = table
             bar.update(len(chunk.states))
@@ -140,6 +133,29 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
     table = pd.concat([computed[chunk.key] if chunk.key in computed
                        else _read_back(chunk, folder) for chunk in chunks], ignore_index=True)
     return table.sort_values("run", kind="stable").reset_index(drop=True), len(todo)
+
+
+def _write_chunk(table, key: str, folder: Path) -> None:
+    """OUTDIR/chunks/<key>.parquet, written under a scratch name and renamed; a folder that
+    went away or a full disk is the output folder's error (exit 2 naming -o), never the
+    standard output's."""
+    target = folder / f"{key}.parquet"
+    scratch = None
+    try:
+        scratch = scratch_file(target)
+        table.assign(**{CHUNK_COLUMN: key}).to_parquet(scratch, index=False)
+        os.replace(scratch, target)
+    except OSError as error:
+        if scratch is not None:
+            scratch.unlink(missing_ok=True)
+        raise UsageError(f"cannot write {printable(str(target))}: "
+                         f"{error.strerror or error} (was {printable(str(folder))} removed "
+                         "while the study ran?); the chunks written so far are kept",
+                         field="-o") from None
+    except BaseException:
+        if scratch is not None:
+            scratch.unlink(missing_ok=True)
+        raise
 
 
 def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
