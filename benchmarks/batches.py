@@ -139,7 +139,29 @@ def main() -> None:
         lines.append("| all cores ≥ 3 × faster than jax.vmap | JAX not installed (pip install "
                      "'.[bench]') | - |")
     lines += [""] + start_lines(result.path)
+    figure({label: statistics.median(values) for label, values in times.items()}, floor)
+    lines += ["", "Figure: docs/figures/batches.png."]
     print(replace_section("batches", "\n".join(lines) + "\n\n"))
+
+
+def figure(medians: dict, floor: float) -> None:
+    """docs/figures/batches.png: each implementation's CPU time, with the floor marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = [label.replace("`", "") for label in medians]
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    ax.barh(labels, list(medians.values()), color=["C0" if "simulate_batch" in label
+                                                    else "C7" for label in labels])
+    ax.axvline(floor, color="C3", linestyle="--", label="floor: the sin/cos alone")
+    ax.invert_yaxis()
+    ax.set_xlabel(f"CPU seconds for {MEMBERS:,} unicycle runs (5,000 RK4 steps each)")
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(ROOT / "docs" / "figures" / "batches.png", dpi=90)
+    plt.close(fig)
 
 
 def start_lines(package_path: Path) -> list[str]:

@@ -504,3 +504,28 @@ def _recording(function, seen):
         seen.append(budget.PROGRESS)
         return function(*args, **kwargs)
     return recorded
+
+
+@pytest.mark.parametrize("argv", [["--version"], ["simulate", "--version"],
+                                  ["sweep", "--version"], ["schema", "--version"]])
+def test_version_prints_the_tools_version(argv, capsys):
+    from gradflow_codegen import __version__
+
+    with pytest.raises(SystemExit) as exited:
+        main(argv)
+    assert exited.value.code == 0
+    assert capsys.readouterr().out.strip() == f"gradflow-gen {__version__}"
+
+
+@pytest.mark.parametrize("command", ["simulate", "check", "report", "sweep"])
+def test_every_command_help_says_what_it_does_and_every_option_has_help(command, capsys):
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    text = capsys.readouterr().out
+    assert f"gradflow-gen {command} MODEL.yaml" in text.split("options:")[0].replace("\n", " ")
+    options = text.split("options:")[1]
+    # every option line that names an option has words after it (its help)
+    entries = re.split(r"\n  (?=-)", options)
+    bare = [entry.split()[0] for entry in entries[1:] if len(entry.split("  ")) < 2
+            and "\n" not in entry.strip()]
+    assert not bare, bare

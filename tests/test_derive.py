@@ -74,7 +74,29 @@ def sample(model, rng, count=POINTS):
         yield x, t, params
 
 
-@pytest.mark.parametrize("path", MODELS, ids=MODEL_IDS)
+def _distinct_plants(paths):
+    """The model files whose states, fields, parameter names, basis and potential no earlier
+    file repeats (truck_trailer is car_trailer_park's plant and objective with MuJoCo's robot:
+    its derivation is the same, checked once)."""
+    import yaml
+
+    seen, kept = set(), []
+    for path in paths:
+        data = yaml.safe_load(path.read_text())
+        key = repr([data.get(field) for field in ("states", "vector_fields", "basis",
+                                                  "potential", "time", "obstacles",
+                                                  "definitions")]
+                   + [sorted(data.get("parameters") or {})])  # their names: symbols here
+        if key not in seen:
+            seen.add(key)
+            kept.append(path)
+    return kept
+
+
+DISTINCT = _distinct_plants(MODELS)
+
+
+@pytest.mark.parametrize("path", DISTINCT, ids=[path.stem for path in DISTINCT])
 def test_brackets_gradient_F_and_a_match_finite_differences(path, derived, rng):
     d = derived(path)
     model, basis = d.model, d.basis

@@ -288,3 +288,22 @@ def test_definitions_that_reuse_the_one_before_load_in_linear_time(tmp_path):
     model = load_model(str(path))
     assert resource.getrusage(resource.RUSAGE_SELF).ru_utime - before < 5.0
     assert model.n == 3
+
+
+@pytest.mark.parametrize("text, message", [
+    ("potentail: x1**2\n", r"unknown key 'potentail' \(did you mean 'potential'\?"),
+    ("potential: x1^2 + x2\n", r"the operator \^ is not allowed; use \*\* for powers"),
+    ("potential: x1**2 + w\n", r"undeclared name 'w' in 'x1\*\*2 \+ w'"),
+    ("potential: x1**2 + x_1\n", r"undeclared name 'x_1' \(did you mean 'x1'\?\)"),
+    ("potential: sin(x1 % 2)\n", r"the operator % is not allowed .* in 'x1 % 2' of "
+                                 r"'sin\(x1 % 2\)'"),
+    ("  potential: x1**2\n", r"indentation \(column 3\) does not match the lines above"),
+    ("potential: [x1\n", r"a \[ list \] is not closed"),
+], ids=["did-you-mean-key", "caret", "undeclared-in-expression", "did-you-mean-name",
+        "piece-of-expression", "indentation", "unclosed-list"])
+def test_messages_say_what_to_do(text, message):
+    from gradflow_codegen import load_model_text
+
+    base = "name: m\nstates: [x1, x2, x3]\nvector_fields: {f1: [cos(x3), sin(x3), 0], f2: [0, 0, 1]}\n"
+    with pytest.raises(ModelError, match=message):
+        load_model_text(base + text)

@@ -226,7 +226,8 @@ def test_the_static_c_passes_gcc_s_analyzer(generated, tmp_path):
     package = generated(UNICYCLE)
     folder = folder_of(package)
     for source, flags in (("unicycle_stabilize_controller.c", ["-DGRADFLOW_REAL=float"]),
-                          ("unicycle_stabilize.c", [])):
+                          ("unicycle_stabilize.c", []),
+                          ("unicycle_stabilize_lanes.c", ["-DGRADFLOW_MVEC"])):
         result = subprocess.run([GCC, *STRICT, "-fanalyzer",
                                  "-Wno-analyzer-use-of-uninitialized-value", *flags, "-c",
                                  str(folder / source),
@@ -240,9 +241,11 @@ def test_the_static_c_passes_cppcheck(generated):
     package = generated(UNICYCLE)
     folder = folder_of(package)
     for source, real in (("unicycle_stabilize_controller.c", "float"), ("unicycle_stabilize.c",
-                                                                       "double")):
+                                                                       "double"),
+                         ("unicycle_stabilize_lanes.c", "double")):
         result = subprocess.run([CPPCHECK, "--error-exitcode=1", "--std=c99", "--quiet",
                                  "--enable=warning,portability", "--inline-suppr",
-                                 f"-DGRADFLOW_REAL={real}", "-D__GNUC__", f"-I{folder}",
+                                 f"-DGRADFLOW_REAL={real}", "-D__GNUC__", "-D__x86_64__",
+                                 "-DGRADFLOW_MVEC", f"-I{folder}",
                                  str(folder / source)], capture_output=True, text=True)
         assert result.returncode == 0, result.stdout + result.stderr

@@ -21,6 +21,7 @@ import sys
 
 from .. import budget
 from ..errors import BudgetExceeded, CompileError, ModelError, UsageError, printable
+from ..version import __version__
 from . import check, generate, report, simulate, sweep
 
 COMMANDS = ("simulate", "check", "report", "sweep", "schema")
@@ -33,19 +34,31 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser(command: str | None) -> argparse.ArgumentParser:
+    version = f"gradflow-gen {__version__}"
     if command is None:
         parser = _Parser(prog="gradflow-gen", description=(
             "Generate a controller package from a model file. Other commands: "
             "gradflow-gen simulate|check|report|sweep MODEL.yaml, gradflow-gen schema "
             "(each has --help)."))
+        parser.add_argument("--version", action="version", version=version)
         generate.add_arguments(parser)
         _add_progress(parser)
         return parser
-    parser = _Parser(prog=f"gradflow-gen {command}")
+    module = _COMMANDS.get(command)
+    parser = _Parser(prog=f"gradflow-gen {command}",
+                     description=_description(module) if module else
+                     "Print the model file's JSON Schema (draft 2020-12).")
+    parser.add_argument("--version", action="version", version=version)
     if command != "schema":  # schema prints the model file's JSON Schema; no arguments
-        _COMMANDS[command].add_arguments(parser)
+        module.add_arguments(parser)
         _add_progress(parser)
     return parser
+
+
+def _description(module) -> str:
+    """A command's --help description: its module's docstring, first paragraph, as text."""
+    first = (module.__doc__ or "").strip().split("\n\n")[0]
+    return " ".join(first.replace("``", "").split())
 
 
 def _add_progress(parser) -> None:

@@ -15,13 +15,23 @@ from .common import (add_robot_arguments, check_output_path, feasibility_lines, 
 def add_arguments(parser) -> None:
     parser.add_argument("model", help="the model file (YAML)")
     parser.add_argument("--mode", choices=("pi", "classical", "gradient", "all"),
-                        default="pi")
+                        default="pi",
+                        help="pi: the sampled closed loop (the pi_eps-solution); classical: a "
+                             "re-solved at every instant; gradient: the reference flow xdot = "
+                             "-gamma grad P; all: the three (default: pi)")
     parser.add_argument("--csv", help="write the trajectories to this CSV file")
     parser.add_argument("--plot", help="write a figure to this PNG file")
-    parser.add_argument("--t-final", type=float, dest="t_final")
-    parser.add_argument("--epsilon", type=float)
-    parser.add_argument("--gamma", type=float)
-    parser.add_argument("--substeps", type=int)
+    parser.add_argument("--t-final", type=float, dest="t_final", metavar="T",
+                        help="end time (default: the model's simulation.t_final)")
+    parser.add_argument("--epsilon", type=float, metavar="EPS",
+                        help="sampling interval and dither period (default: the model's "
+                             "controller.epsilon)")
+    parser.add_argument("--gamma", type=float,
+                        help="gain of the gradient flow (default: the model's "
+                             "controller.gamma)")
+    parser.add_argument("--substeps", type=int, metavar="S",
+                        help="RK4 steps per interval (default: the model's, else 16 per "
+                             "period of the fastest dither tone, at least 50)")
     add_robot_arguments(parser)
     parser.add_argument("--slow-down", type=float, dest="slow_down", metavar="C",
                         help="run the whole controller C times slower (gamma/C, C eps, "

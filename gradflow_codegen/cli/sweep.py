@@ -27,7 +27,9 @@ def add_arguments(parser) -> None:
                         help="initial states from a CSV file whose header names the states")
     parser.add_argument("--seed", type=int, default=0,
                         help="seeds the initial states and the noise (default 0)")
-    parser.add_argument("--mode", choices=("pi", "classical", "gradient"), default="pi")
+    parser.add_argument("--mode", choices=("pi", "classical", "gradient"), default="pi",
+                        help="which closed loop each run integrates (default: pi, the "
+                             "sampled one)")
     parser.add_argument("--noise", type=float, default=0.0, metavar="SIGMA",
                         help="Gaussian measurement noise on the sampled state (pi mode)")
     parser.add_argument("--plant-set", action="append", default=[], dest="plant_set",

@@ -13,6 +13,7 @@ may use comparisons, ``and``, ``or`` and ``not``.
 from __future__ import annotations
 
 import ast
+import difflib
 import math
 from collections.abc import Mapping
 from fractions import Fraction
@@ -56,6 +57,10 @@ CONSTANTS: dict[str, sympy.Expr] = {"pi": sympy.pi, "E": sympy.E}
 RESERVED_NAMES = frozenset(FUNCTIONS) | frozenset(CONSTANTS) | {"where"}
 
 _BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
+#: How the refused binary operators are written (for the message).
+_REFUSED_OPERATORS = {ast.BitXor: "^", ast.BitAnd: "&", ast.BitOr: "|", ast.Mod: "%",
+                      ast.FloorDiv: "//", ast.MatMult: "@", ast.LShift: "<<",
+                      ast.RShift: ">>"}
 _COMPARE = {ast.Lt: sympy.StrictLessThan, ast.LtE: sympy.LessThan,
             ast.Gt: sympy.StrictGreaterThan, ast.GtE: sympy.GreaterThan}
 _NOT_FINITE = (sympy.zoo, sympy.oo, -sympy.oo, sympy.nan)
@@ -205,8 +210,12 @@ class _Translator:
         self.field = field
 
     def fail(self, node: ast.AST, why: str) -> ExpressionError:
-        segment = ast.get_source_segment(self.text.strip(), node) or self.text
-        return ExpressionError(f"{why} in {_quote(segment)}", field=self.field)
+        """The error at ``node``, quoting the expression (and the piece, when it is only a
+        part of it)."""
+        whole = self.text.strip()
+        segment = ast.get_source_segment(whole, node) or whole
+        where = _quote(whole) if segment == whole else f"{_quote(segment)} of {_quote(whole)}"
+        return ExpressionError(f"{why} in {where}", field=self.field)
 
     def build(self, node: ast.AST) -> sympy.Basic:
         method = getattr(self, "_" + type(node).__name__, None)
@@ -244,7 +253,10 @@ class _Translator:
             return CONSTANTS[node.id]
         if node.id in FUNCTIONS or node.id == "where":
             raise self.fail(node, f"{node.id!r} is a function and must be called")
-        raise self.fail(node, f"undeclared name {node.id!r}")
+        close = difflib.get_close_matches(node.id, [*self.names, *CONSTANTS], n=1, cutoff=0.6)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ExpressionError(f"undeclared name {node.id!r}{hint} in "
+                              f"{_quote(self.text.strip())}", field=self.field)
 
     def _UnaryOp(self, node: ast.UnaryOp) -> sympy.Basic:
         operand = self.build(node.operand)
@@ -258,7 +270,9 @@ class _Translator:
 
     def _BinOp(self, node: ast.BinOp) -> sympy.Expr:
         if type(node.op) not in _BINARY:
-            raise self.fail(node, f"the operator {type(node.op).__name__} is not allowed "
+            symbol = _REFUSED_OPERATORS.get(type(node.op), type(node.op).__name__)
+            hint = "; use ** for powers" if isinstance(node.op, ast.BitXor) else ""
+            raise self.fail(node, f"the operator {symbol} is not allowed{hint} "
                                   "(allowed: + - * / **)")
         if isinstance(node.op, ast.Pow):
             base = self._number(node.left, self.build(node.left))

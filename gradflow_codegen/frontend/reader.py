@@ -7,6 +7,7 @@ located at the field (``model.yaml:12: vector_fields.f1[2]: ...``).
 
 from __future__ import annotations
 
+import difflib
 import keyword
 import math
 
@@ -33,8 +34,10 @@ class Reader:
             raise self.fail(path, f"expected a mapping, got {describe(value)}")
         unknown = [key for key in value if key not in allowed]
         if unknown:
-            raise self.fail(path + (unknown[0],), f"unknown key {unknown[0]!r} (allowed: "
-                                                  f"{', '.join(sorted(allowed))})")
+            close = difflib.get_close_matches(str(unknown[0]), sorted(allowed), n=1, cutoff=0.7)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise self.fail(path + (unknown[0],), f"unknown key {unknown[0]!r} ({hint}"
+                                                  f"allowed: {', '.join(sorted(allowed))})")
         return value
 
     def require(self, data: dict, path: FieldPath, keys, hint: str = "") -> None:

@@ -202,6 +202,21 @@ def _yaml_line(error: yaml.YAMLError) -> int | None:
 
 
 def _yaml_message(error: yaml.YAMLError) -> str:
-    problem = getattr(error, "problem", None)
-    context = getattr(error, "context", None)
+    """What went wrong, in words a model's author acts on: PyYAML's own terms (block end,
+    block mapping start) said as the indentation or bracket they are about."""
+    problem = getattr(error, "problem", None) or ""
+    context = getattr(error, "context", None) or ""
+    mark = getattr(error, "problem_mark", None)
+    column = f" (column {mark.column + 1})" if mark is not None else ""
+    if "expected <block end>" in problem:
+        return (f"this line's indentation{column} does not match the lines above it: keys of "
+                "one mapping (and items of one list) start in the same column, nested ones "
+                "further right")
+    if "flow sequence" in context:
+        return f"a [ list ] is not closed{column}: items are separated by , and end with ]"
+    if "flow mapping" in context:
+        return f"a {{ mapping }} is not closed{column}: entries are key: value, separated by ,"
+    if "mapping values are not allowed" in problem:
+        return (f"a ':' where no key can start{column}: put text that holds ': ' in quotes, "
+                "or start a nested mapping on its own indented line")
     return " ".join(part for part in (context, problem) if part) or str(error).splitlines()[0]
