@@ -138,6 +138,7 @@ def main() -> None:
     else:
         lines.append("| all cores ≥ 3 × faster than jax.vmap | JAX not installed (pip install "
                      "'.[bench]') | - |")
+    lines += [""] + single_lines(package, jax_rows[0] if jax_rows else None)
     lines += [""] + start_lines(result.path)
     figure({label: statistics.median(values) for label, values in times.items()}, floor)
     lines += ["", "Figure: docs/figures/batches.png."]
@@ -158,10 +159,41 @@ def figure(medians: dict, floor: float) -> None:
     ax.axvline(floor, color="C3", linestyle="--", label="floor: the sin/cos alone")
     ax.invert_yaxis()
     ax.set_xlabel(f"CPU seconds for {MEMBERS:,} unicycle runs (5,000 RK4 steps each)")
-    ax.legend(loc="lower right")
+    ax.legend(loc="upper right")
     fig.tight_layout()
     fig.savefig(ROOT / "docs" / "figures" / "batches.png", dpi=90)
     plt.close(fig)
+
+
+def single_lines(package, jax_single) -> list[str]:
+    """One final-state run (pinned to one core, CPU time, interleaved rounds of 50 calls):
+    simulate(keep="final", controls=False) against numba's and JAX's."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {0})
+    intervals = int(round((RUN["t_final"] - RUN["t0"]) / RUN["eps"]))
+    simulate = baselines.numba_pi_rk4_final()
+    x0 = np.zeros(3)
+    rows = {"`simulate(keep=\"final\", controls=False)`": lambda: package.simulate(
+                x0, RUN["t0"], RUN["t_final"], epsilon=RUN["eps"], gamma=RUN["gamma"],
+                substeps=RUN["substeps"], keep="final", controls=False),
+            "numba (baseline)": lambda: simulate(x0, RUN["t0"], intervals, RUN["substeps"],
+                                                 RUN["eps"], RUN["gamma"], baselines.TARGET)}
+    if jax_single is not None:
+        rows["JAX jit + lax.scan (float64)"] = lambda: jax_single(x0)
+    times = {label: [] for label in rows}
+    for _ in range(15):
+        for label, function in rows.items():
+            times[label].append(cpu(lambda: [function() for _ in range(50)]) / 50)
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
+    base = statistics.median(times["numba (baseline)"])
+    lines = ["| one final-state run (one core, CPU) | µs (median) | × numba |", "|---|---|---|"]
+    for label, values in times.items():
+        lines.append(f"| {label} | {statistics.median(values) * 1e6:.0f} | "
+                     f"{statistics.median(values) / base:.2f} |")
+    ours = statistics.median(times[next(iter(rows))]) / base
+    lines.append(f"| target: ≤ 0.6 × numba | {ours:.2f} × | {ours <= 0.6} |")
+    return lines
 
 
 def start_lines(package_path: Path) -> list[str]:
