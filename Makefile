@@ -2,13 +2,19 @@
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
+CORE_STAMP := $(VENV)/.core-installed
 STAMP := $(VENV)/.installed
 BENCH_STAMP := $(VENV)/.bench-installed
 
 .PHONY: demo test bench figures fuzz clean cross-compiler browser c-lint docs firmware
 
-$(STAMP): pyproject.toml
+# demo needs the core only; test adds the suite's and the studies' packages
+$(CORE_STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e .
+	touch $(CORE_STAMP)
+
+$(STAMP): $(CORE_STAMP)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test]'
 	touch $(STAMP)
 
@@ -17,7 +23,7 @@ $(BENCH_STAMP): $(STAMP)
 	touch $(BENCH_STAMP)
 
 ## demo: set up, generate the unicycle controller and simulate it (figure in build/)
-demo: $(STAMP)
+demo: $(CORE_STAMP)
 	$(BIN)/gradflow-gen models/unicycle_stabilize.yaml -o build
 	$(BIN)/gradflow-gen simulate models/unicycle_stabilize.yaml -o build --mode all \
 		--csv build/unicycle_stabilize.csv --plot build/unicycle_stabilize.png

@@ -60,6 +60,9 @@ def run(args) -> int:
     from ..studies.outputs import check_outdir, prepare_outdir, write_outputs
     from ..studies.sweep import chunk_tables, execute
 
+    from ..studies.sweep import require_studies
+
+    require_studies("sweep")
     model = load(args.model)
     located = {"file": args.model}
     try:

@@ -89,7 +89,11 @@ class Trajectory:
 
     def to_pandas(self):
         """A pandas DataFrame of :meth:`to_numpy` with :meth:`columns` (needs pandas)."""
-        import pandas
+        try:
+            import pandas
+        except ModuleNotFoundError:
+            raise ModuleNotFoundError("to_pandas() needs pandas: pip install pandas (or "
+                                      "'gradflow-codegen[studies]')") from None
 
         frame = pandas.DataFrame(self.to_numpy(), columns=self.columns())
         frame.attrs["mode"] = self.mode

@@ -202,6 +202,7 @@ def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
     from ..codegen.pipeline import cached_outdir, generate_model, package_substeps
     from ..frontend.model import Model, load_model
 
+    require_studies("sweep()")
     model = model_or_path if isinstance(model_or_path, Model) else load_model(str(model_or_path))
     x0 = np.array([model.simulation.x0]) if x0 is None else x0
     build = build or cached_outdir(model)
@@ -218,6 +219,21 @@ def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
         return _run(study, package_path, outdir, runner, progress)
     finally:
         runner.close()
+
+
+#: What a study needs beyond the core install: the ``studies`` extra.
+STUDY_PACKAGES = ("pandas", "pyarrow")
+
+
+def require_studies(field: str) -> None:
+    """UsageError naming ``field`` when the studies extra is not installed (a core install
+    generates and simulates without pandas, pyarrow and Dask)."""
+    import importlib.util
+
+    missing = [name for name in STUDY_PACKAGES if importlib.util.find_spec(name) is None]
+    if missing:
+        raise UsageError(f"studies need {' and '.join(missing)}: pip install "
+                         "'gradflow-codegen[studies]'", field=field)
 
 
 def _run(study: Study, package_path: str, outdir, runner, progress: bool):
