@@ -529,3 +529,15 @@ def test_every_command_help_says_what_it_does_and_every_option_has_help(command,
     bare = [entry.split()[0] for entry in entries[1:] if len(entry.split("  ")) < 2
             and "\n" not in entry.strip()]
     assert not bare, bare
+
+
+def test_a_value_that_starts_with_a_dash_is_shown_how_to_give(capsys):
+    status = main(["sweep", str(ROOT / "models" / "unicycle_stabilize.yaml"), "--x0-box",
+                   "-1,1"])
+    error = capsys.readouterr().err
+    assert status == 2 and "goes after '=': --x0-box=-1,1" in error
+    assert main(["simulate", str(ROOT / "models" / "unicycle_stabilize.yaml"), "--csv"]) == 2
+    assert "goes after" not in capsys.readouterr().err  # no value at all: no such hint
+    assert main(["simulate", str(ROOT / "models" / "unicycle_stabilize.yaml"), "--csv",
+                 "--plot", "x.png"]) == 2
+    assert "goes after" not in capsys.readouterr().err  # the next option is not a value

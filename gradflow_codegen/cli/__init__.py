@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 
 from .. import budget
@@ -30,6 +31,14 @@ _COMMANDS = {"simulate": simulate, "check": check, "report": report, "sweep": sw
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2 (argparse would print the usage too)
+        option = re.match(r"argument ([-\w/]+): expected one argument", message)
+        words = getattr(self, "words", [])
+        if option:  # a value that starts with "-" reads as an option: say how to give it
+            names = option.group(1).split("/")
+            at = next((i for i, word in enumerate(words) if word in names), None)
+            value = words[at + 1] if at is not None and at + 1 < len(words) else ""
+            if re.match(r"-[\d.]", value):  # a negative number, not the next option
+                message += f" (a value that starts with '-' goes after '=': {words[at]}={value})"
         raise UsageError(f"{message} (see gradflow-gen --help)", file=self.prog)
 
 
@@ -75,7 +84,9 @@ def main(argv: list[str] | None = None) -> int:
               "/dev/null", file=sys.stderr)
         return 2
     try:
-        args = _parser(command).parse_args(argv[1:] if command else argv)
+        parser = _parser(command)
+        parser.words = argv[1:] if command else argv  # for the error's hint
+        args = parser.parse_args(parser.words)
         budget.PROGRESS = True if getattr(args, "progress", False) else None
         if getattr(args, "outdir", None) == "":
             raise UsageError("-o needs a folder (give . for the current one)", field="-o")

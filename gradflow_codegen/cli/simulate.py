@@ -84,7 +84,7 @@ def _check_simulate_outputs(args, model) -> None:
         if value is not None:
             check_output_path(args.model, option, value, suffixes)
     if args.animate and position_states(model) is None:
-        raise UsageError("--animate needs the position states: declare obstacles.coordinates "
+        raise UsageError("an animation needs the position states: declare obstacles.coordinates "
                          "or plot: {position: [x, y]} in the model", file=args.model,
                          field="--animate")
 

@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..errors import UsageError
+from ..errors import UsageError, printable
 from .common import add_robot_arguments, generated, load, robot_options
 
 
@@ -109,6 +109,9 @@ def run(args) -> int:
         raise error.located(**located) from None
     finally:
         runner.close()
+    if not args.quiet:  # after the bar's 100 %: the outputs take a while for big studies
+        print(f"gradflow-gen: writing the table, summary and figures to "
+              f"{printable(str(outdir))} ...", file=sys.stderr, flush=True)
     try:
         written, totals = write_outputs(study, outdir, chunk_tables(study, outdir))
     except UsageError as error:

@@ -107,6 +107,13 @@ def _replace(target: Path, data: bytes) -> None:
 SHOWN_METRICS = ("final_distance", "time_to_tolerance", "min_clearance", "control_energy")
 
 
+def shown_metrics(study: Study) -> list[str]:
+    """The summary's and the report's metric columns: the clearance only where the model
+    has obstacles (elsewhere it is NaN in every row)."""
+    return [name for name in SHOWN_METRICS
+            if name != "min_clearance" or study.model.objective.obstacles is not None]
+
+
 @dataclass
 class Totals:
     """What the outputs learn while they stream: runs by status, runs that reached the
@@ -231,11 +238,11 @@ def summary(study: Study, totals: Totals, points) -> str:
     for status, count in totals.statuses.most_common():
         lines.append(f"| {status} | {count} |")
     lines += ["", f"Per grid point: share of runs within {REACH_TOLERANCE} of the target, and medians.",
-              "", "| " + " | ".join(names + ["reached"] + list(SHOWN_METRICS)) + " |",
-              "|" + "---|" * (len(names) + 1 + len(SHOWN_METRICS))]
+              "", "| " + " | ".join(names + ["reached"] + shown_metrics(study)) + " |",
+              "|" + "---|" * (len(names) + 1 + len(shown_metrics(study)))]
     for _, point in points.iterrows():
         cells = [f"{point[name]:.4g}" for name in names] + [f"{point['reached']:.0%}"]
-        cells += [f"{point[name]:.4g}" for name in SHOWN_METRICS]
+        cells += [f"{point[name]:.4g}" for name in shown_metrics(study)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -342,7 +349,7 @@ def report_html(study: Study, totals: Totals, points, figures) -> str:
         f"{study.seed}; {totals.share:.1%} reached the target (within {REACH_TOLERANCE}).</p>")
     statuses = "".join(f"<tr><td>{html.escape(str(status))}</td><td>{count}</td></tr>"
                        for status, count in totals.statuses.most_common())
-    columns = names + ["reached"] + list(SHOWN_METRICS)
+    columns = names + ["reached"] + shown_metrics(study)
     rows = "".join("<tr>" + "".join(
         f"<td>{point[name]:.0%}</td>" if name == "reached" else f"<td>{point[name]:.4g}</td>"
         for name in columns) + "</tr>" for _, point in points.iterrows())
