@@ -208,3 +208,24 @@ def test_a_study_is_planned_at_the_substeps_the_package_runs():
         plan(model, {"t_final": [t_final]}, x0)
     study = plan(model, {"t_final": [t_final / 2]}, x0, substeps=substeps)
     assert study.substeps == substeps
+
+
+def test_a_grid_of_10_8_points_is_planned_as_it_runs():
+    """10^8 grid points: counted without planning them, the first chunk ready at once (the
+    plan is made as the chunks are asked for)."""
+    import time
+
+    from gradflow_codegen.frontend.model import load_model
+    from gradflow_codegen.studies.grid import plan
+
+    model = load_model(str(ROOT / "models" / "unicycle_varying_gains.yaml"))
+    start = time.process_time()
+    study = plan(model, {"gamma": list(np.linspace(0.5, 2.0, 10_000)),
+                         "w": list(np.linspace(1.0, 2.0, 10_000))},
+                 np.array([model.simulation.x0]))
+    chunks = study.chunks
+    assert len(chunks) == 10 ** 8 and study.runs == 10 ** 8
+    first = next(iter(chunks))
+    assert first.runs == range(0, 1) and first.inputs == {"gamma": 0.5, "w": 1.0}
+    assert chunks[3].inputs["w"] == pytest.approx(1.0 + 3 / 9_999)
+    assert time.process_time() - start < 20.0

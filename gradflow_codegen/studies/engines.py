@@ -8,11 +8,13 @@ import struct
 import time
 
 from ..errors import UsageError
-from .grid import Chunk, Study
+from .grid import Study
 from .metrics import run_chunk
 
 #: How long a scheduler may take to answer ($GRADFLOW_CONNECT_SECONDS overrides).
 CONNECT_SECONDS = 10.0
+#: Chunks a cluster holds submitted at a time (each finished one submits the next).
+IN_FLIGHT = 64
 #: The largest first message a Dask scheduler's handshake is allowed to announce, in bytes
 #: (it is about a hundred): a peer announcing more is not a scheduler.
 MAX_HANDSHAKE_BYTES = 64 * 1024
@@ -23,7 +25,7 @@ class LocalEngine:
 
     name = "local"
 
-    def run(self, package_path: str, spec: dict, chunks: list[Chunk]):
+    def run(self, package_path: str, spec: dict, chunks):
         for chunk in chunks:
             yield chunk, run_chunk(package_path, spec, chunk)
 
@@ -65,15 +67,33 @@ class DaskEngine:
             raise UsageError(f"cannot reach the scheduler {address!r} within {seconds:g} s: "
                              f"{error}", field="--scheduler") from None
 
-    def run(self, package_path: str, spec: dict, chunks: list[Chunk]):
+    def run(self, package_path: str, spec: dict, chunks):
+        """The chunks' tables as they finish, at most IN_FLIGHT tasks submitted at a time
+        (the chunks are planned as they are submitted: a study of 10^8 grid points is never
+        held whole, here or on the scheduler)."""
         from distributed import as_completed
 
-        futures = {self.client.submit(run_chunk, package_path, spec, chunk, 1,
-                                      key=f"gradflow-chunk-{chunk.key}", pure=False): chunk
-                   for chunk in chunks}
+        planned, futures = iter(chunks), {}
+
+        def submit():
+            chunk = next(planned, None)
+            if chunk is None:
+                return None
+            future = self.client.submit(run_chunk, package_path, spec, chunk, 1,
+                                        key=f"gradflow-chunk-{chunk.key}", pure=False)
+            futures[future] = chunk
+            return future
+
+        first = [future for future in (submit() for _ in range(IN_FLIGHT)) if future]
+        finished = as_completed(first)
         try:
-            for future in as_completed(futures):
-                yield futures[future], future.result()
+            for future in finished:
+                chunk = futures.pop(future)
+                result = future.result()
+                following = submit()
+                if following is not None:
+                    finished.add(following)
+                yield chunk, result
         finally:
             for future in futures:
                 future.cancel()

@@ -201,34 +201,31 @@ class Study:
                 "plant": self.plant, "limits": self.limits, **self.robot}
 
     @functools.cached_property
-    def chunks(self) -> list[Chunk]:
-        """The study's chunks in run order (computed once: each key hashes its states)."""
-        model, names = self.model, list(self.grid)
-        defaults = {"epsilon": model.controller.epsilon, "gamma": model.controller.gamma,
-                    "substeps": model.simulation.substeps, "t_final": model.simulation.t_final}
-        parameters = dict(model.plant.parameters)
+    def chunks(self) -> ChunkPlan:
+        """The study's chunks in run order, planned as they are asked for (a grid of 10^8
+        points is not planned whole before its first chunk runs); ``len`` is counted."""
+        return ChunkPlan(self)
+
+    def _point(self, point: tuple) -> tuple[dict, dict, dict, int]:
+        """A grid point's (settings, params, inputs) and its chunk size: at most ``chunk``
+        initial states, and at most CHUNK_BYTES of the trajectories a chunk keeps while its
+        metrics are computed (see run_chunk)."""
+        model = self.model
+        inputs = dict(zip(self.grid, point))
+        settings = {"epsilon": model.controller.epsilon, "gamma": model.controller.gamma,
+                    "substeps": model.simulation.substeps,
+                    "t_final": model.simulation.t_final,
+                    **{k: v for k, v in inputs.items() if k in SETTINGS}}
+        if settings["substeps"] is not None:  # None: the package's own choice
+            settings["substeps"] = int(settings["substeps"])
+        params = {**dict(model.plant.parameters),
+                  **{k: v for k, v in inputs.items() if k not in SETTINGS}}
+        intervals = interval_count(model.simulation.t0, settings["t_final"], settings["epsilon"])
+        rows = kept_rows(intervals, settings["substeps"] or self.substeps,
+                         "all" if model.objective.obstacles is not None else "samples")
         per_state = 8 * (model.n + model.m + 1)
-        base = {**self.identity(), "grid": None, "x0": None}  # once: it holds the grid
-        chunks = []
-        for point_index, point in enumerate(itertools.product(*self.grid.values())):
-            inputs = dict(zip(names, point))
-            settings = {**defaults, **{k: v for k, v in inputs.items() if k in SETTINGS}}
-            if settings["substeps"] is not None:  # None: the package's own choice
-                settings["substeps"] = int(settings["substeps"])
-            params = {**parameters, **{k: v for k, v in inputs.items() if k not in SETTINGS}}
-            intervals = interval_count(model.simulation.t0, settings["t_final"],
-                                       settings["epsilon"])
-            # what a chunk keeps while its metrics are computed (see run_chunk)
-            rows = kept_rows(intervals, settings["substeps"] or self.substeps,
-                             "all" if model.objective.obstacles is not None else "samples")
-            size = max(1, min(self.chunk, CHUNK_BYTES // max(per_state * rows, 1)))
-            for first in range(0, len(self.x0), size):
-                states = self.x0[first:first + size]
-                start = point_index * len(self.x0) + first
-                chunk = Chunk(settings, params, inputs, first, states,
-                              range(start, start + len(states)))
-                chunks.append(Chunk(**{**chunk.__dict__, "key": self._key(chunk, base)}))
-        return chunks
+        size = max(1, min(self.chunk, CHUNK_BYTES // max(per_state * rows, 1)))
+        return settings, params, inputs, size
 
     def _key(self, chunk: Chunk, base: dict) -> str:
         text = json.dumps({**base, "settings": chunk.settings, "params": chunk.params,
@@ -236,6 +233,53 @@ class Study:
         digest = hashlib.sha256(text.encode())
         digest.update(np.ascontiguousarray(chunk.states).tobytes())
         return digest.hexdigest()[:32]
+
+
+class ChunkPlan:
+    """A study's chunks, made as they are iterated (each key hashes its states): one grid
+    point and up to ``size`` initial states each, in run order. ``len`` counts them from the
+    chunk sizes of the settings axes alone (a parameter does not change a chunk's size)."""
+
+    def __init__(self, study: Study):
+        self.study = study
+
+    def __iter__(self):
+        study = self.study
+        base = {**study.identity(), "grid": None, "x0": None}  # once: it holds the grid
+        count = len(study.x0)
+        for point_index, point in enumerate(itertools.product(*study.grid.values())):
+            settings, params, inputs, size = study._point(point)
+            for first in range(0, count, size):
+                states = study.x0[first:first + size]
+                start = point_index * count + first
+                chunk = Chunk(settings, params, inputs, first, states,
+                              range(start, start + len(states)))
+                yield Chunk(**{**chunk.__dict__, "key": study._key(chunk, base)})
+
+    @functools.cached_property
+    def _length(self) -> int:
+        study = self.study
+        names = list(study.grid)
+        setting_axes = [name for name in names if name in SETTINGS]
+        others = math.prod(len(study.grid[name]) for name in names if name not in SETTINGS)
+        total = 0
+        for values in itertools.product(*(study.grid[name] for name in setting_axes)):
+            fixed = dict(zip(setting_axes, values))
+            point = tuple(fixed.get(name, study.grid[name][0]) for name in names)
+            size = study._point(point)[3]
+            total += -(-len(study.x0) // size)
+        return total * others
+
+    def __len__(self) -> int:
+        return self._length
+
+    def __getitem__(self, index: int) -> Chunk:
+        if not isinstance(index, int):
+            raise TypeError("chunks are asked for one at a time")
+        position = index + len(self) if index < 0 else index
+        if not 0 <= position < len(self):
+            raise IndexError(index)
+        return next(itertools.islice(iter(self), position, None))
 
 
 #: How plan()'s errors name its inputs: as the Python arguments of sweep() ...

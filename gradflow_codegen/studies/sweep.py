@@ -60,19 +60,23 @@ def _chunk_table(chunk, path: Path):
     return table.drop(columns=[CHUNK_COLUMN])
 
 
-def _kept_chunks(chunks, folder: Path) -> tuple[set, list[str]]:
-    """The keys of the chunks already on disk that are this study's, and the names of the
-    files that are not. (Each file is read once to check it, one at a time.)"""
-    kept, ignored = set(), []
+def _to_compute(chunks, folder: Path, kept: list, ignored: list):
+    """The chunks not on disk yet, as they are planned; a chunk file already there that is
+    this study's is kept (its runs counted in ``kept``), one that is not (another study's,
+    damaged) is named in ``ignored`` and its chunk computed again. Each file is read once to
+    check it, one at a time."""
+    try:
+        present = {entry.name for entry in os.scandir(folder)}
+    except OSError:
+        present = set()
     for chunk in chunks:
-        path = folder / f"{chunk.key}.parquet"
-        if not os.path.lexists(path):
-            continue
-        if _chunk_table(chunk, path) is None:
-            ignored.append(path.name)
-        else:
-            kept.add(chunk.key)
-    return kept, ignored
+        name = f"{chunk.key}.parquet"
+        if name in present:
+            if _chunk_table(chunk, folder / name) is not None:
+                kept.append(len(chunk.states))
+                continue
+            ignored.append(name)
+        yield chunk
 
 
 def chunk_tables(study: Study, outdir: Path):
@@ -107,32 +111,33 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
 
     chunks = study.chunks
     folder = outdir / "chunks"
-    kept, ignored = _kept_chunks(chunks, folder)
-    if ignored:
-        print(f"gradflow-gen: ignored {len(ignored)} chunk file(s) in {printable(str(folder))} "
-              f"that are not this study's or are damaged (e.g. {printable(ignored[0])}); they "
-              "are computed again", file=sys.stderr)
-    todo = [chunk for chunk in chunks if chunk.key not in kept]
+    kept, ignored = [], []
+    todo = _to_compute(chunks, folder, kept, ignored)
     runner = engine_object or engine(scheduler)
-    done_runs = sum(len(c.states) for c in chunks) - sum(len(c.states) for c in todo)
-    bar = tqdm(total=study.runs, initial=done_runs, unit="run", disable=not progress,
+    bar = tqdm(total=study.runs, unit="run", disable=not progress,
                desc=f"sweep {study.model.name} ({runner.name})", smoothing=0.1)
-    computed = {}
+    computed, count = {}, 0
     try:
         for chunk, table in runner.run(package_path, worker_spec(study), todo):
             _write_chunk(table, chunk.key, folder)
             if collect:
                 computed[chunk.key] = table
-            bar.update(len(chunk.states))
+            count += 1
+            bar.update(len(chunk.states) + sum(kept))
+            kept.clear()
     finally:
         bar.close()
         if engine_object is None:
             runner.close()
+    if ignored:
+        print(f"gradflow-gen: ignored {len(ignored)} chunk file(s) in {printable(str(folder))} "
+              f"that are not this study's or are damaged (e.g. {printable(ignored[0])}); they "
+              "were computed again", file=sys.stderr)
     if not collect:
-        return None, len(todo)
+        return None, count
     table = pd.concat([computed[chunk.key] if chunk.key in computed
                        else _read_back(chunk, folder) for chunk in chunks], ignore_index=True)
-    return table.sort_values("run", kind="stable").reset_index(drop=True), len(todo)
+    return table.sort_values("run", kind="stable").reset_index(drop=True), count
 
 
 def _write_chunk(table, key: str, folder: Path) -> None:
