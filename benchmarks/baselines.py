@@ -171,6 +171,61 @@ def jax_pi_rk4(run: dict):
             lambda X0: np.asarray(many(jnp.asarray(X0)).block_until_ready()))
 
 
+def diffrax_pi_rk4(run: dict):
+    """The same loop with diffrax (float64): per interval a diffeqsolve of the classic RK4
+    tableau on StepTo's grid of eps / substeps steps, a frozen; lax.scan over the
+    intervals, jit-compiled. One run's final state from x0, or None without diffrax."""
+    try:
+        import diffrax
+        import jax
+    except ImportError:
+        return None
+    jax.config.update("jax_enable_x64", True)
+    import jax.numpy as jnp
+
+    class RK4(diffrax.AbstractERK):
+        tableau = diffrax.ButcherTableau(
+            c1=0.0, c=np.array([0.5, 0.5, 1.0]), b_sol=np.array([1 / 6, 1 / 3, 1 / 3, 1 / 6]),
+            b_error=np.zeros(4),
+            a_lower=(np.array([0.5]), np.array([0.0, 0.5]), np.array([0.0, 0.0, 1.0])))
+        interpolation_cls = diffrax.ThirdOrderHermitePolynomialInterpolation.from_k
+
+        def order(self, terms):
+            return 4
+
+    eps, gamma, substeps = run["eps"], run["gamma"], run["substeps"]
+    intervals = int(round((run["t_final"] - run["t0"]) / eps))
+    target = jnp.asarray(TARGET)
+
+    def field(t, y, args):
+        a1, a2, amp_cos, amplitude = args
+        phase = 2.0 * jnp.pi * t / eps
+        u1 = a1 + amp_cos * jnp.cos(phase)
+        u2 = a2 + amplitude * jnp.sin(phase)
+        return jnp.stack([u1 * jnp.cos(y[2]), u1 * jnp.sin(y[2]), u2])
+
+    term, solver = diffrax.ODETerm(field), RK4()
+
+    def interval(x, j):
+        tj = run["t0"] + j * eps
+        g = 2 * (x - target)
+        c, s = jnp.cos(x[2]), jnp.sin(x[2])
+        a1, a2 = -gamma * (g[0] * c + g[1] * s), -gamma * g[2]
+        a12 = -gamma * (g[0] * s - g[1] * c)
+        amplitude = 2.0 * jnp.sqrt(jnp.pi * jnp.abs(a12) / eps)
+        grid = tj + jnp.arange(substeps + 1) * (eps / substeps)
+        solution = diffrax.diffeqsolve(
+            term, solver, tj, tj + eps, None, x, args=(a1, a2, amplitude * jnp.sign(a12),
+                                                       amplitude),
+            stepsize_controller=diffrax.StepTo(grid), saveat=diffrax.SaveAt(t1=True),
+            max_steps=substeps)
+        return solution.ys[-1], None
+
+    final = jax.jit(lambda x0: jax.lax.scan(interval, x0, jnp.arange(intervals))[0])
+    final(jnp.zeros(3)).block_until_ready()
+    return lambda x0: np.asarray(final(jnp.asarray(x0)).block_until_ready())
+
+
 def sympy_solve_ivp(matrix_form: bool = True):
     """sympy + lambdify + scipy's DOP853 per interval (the by-hand Python route).
 

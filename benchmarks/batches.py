@@ -8,7 +8,8 @@ The unicycle pi_eps run of run.py (x* = (1, -1, pi), eps = 0.1, T = 10, 50 RK4 s
 - simulate_batch on one thread with each lane math (glibc's vector functions, libm lane by
   lane, one member at a time), and on every core;
 - the serial loop of run.py's hand-written numba RK4 (the baseline), and its prange loop;
-- JAX (jit + lax.scan, float64; jax.vmap for the batch) when the bench extra installed it.
+- JAX (jit + lax.scan, float64; jax.vmap for the batch) and diffrax (the RK4 tableau on
+  StepTo's grid, per interval) when the bench extra installed them.
 
 CPU time (time.process_time: every thread of the process) is what a busy machine does not
 inflate; each figure is the median of rounds interleaved across the implementations. The
@@ -180,6 +181,9 @@ def single_lines(package, jax_single) -> list[str]:
                                                  RUN["eps"], RUN["gamma"], baselines.TARGET)}
     if jax_single is not None:
         rows["JAX jit + lax.scan (float64)"] = lambda: jax_single(x0)
+    diffrax_single = baselines.diffrax_pi_rk4(RUN)
+    if diffrax_single is not None:
+        rows["diffrax (RK4 tableau, StepTo, float64)"] = lambda: diffrax_single(x0)
     times = {label: [] for label in rows}
     for _ in range(15):
         for label, function in rows.items():
