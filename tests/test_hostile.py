@@ -507,3 +507,55 @@ def test_the_nearest_disk_of_many_samples_is_computed_in_blocks(monkeypatch):
     monkeypatch.setattr(type(obstacles), "distances", recorded)
     assert np.array_equal(obstacles.nearest(positions), whole)
     assert len(sizes) > 1 and max(sizes) <= 2_000
+
+
+def test_the_cache_is_private_under_a_permissive_umask(tmp_path, monkeypatch):
+    """Under umask 002 (group-writable files by default) the cache root, a model's folder
+    and the source index are still 0700."""
+    import os
+    import stat
+
+    from gradflow_codegen import load_model
+    from gradflow_codegen.codegen.pipeline import _remember_source, cached_outdir
+
+    monkeypatch.setenv("GRADFLOW_CACHE", str(tmp_path / "cache"))
+    old = os.umask(0o002)
+    try:
+        model = load_model(str(ROOT / "models" / "unicycle_stabilize.yaml"))
+        folder = cached_outdir(model)
+        _remember_source(b"bytes", model)
+    finally:
+        os.umask(old)
+    for entry in (tmp_path / "cache", folder, tmp_path / "cache" / "sources"):
+        assert stat.S_IMODE(entry.stat().st_mode) == 0o700, entry
+
+
+def test_a_failed_study_output_closes_its_parquet_writer(tmp_path, capfd):
+    """A table stream that fails after the first chunk leaves no open writer behind: its
+    finalizer prints nothing after the one-line error (it used to print a traceback)."""
+    import gc
+
+    import numpy as np
+    import pandas as pd
+
+    from gradflow_codegen import load_model
+    from gradflow_codegen.errors import UsageError
+    from gradflow_codegen.studies.grid import plan
+    from gradflow_codegen.studies.outputs import prepare_outdir, write_outputs
+
+    model = load_model(str(ROOT / "models" / "unicycle_stabilize.yaml"))
+    study = plan(model, {"gamma": [1.0, 2.0]}, np.array([model.simulation.x0]), substeps=50)
+    outdir = tmp_path / "study"
+    prepare_outdir(study, outdir)
+
+    def tables():
+        yield pd.DataFrame({"run": [0], "gamma": [1.0], "status": ["ok"], "final_distance": [0.0],
+                            "time_to_tolerance": [1.0], "min_clearance": [np.nan],
+                            "control_energy": [1.0]})
+        raise UsageError("a chunk changed", field="-o")
+
+    with pytest.raises(UsageError):
+        write_outputs(study, outdir, tables())
+    gc.collect()
+    assert "Exception ignored" not in capfd.readouterr().err
+    assert not (outdir / "sweep.parquet").exists()
