@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from ..errors import UsageError, printable
-from .common import add_robot_arguments, generated, load, robot_options
+from .common import add_robot_arguments, load, robot_options
 
 
 def add_arguments(parser) -> None:
@@ -57,8 +57,8 @@ def run(args) -> int:
     from ..codegen.pipeline import package_substeps
     from ..studies.engines import engine
     from ..studies.grid import OPTION_NAMES, box_states, file_states, parse_assignments, plan
-    from ..studies.outputs import check_outdir, prepare_outdir, write_outputs
-    from ..studies.sweep import chunk_tables, execute
+    from ..studies.outputs import check_outdir, prepare_outdir
+    from ..studies.sweep import execute
 
     from ..studies.sweep import require_studies
 
@@ -109,15 +109,24 @@ def run(args) -> int:
         raise error.located(**located) from None
     finally:
         runner.close()
-    if not args.quiet:  # after the bar's 100 %: the outputs take a while for big studies
+    written, totals = _outputs(study, outdir, args.quiet, located)
+    _report(model, study, totals, computed, time.perf_counter() - start, runner.name, written)
+    return 0
+
+
+def _outputs(study, outdir: Path, quiet: bool, located: dict):
+    """The table, summary and figures from the chunk files (said on stderr first, after the
+    bar's 100 %: they take a while for big studies)."""
+    from ..studies.outputs import write_outputs
+    from ..studies.sweep import chunk_tables
+
+    if not quiet:
         print(f"gradflow-gen: writing the table, summary and figures to "
               f"{printable(str(outdir))} ...", file=sys.stderr, flush=True)
     try:
-        written, totals = write_outputs(study, outdir, chunk_tables(study, outdir))
+        return write_outputs(study, outdir, chunk_tables(study, outdir))
     except UsageError as error:
         raise error.located(**located) from None
-    _report(model, study, totals, computed, time.perf_counter() - start, runner.name, written)
-    return 0
 
 
 def _generated_in_build(model, build: str, derivation):
