@@ -115,7 +115,7 @@ def _settings_key(arguments: dict):
         key = tuple([(type(value), value) if type(value) in _PLAIN else frozen(value)
                      for value in arguments.values()])
         hash(key)
-    except TypeError:
+    except (TypeError, ValueError):  # (an array compared inside Bounds raises ValueError)
         return None
     return key
 
