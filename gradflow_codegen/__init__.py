@@ -26,6 +26,8 @@ _LAZY = {
     "codegen.pipeline": ("generate", "generate_model", "import_package", "compile_model",
                          "cache_folder"),
     "studies.sweep": ("sweep",),
+    "analysis.check": ("check",),
+    "analysis.report": ("report",),
 }
 __all__ = ["__version__", "BasisError", "ExpressionError", "ModelError", "UsageError",
            *(name for names in _LAZY.values() for name in names)]
@@ -51,6 +53,10 @@ def __getattr__(name: str):
         from .codegen import pipeline as module
     elif name in _LAZY["studies.sweep"]:
         from .studies import sweep as module
+    elif name in _LAZY["analysis.check"]:
+        from .analysis import check as module
+    elif name in _LAZY["analysis.report"]:
+        from .analysis import report as module
     else:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     return getattr(module, name)

@@ -166,3 +166,14 @@ def test_a_python_int_of_5000_digits_in_a_dict_is_a_model_error(where):
         data["vector_fields"]["f2"] = [0, 0, huge]
     with pytest.raises(g.ModelError, match="more than 399 digits"):
         g.model_from_dict(data)
+
+
+def test_check_and_report_take_a_model_or_its_file():
+    path = ROOT / "models" / "unicycle_stabilize.yaml"
+    text = g.check(path)
+    assert "n = 3 states, m = 2 inputs" in text and "rank condition: holds" in text
+    assert g.check(g.load_model(str(path))) == text
+    markdown = g.report(str(path))
+    assert "## Lie brackets" in markdown and "\\nabla_x P" in markdown
+    with pytest.raises(g.ModelError, match="expected a Model or a model file's path"):
+        g.report(42)

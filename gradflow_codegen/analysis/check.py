@@ -14,6 +14,39 @@ from ..runtime.constants import SINGULAR_TOL, STEPS_PER_TONE, fastest_tone
 from ..runtime.linalg import is_singular
 
 
+def check(model) -> str:
+    """What ``gradflow-gen check`` says of a model before it runs anything: n and m, the basis
+    (given or chosen), F, its determinant and where F is singular, the frequency screen of
+    degree-3/4 brackets, the smallest singular value of F at sample points.
+
+    Parameters
+    ----------
+    model : Model, str or PathLike
+        A model, or a model file's path.
+
+    Returns
+    -------
+    str
+        The text, one finding per line (the command adds the nominal run's feasibility,
+        which needs the compiled package).
+
+    Raises
+    ------
+    ModelError
+        A bad model (BasisError when no basis satisfies the rank condition).
+
+    Examples
+    --------
+    >>> import gradflow_codegen as g
+    >>> print(g.check("models/unicycle_stabilize.yaml").splitlines()[1])  # doctest: +SKIP
+    n = 3 states, m = 2 inputs
+    """
+    from ..derivation.derive import derive
+    from ..frontend.model import as_model
+
+    return check_text(derive(as_model(model)))
+
+
 def check_text(derivation: Derivation) -> str:
     """The check report: n, m, basis, det F, where F is singular, sigma_min of F."""
     model, basis = derivation.model, derivation.basis

@@ -21,6 +21,31 @@ def _markdown_text(text: str) -> str:
     return escaped.replace("&", "&amp;")
 
 
+def report(model) -> str:
+    """What ``gradflow-gen report`` writes: the model's brackets, F, F^-1 (when small),
+    grad P, the coefficients a and the controls u as Markdown with LaTeX.
+
+    Parameters
+    ----------
+    model : Model, str or PathLike
+        A model, or a model file's path.
+
+    Returns
+    -------
+    str
+        Markdown (in a notebook: ``IPython.display.Markdown(report(model))``).
+
+    Raises
+    ------
+    ModelError
+        A bad model.
+    """
+    from ..derivation.derive import derive
+    from ..frontend.model import as_model
+
+    return report_markdown(derive(as_model(model)))
+
+
 def report_markdown(derivation: Derivation) -> str:
     """Brackets, F, F^-1 (when small), grad P, a and u as Markdown."""
     model, basis = derivation.model, derivation.basis

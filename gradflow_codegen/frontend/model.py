@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import sys
 import dataclasses
 from dataclasses import dataclass
 
 import sympy
 
+from ..errors import ModelError
 from ..runtime.constants import DEFAULT_SUBSTEPS, MAX_SUBSTEPS
 from ..version import __version__
 from . import schema
@@ -158,6 +160,16 @@ def load_model(path: str) -> Model:
         (``ExpressionError`` and ``BasisError`` are kinds of it).
     """
     return build_model(read_document(path))
+
+
+def as_model(model_or_path) -> Model:
+    """A Model as it is, or the model file at a path loaded (what the Python functions that
+    take either accept); ModelError for anything else."""
+    if isinstance(model_or_path, Model):
+        return model_or_path
+    if isinstance(model_or_path, (str, os.PathLike)):
+        return load_model(os.fspath(model_or_path))
+    raise ModelError(f"expected a Model or a model file's path, got {describe(model_or_path)}")
 
 
 def normalize_document(document: Document) -> str:
