@@ -13,7 +13,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import TYPE_CHECKING
 
-from ..errors import ModelError, UsageError
+from ..errors import UsageError
 from ..runtime.manifest import read_capped
 from .files import RUNTIME_FOLDER
 from .trust import SourceLoader, private_folder, source_finder, untrusted
@@ -236,15 +236,9 @@ def compile_model(model_or_path, outdir=None) -> ModuleType:
         module = _cached_by_source(raw) if raw is not None else None
         if module is not None:
             return module
-    from ..frontend.expressions import describe
-    from ..frontend.model import Model, load_model
+    from ..frontend.model import as_model
 
-    if isinstance(model_or_path, Model):
-        chosen = model_or_path
-    elif isinstance(model_or_path, (str, os.PathLike)):
-        chosen = load_model(os.fspath(model_or_path))
-    else:
-        raise ModelError(f"expected a Model or a model file's path, got {describe(model_or_path)}")
+    chosen = as_model(model_or_path)
     folder = Path(outdir) if outdir is not None else cached_outdir(chosen)
     module = import_package(generate_model(chosen, folder).path)
     if raw is not None:
