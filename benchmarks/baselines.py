@@ -13,11 +13,12 @@ import numpy as np
 TARGET = np.array([1.0, -1.0, math.pi])
 
 
-def numba_pi_rk4():
-    """A hand-written scalar numba RK4 of the pi_eps loop (states at every step returned)."""
+def _numba_pieces():
+    """The numba reference's pieces, inlined where they are called (one straight loop, as
+    written by hand): the frozen law of an interval and one RK4 step of it, in place."""
     import numba
 
-    @numba.njit(cache=False)
+    @numba.njit(cache=False, inline="always")
     def rhs(x, t, a1, a2, amp_cos, amp_sin, eps, out):
         phase = 2.0 * math.pi * t / eps
         u1 = a1 + amp_cos * math.cos(phase)
@@ -25,6 +26,43 @@ def numba_pi_rk4():
         out[0] = u1 * math.cos(x[2])
         out[1] = u1 * math.sin(x[2])
         out[2] = u2
+
+    @numba.njit(cache=False, inline="always")
+    def law(x, gamma, eps, target):
+        """a and the dither amplitudes frozen at the sampling instant."""
+        g0, g1, g2 = 2 * (x[0] - target[0]), 2 * (x[1] - target[1]), 2 * (x[2] - target[2])
+        c, s = math.cos(x[2]), math.sin(x[2])
+        a1 = -gamma * (g0 * c + g1 * s)
+        a2 = -gamma * g2
+        a12 = -gamma * (g0 * s - g1 * c)
+        amplitude = 2.0 * math.sqrt(math.pi * abs(a12) / eps)
+        amp_cos = amplitude * (1.0 if a12 > 0 else (-1.0 if a12 < 0 else 0.0))
+        return a1, a2, amp_cos, amplitude
+
+    @numba.njit(cache=False, inline="always")
+    def step(x, t, h, frozen, eps, k1, k2, k3, k4, stage):
+        a1, a2, amp_cos, amplitude = frozen
+        rhs(x, t, a1, a2, amp_cos, amplitude, eps, k1)
+        for i in range(3):
+            stage[i] = x[i] + 0.5 * h * k1[i]
+        rhs(stage, t + 0.5 * h, a1, a2, amp_cos, amplitude, eps, k2)
+        for i in range(3):
+            stage[i] = x[i] + 0.5 * h * k2[i]
+        rhs(stage, t + 0.5 * h, a1, a2, amp_cos, amplitude, eps, k3)
+        for i in range(3):
+            stage[i] = x[i] + h * k3[i]
+        rhs(stage, t + h, a1, a2, amp_cos, amplitude, eps, k4)
+        for i in range(3):
+            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+    return law, step
+
+
+def numba_pi_rk4():
+    """A hand-written scalar numba RK4 of the pi_eps loop (states at every step returned)."""
+    import numba
+
+    law, step = _numba_pieces()
 
     @numba.njit(cache=False)
     def simulate(x0, t0, intervals, substeps, eps, gamma, target):
@@ -37,30 +75,13 @@ def numba_pi_rk4():
         row = 0
         for j in range(intervals):
             tj = t0 + j * eps
-            g0, g1, g2 = 2 * (x[0] - target[0]), 2 * (x[1] - target[1]), 2 * (x[2] - target[2])
-            c, s = math.cos(x[2]), math.sin(x[2])
-            a1 = -gamma * (g0 * c + g1 * s)
-            a2 = -gamma * g2
-            a12 = -gamma * (g0 * s - g1 * c)
-            amplitude = 2.0 * math.sqrt(math.pi * abs(a12) / eps)
-            amp_cos = amplitude * (1.0 if a12 > 0 else (-1.0 if a12 < 0 else 0.0))
-            for step in range(substeps):
-                t = tj + step * h
+            frozen = law(x, gamma, eps, target)
+            for s in range(substeps):
+                t = tj + s * h
                 ts[row] = t
                 xs[row] = x
                 row += 1
-                rhs(x, t, a1, a2, amp_cos, amplitude, eps, k1)
-                for i in range(3):
-                    stage[i] = x[i] + 0.5 * h * k1[i]
-                rhs(stage, t + 0.5 * h, a1, a2, amp_cos, amplitude, eps, k2)
-                for i in range(3):
-                    stage[i] = x[i] + 0.5 * h * k2[i]
-                rhs(stage, t + 0.5 * h, a1, a2, amp_cos, amplitude, eps, k3)
-                for i in range(3):
-                    stage[i] = x[i] + h * k3[i]
-                rhs(stage, t + h, a1, a2, amp_cos, amplitude, eps, k4)
-                for i in range(3):
-                    x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                step(x, t, h, frozen, eps, k1, k2, k3, k4, stage)
         ts[row] = t0 + intervals * eps
         xs[row] = x
         return ts, xs
@@ -79,14 +100,7 @@ def numba_pi_rk4_final():
     (x0, t0, intervals, substeps, eps, gamma, target)): the batch baseline."""
     import numba
 
-    @numba.njit(cache=False)
-    def rhs(x, t, a1, a2, amp_cos, amp_sin, eps, out):
-        phase = 2.0 * math.pi * t / eps
-        u1 = a1 + amp_cos * math.cos(phase)
-        u2 = a2 + amp_sin * math.sin(phase)
-        out[0] = u1 * math.cos(x[2])
-        out[1] = u1 * math.sin(x[2])
-        out[2] = u2
+    law, step = _numba_pieces()
 
     @numba.njit(cache=False)
     def simulate(x0, t0, intervals, substeps, eps, gamma, target):
@@ -95,27 +109,9 @@ def numba_pi_rk4_final():
         k1, k2, k3, k4, stage = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
         for j in range(intervals):
             tj = t0 + j * eps
-            g0, g1, g2 = 2 * (x[0] - target[0]), 2 * (x[1] - target[1]), 2 * (x[2] - target[2])
-            c, s = math.cos(x[2]), math.sin(x[2])
-            a1 = -gamma * (g0 * c + g1 * s)
-            a2 = -gamma * g2
-            a12 = -gamma * (g0 * s - g1 * c)
-            amplitude = 2.0 * math.sqrt(math.pi * abs(a12) / eps)
-            amp_cos = amplitude * (1.0 if a12 > 0 else (-1.0 if a12 < 0 else 0.0))
-            for step in range(substeps):
-                t = tj + step * h
-                rhs(x, t, a1, a2, amp_cos, amplitude, eps, k1)
-                for i in range(3):
-                    stage[i] = x[i] + 0.5 * h * k1[i]
-                rhs(stage, t + 0.5 * h, a1, a2, amp_cos, amplitude, eps, k2)
-                for i in range(3):
-                    stage[i] = x[i] + 0.5 * h * k2[i]
-                rhs(stage, t + 0.5 * h, a1, a2, amp_cos, amplitude, eps, k3)
-                for i in range(3):
-                    stage[i] = x[i] + h * k3[i]
-                rhs(stage, t + h, a1, a2, amp_cos, amplitude, eps, k4)
-                for i in range(3):
-                    x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            frozen = law(x, gamma, eps, target)
+            for s in range(substeps):
+                step(x, tj + s * h, h, frozen, eps, k1, k2, k3, k4, stage)
         return x
 
     simulate(np.zeros(3), 0.0, 2, 4, 0.1, 1.0, TARGET)  # compile outside the timings

@@ -51,12 +51,11 @@ def cpu(function) -> float:
     return time.process_time() - start
 
 
-def numba_final(numba_run):
-    """The numba reference's batch as a user would write it: a prange loop of the scalar
-    run (final states), compiled once; and its serial loop."""
+def numba_final():
+    """The numba reference's final-state run, its batch as a user would write it (a prange
+    loop of the scalar run), compiled once, and its serial loop."""
     import numba
 
-    del numba_run
     simulate = baselines.numba_pi_rk4_final()
 
     @numba.njit(parallel=True, cache=False)
@@ -77,7 +76,7 @@ def numba_final(numba_run):
                     baselines.TARGET)
 
     parallel(np.zeros((2, 3)))
-    return serial, parallel
+    return simulate, serial, parallel
 
 
 def main() -> None:
@@ -95,7 +94,7 @@ def main() -> None:
             return package.simulate_batch(X0, RUN["t0"], threads=threads, **settings).x[:, 0]
         return run
 
-    serial, parallel = numba_final(None)
+    simulate, serial, parallel = numba_final()
     rows = {f"`simulate_batch(threads=1)`, {best} lanes": ours("best", 1),
             "`simulate_batch(threads=1)`, libm lanes": ours("libm", 1),
             "`simulate_batch(threads=1)`, one member at a time": ours("none", 1),
@@ -139,8 +138,8 @@ def main() -> None:
     else:
         lines.append("| all cores ≥ 3 × faster than jax.vmap | JAX not installed (pip install "
                      "'.[bench]') | - |")
-    lines += [""] + single_lines(package, jax_rows[0] if jax_rows else None)
-    lines += [""] + start_lines(result.path)
+    lines += [""] + single_lines(package, simulate, jax_rows[0] if jax_rows else None)
+    lines += [""] + start_lines()
     figure({label: statistics.median(values) for label, values in times.items()}, floor)
     lines += ["", "Figure: docs/figures/batches.png."]
     print(replace_section("batches", "\n".join(lines) + "\n\n"))
@@ -166,13 +165,13 @@ def figure(medians: dict, floor: float) -> None:
     plt.close(fig)
 
 
-def single_lines(package, jax_single) -> list[str]:
+def single_lines(package, simulate, jax_single) -> list[str]:
     """One final-state run (pinned to one core, CPU time, interleaved rounds of 50 calls):
-    simulate(keep="final", controls=False) against numba's and JAX's."""
+    simulate(keep="final", controls=False) against numba's (``simulate``, compiled), JAX's
+    and diffrax's."""
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {0})
     intervals = int(round((RUN["t_final"] - RUN["t0"]) / RUN["eps"]))
-    simulate = baselines.numba_pi_rk4_final()
     x0 = np.zeros(3)
     rows = {"`simulate(keep=\"final\", controls=False)`": lambda: package.simulate(
                 x0, RUN["t0"], RUN["t_final"], epsilon=RUN["eps"], gamma=RUN["gamma"],
@@ -200,14 +199,13 @@ def single_lines(package, jax_single) -> list[str]:
     return lines
 
 
-def start_lines(package_path: Path) -> list[str]:
+def start_lines() -> list[str]:
     """A fresh process's cache-hit compile_model and first run against importing the
     package directly (wall time of whole processes, interleaved rounds)."""
     cache = HERE / "out" / "start-cache"
     env = {**os.environ, "GRADFLOW_CACHE": str(cache)}
     hit = (f"import gradflow_codegen as g; g.compile_model({str(UNICYCLE)!r})"
            ".simulate(keep='final')")
-    direct = None
     subprocess.run([sys.executable, "-c", hit], check=True, env=env)  # build it once
     folder = next(cache.glob("*/unicycle_stabilize"))
     direct = (f"import sys; sys.path.insert(0, {str(folder.parent)!r}); "
@@ -218,7 +216,6 @@ def start_lines(package_path: Path) -> list[str]:
             start = time.perf_counter()
             subprocess.run([sys.executable, "-c", script], check=True, env=env)
             times[label].append(time.perf_counter() - start)
-    del package_path
     ratio = statistics.median(times["hit"]) / statistics.median(times["direct"])
     return ["| start of a fresh process (wall, median of 7) | s |", "|---|---|",
             f"| import the generated package, first run (baseline) | "
@@ -238,8 +235,8 @@ def vector_floor(package) -> float:
                     *vector[0],
                     str(HERE / "lane_floor.c"), "-o", str(program), *vector[1], "-lm"],
                    check=True)
-    kind, seconds, _ = subprocess.run([str(program)], check=True, capture_output=True,
-                                      text=True).stdout.split()
+    seconds = subprocess.run([str(program)], check=True, capture_output=True,
+                             text=True).stdout.split()[1]  # (kind, seconds, checksum)
     groups = -(-MEMBERS // 8)
     return float(seconds) * groups * 5000 * 4
 
