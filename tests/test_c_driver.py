@@ -38,10 +38,9 @@ CASES = [(path, []) for path in MODELS] + [
 def test_generated_c_compiles_strictly_alone(path, options, generated, tmp_path):
     package = generated(path)
     folder = Path(package.__file__).parent
-    units = [(source, []) for source in c_sources(package.NAME)]
-    units.append((f"{package.NAME}_controller.c", ["-DGRADFLOW_REAL=float"]))
-    for source, real in units:
-        result = subprocess.run([GCC, *STRICT, *options, *real, "-c", str(folder / source),
+    # (<name>.c includes the controller in double; its float build is test_controller's)
+    for source in c_sources(package.NAME):
+        result = subprocess.run([GCC, *STRICT, *options, "-c", str(folder / source),
                                  "-o", str(tmp_path / "alone.o")], capture_output=True, text=True)
         assert result.returncode == 0, result.stderr
 

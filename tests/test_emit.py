@@ -222,57 +222,74 @@ def generate_in_process(outdir: Path, env: dict | None = None, source: Path | No
     return result.stdout.strip()
 
 
+def key_in_process(env: dict | None = None, source: Path | None = None) -> str:
+    """The unicycle's build key as a fresh process with the tool's sources from ``source``
+    (and the environment ``env``) computes it: what its package is reused on."""
+    env = dict(env or clean_env())
+    if source is not None:
+        env["PYTHONPATH"] = str(source)
+    result = subprocess.run([PYTHON, "-c", (
+        "import gradflow_codegen.codegen.cache as c\n"
+        f"assert c.__file__.startswith({str(source or ROOT)!r}), c.__file__\n"
+        "from gradflow_codegen.frontend.model import load_model\n"
+        f"print(c.build_key(load_model({str(UNICYCLE)!r}).hash))\n")],
+        capture_output=True, text=True, env=env, cwd=source or ROOT)
+    assert result.returncode == 0, result.stderr
+    return result.stdout.strip()
+
+
 def test_the_cache_key_covers_the_generator_flags_and_compiler(tmp_path, monkeypatch):
-    """Every input that shapes a package, changed in a copy, makes it be rebuilt."""
+    """Every input that shapes a package, changed in a copy, changes its build key, and a
+    changed key makes it be rebuilt (shown in full for the first change; the others are
+    checked on the key, which is all the reuse compares)."""
     import shutil
 
     from gradflow_codegen.codegen import compiler, emit
+    from gradflow_codegen.frontend.model import load_model
 
     outdir = tmp_path / "out"
     outdir.mkdir()
     assert generate_in_process(outdir) == "generated"
     assert generate_in_process(outdir) == "reused"
+    original = key_in_process()
+    assert (outdir / "unicycle_stabilize" / "build.key").read_text().strip() == original
+    # The compile flags.
+    model = load_model(str(UNICYCLE))
+    assert emit.reused_package(model, outdir) is not None
+    monkeypatch.setattr(compiler, "COMPILE_FLAGS", (*compiler.COMPILE_FLAGS[1:], "-O0"))
+    assert emit.reused_package(model, outdir) is None
+    monkeypatch.undo()
     # The generator's own code (a copy of the tool with functions.py changed) ...
     source = tmp_path / "source"
     shutil.copytree(ROOT / "gradflow_codegen", source / "gradflow_codegen",
                     ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copytree(ROOT / "templates", source / "templates")
-    assert generate_in_process(outdir, source=source) == "reused"  # an identical copy
+    assert key_in_process(source=source) == original  # an identical copy
     with open(source / "gradflow_codegen" / "codegen" / "functions.py", "a") as handle:
         handle.write("\n# a change to the build stage\n")
     assert generate_in_process(outdir, source=source) == "generated"
-    # ... and its templates.
-    with open(source / "templates" / "model.h.j2", "a") as handle:
-        handle.write("\n/* a change to the tables */\n")
-    assert generate_in_process(outdir, source=source) == "generated"
-    # ... and its static C.
-    with open(source / "gradflow_codegen" / "runtime" / "c" / "gradflow_loop.c", "a") as handle:
-        handle.write("\n/* a change to the loop */\n")
-    assert generate_in_process(outdir, source=source) == "generated"
-    # ... and its runtime, but not the command line or the figures, which shape no file.
-    with open(source / "gradflow_codegen" / "runtime" / "constants.py", "a") as handle:
-        handle.write("\n# a change to the runtime\n")
-    assert generate_in_process(outdir, source=source) == "generated"
+    keys = {key_in_process(source=source)}
+    # ... and its templates, its static C and its runtime ...
+    for changed, line in (("templates/model.h.j2", "/* a change to the tables */"),
+                          ("gradflow_codegen/runtime/c/gradflow_loop.c", "/* the loop */"),
+                          ("gradflow_codegen/runtime/constants.py", "# the runtime")):
+        with open(source / changed, "a") as handle:
+            handle.write(f"\n{line}\n")
+        keys.add(key_in_process(source=source))
+    assert len(keys) == 4 and original not in keys
+    # ... but not the command line, analysis, studies or the figures, which shape no file.
+    last = key_in_process(source=source)
     for module in ("cli/__init__.py", "viz/plot.py", "studies/sweep.py", "analysis/check.py"):
         with open(source / "gradflow_codegen" / module, "a") as handle:
             handle.write("\n# a change that shapes no generated file\n")
-    assert generate_in_process(outdir, source=source) == "reused"
+    assert key_in_process(source=source) == last
     # The compiler: another program ($CC), even one that only wraps the same gcc.
     wrapper = tmp_path / "wrapped-cc"
     wrapper.write_text(f"#!/bin/sh\nexec {shutil.which('gcc') or shutil.which('cc')} \"$@\"\n")
     wrapper.chmod(0o755)
     env = clean_env()
     env["CC"] = str(wrapper)
-    assert generate_in_process(outdir, env=env) == "generated"
-    assert generate_in_process(outdir, env=env) == "reused"
-    assert generate_in_process(outdir) == "generated"
-    # The compile flags.
-    from gradflow_codegen.frontend.model import load_model
-
-    model = load_model(str(UNICYCLE))
-    assert emit.reused_package(model, outdir) is not None
-    monkeypatch.setattr(compiler, "COMPILE_FLAGS", (*compiler.COMPILE_FLAGS[1:], "-O0"))
-    assert emit.reused_package(model, outdir) is None
+    assert key_in_process(env=env) not in (original, *keys)
 
 
 def test_a_package_missing_its_runtime_is_rebuilt(tmp_path):

@@ -110,14 +110,17 @@ def test_navigation_in_log_space_with_the_normalized_flow_reaches_every_target(g
         assert np.all(final < 0.1), (mode, final)
 
 
-def test_a_navigation_function_of_1000_disks_is_finite(generated, tmp_path):
-    """The product of 1,000 obstacle functions overflows (from about 150 disks the old
-    navigation function was NaN at x0); in log space value and gradient stay finite."""
+def test_a_navigation_function_of_hundreds_of_disks_is_finite(generated, tmp_path):
+    """The product of 300 obstacle functions overflows (from about 150 disks the old
+    navigation function was NaN at x0); in log space value and gradient stay finite. (1,000
+    disks, the scale `make bench` times in benchmarks/obstacles.py, cost 40 s of the suite's
+    time for the same claim.)"""
     from gradflow_codegen.maps import random_disks
 
-    disks = random_disks(5, 1000, 60.0, gap=0.3, max_cover=0.1)
-    path = tmp_path / "nav1000.yaml"
-    path.write_text(unicycle_map_model("nav1000", disks, 60.0, potential="navigation",
+    disks = random_disks(5, 300, 33.0, gap=0.3, max_cover=0.1)
+    assert len(disks) == 300
+    path = tmp_path / "nav300.yaml"
+    path.write_text(unicycle_map_model("nav300", disks, 33.0, potential="navigation",
                                        K="auto", flow="normalized", gamma=0.3,
                                        t_final=2.0, substeps=8))
     package = generated(path)
