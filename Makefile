@@ -6,7 +6,7 @@ CORE_STAMP := $(VENV)/.core-installed
 STAMP := $(VENV)/.installed
 BENCH_STAMP := $(VENV)/.bench-installed
 
-.PHONY: demo test bench figures fuzz clean cross-compiler browser c-lint docs firmware
+.PHONY: demo test bench figures fuzz clean cross-compiler browser c-lint docs serve firmware
 
 # demo needs the core only; test adds the suite's and the studies' packages
 $(CORE_STAMP): pyproject.toml
@@ -61,6 +61,13 @@ c-lint:
 ## docs: the documentation site in build/docs (warnings are errors)
 docs: $(STAMP)
 	$(BIN)/python -m sphinx -E -W --keep-going -b html docs build/docs
+
+## serve: the site at http://127.0.0.1:8000/ (its search shows excerpts, which a page
+## opened from file:// cannot fetch); PORT=... for another port
+PORT ?= 8000
+serve: docs
+	@echo "the documentation at http://127.0.0.1:$(PORT)/ (Ctrl-C stops it)"
+	$(BIN)/python -m http.server --bind 127.0.0.1 --directory build/docs $(PORT)
 
 ## firmware: MODEL's controller and plant loop for QEMU's mps2-an386 (Cortex-M4F, float),
 ## in build/firmware/<name>-m4f.elf, run under QEMU

@@ -85,10 +85,14 @@ EXAMPLES = [
 #: What each gallery figure shows: (the claim, what the suite measured), as the docs
 #: gallery prints them beside the figure and its model file (tests/test_examples.py
 #: checks the claims).
+#: The titles of figures drawn from another example's model at other settings.
+VARIANT_TITLES = {"unicycle_obstacles_eps0.1":
+                  "Obstacles, navigation function K = 5, eps = 0.1 (paper Fig. 9)"}
+
 CLAIMS = {
-    'unicycle_stabilize': ('`|x_pi(t) - x*| <= |x0 - x*| e^{-2 gamma (t - eps)}`',
+    'unicycle_stabilize': (r'$|x_\pi(t) - x^*| \le |x_0 - x^*|\, e^{-2\gamma (t - \varepsilon)}$',
         'holds at every sampling instant on [eps, 6]; the pi_eps-solutions approach the gradient flow as eps goes 0.2, 0.1, 0.05, 0.025 with observed orders 1.05, 0.86, 0.76 (0.89 overall)'),
-    'unicycle_polynomial': ('`|x_pi(t) - x*| <= (|x0 - x*|^-2 + 8 gamma (t - eps))^-1/2`',
+    'unicycle_polynomial': (r'$|x_\pi(t) - x^*| \le \bigl(|x_0 - x^*|^{-2} + 8\gamma (t - \varepsilon)\bigr)^{-1/2}$',
         'holds at every sampling instant on [eps, 10]'),
     'unicycle_track_kitty': ('a non-feasible curve is tracked with oscillations',
         'position error over the last 3/4 of the horizon at most 0.55 (pi_eps), 0.83 (classical)'),
@@ -118,7 +122,7 @@ CLAIMS = {
         '6e-5 from the target at t = 4, 1e-15 at t = 20; orders 0.99, 0.81, 0.71 towards the gradient flow'),
     'chained_form_5': ('the chained form, n = 5, degree 4',
         '|x| = 6e-6 at t = 12; orders 0.79, 0.65, 0.58 towards the flow; classical ends at 1.2'),
-    'car_obstacles': ('the car among the seven disks, steering kept by a barrier `w phi^2 / (phi_max^2 - phi^2)`',
+    'car_obstacles': (r'the car among the seven disks, steering kept by a barrier $w \varphi^2 / (\varphi_{\max}^2 - \varphi^2)$',
         'min phi_i 0.33 along every RK4 step, max |phi| 0.095 (phi_max = 1), final distance 1.2e-5 at t = 100'),
     'unicycle_moving_obstacles': ("moving obstacles (the paper's remark in 3.5): a disk swings across the path, another sways by the target; barrier potential",
         'min phi_i 0.195 (pi_eps) / 0.238 (classical) / 0.42 (flow) along every RK4 step, each at its own time; final distance 3.5e-5 (pi_eps); moving disks drawn where the robot was'),
@@ -297,8 +301,8 @@ def main(outdir: str, only: list[str] | None = None) -> None:
     if only:
         return
     obstacles = next(example for example in EXAMPLES if example[0] == "unicycle_obstacles")
-    figure(folder, *obstacles[:-1], "Obstacles, navigation function K = 5, eps = 0.1 "
-           "(paper Fig. 9)", epsilon=0.1, suffix="_eps0.1")
+    figure(folder, *obstacles[:-1], VARIANT_TITLES["unicycle_obstacles_eps0.1"], epsilon=0.1,
+           suffix="_eps0.1")
 
 
 if __name__ == "__main__":

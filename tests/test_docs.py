@@ -39,8 +39,9 @@ def site(tmp_path_factory) -> Path:
 
 
 def test_the_site_builds_without_warnings_and_has_every_section(site):
-    for page in ("index", "getting-started", "method", "api", "_generated/model-file",
-                 "_generated/cli", "_generated/gallery"):
+    for page in ("index", "user-guide", "reference", "beyond", "getting-started", "method",
+                 "api", "_generated/model-file", "_generated/cli", "_generated/gallery",
+                 "_generated/gallery/car_trailer_park", "_generated/controller-api"):
         assert (site / f"{page}.html").is_file(), page
     reference = (site / "_generated" / "model-file.html").read_text()
     for key in ("rate_limits", "substeps", "trailers", "kappa", "obstacles"):
@@ -120,7 +121,7 @@ def browser(site):
     options = webdriver.ChromeOptions()
     options.binary_location = CHROMIUM
     for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-                 "--no-first-run", "--disable-background-networking",
+                 "--window-size=1280,900", "--no-first-run", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync", "--disable-dev-shm-usage"):
         options.add_argument(flag)
     options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
@@ -150,6 +151,105 @@ def test_every_page_loads_without_console_errors_and_with_every_image(site, brow
         problems += [f"{relative}: console {entry['level']}: {entry['message']}"
                      for entry in driver.get_log("browser") if entry["level"] == "SEVERE"]
     assert not problems, "\n".join(problems[:40])
+
+
+#: Per page: how far the page scrolls sideways, the raw dollars left in its prose (math
+#: MathJax did not typeset: code, preformatted text and typeset math are left out), the
+#: prose or code elements wider than their box, the header's height and the left
+#: navigation's links.
+LAYOUT = """
+const article = document.querySelector('article') || document.querySelector('main');
+const prose = article.cloneNode(true);
+prose.querySelectorAll('pre, code, script, mjx-container, .MathJax').forEach(e => e.remove());
+const wide = Array.from(article.querySelectorAll('p, li, pre, dt, dd, h1, h2, h3, figure, '
+                                                + '.cell_output'))
+  .filter(e => e.scrollWidth > e.clientWidth + 1).map(e => e.textContent.slice(0, 60));
+return {scroll: document.documentElement.scrollWidth - window.innerWidth,
+        dollars: prose.textContent.match(/.{0,30}[$].{0,30}/g) || [], wide: wide,
+        header: document.querySelector('header').getBoundingClientRect().height,
+        navigation: document.querySelectorAll('.bd-sidebar-primary .bd-links a').length,
+        math: document.querySelectorAll('mjx-container').length};
+"""
+#: Pages with no section of their own, so no left navigation: the landing page and Sphinx's.
+NO_NAVIGATION = {"index.html", "search.html", "genindex.html"}
+
+
+def _typeset(driver) -> None:
+    """Wait until MathJax (when the page loads it) has typeset the page."""
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    WebDriverWait(driver, 30).until(lambda d: d.execute_script(
+        "return !window.MathJax || (MathJax.startup && MathJax.startup.promise"
+        " && (MathJax.startup.promise.then(() => { window.__typeset = true; }),"
+        " window.__typeset === true));"))
+
+
+@needs_browser
+def test_the_site_is_typeset_and_fits_in_1280_pixels(site, browser):
+    """Formulas are typeset by the site's own MathJax (no raw $ in any page's prose, no
+    script from elsewhere); nothing scrolls sideways at 1280 x 900, prose and code blocks
+    fit their column; the header is one row; every page in a section has its navigation."""
+    driver, base = browser
+    problems, math = [], {}
+    for page in pages(site):
+        relative = page.relative_to(site).as_posix()
+        driver.get(urljoin(base, relative))
+        _typeset(driver)
+        found = driver.execute_script(LAYOUT)
+        math[relative] = found["math"]
+        problems += [f"{relative}: scrolls {found['scroll']} px sideways"] * (found["scroll"] > 0)
+        problems += [f"{relative}: raw math {text!r}" for text in found["dollars"]]
+        problems += [f"{relative}: wider than its column: {text!r}" for text in found["wide"]]
+        problems += [f"{relative}: header {found['header']} px high"] * (found["header"] > 80)
+        problems += [f"{relative}: no navigation"] * (found["navigation"] == 0
+                                                      and relative not in NO_NAVIGATION)
+        scripts = driver.execute_script(
+            "return Array.from(document.scripts).map(s => s.src).filter(Boolean);")
+        problems += [f"{relative}: script from {src}" for src in scripts
+                     if not src.startswith(base)]
+    assert not problems, "\n".join(problems[:40])
+    assert math["method.html"] > 100 and math["index.html"] >= 5, math
+
+
+@needs_browser
+def test_the_gallery_shows_thumbnails_that_open_each_figure_full_size(site, browser):
+    from selenium.webdriver.common.by import By
+
+    driver, base = browser
+    figures = sorted(path.stem for path in (site / "_generated" / "gallery").glob("*.html"))
+    assert len(figures) >= 19, figures
+    driver.get(urljoin(base, "_generated/gallery.html"))
+    thumbnails = driver.execute_script(
+        "return Array.from(document.querySelectorAll('.gallery-item a img')).map("
+        "i => [i.closest('a').getAttribute('href'), i.complete, i.naturalWidth, i.alt]);")
+    assert sorted(href.removeprefix("gallery/").removesuffix(".html")
+                  for href, *_ in thumbnails) == figures
+    assert all(complete and 0 < width <= 400 and alt for _, complete, width, alt in thumbnails)
+    href, _, thumbnail_width, _ = thumbnails[0]
+    driver.find_element(By.CSS_SELECTOR, f".gallery-item a[href='{href}'] img").click()
+    assert driver.current_url.endswith(href)
+    full = driver.execute_script("return Array.from(document.querySelectorAll('figure img'))"
+                                 ".map(i => [i.complete, i.naturalWidth, i.alt]);")
+    assert len(full) == 1 and full[0][0] and full[0][1] >= 3 * thumbnail_width and full[0][2]
+    assert driver.find_elements(By.CSS_SELECTOR, ".gallery-model pre")  # its model file
+
+
+def test_the_c_controller_page_s_example_compiles_with_warnings_as_errors(site, generated,
+                                                                          tmp_path):
+    """The controller page's C example, against the shipped unicycle's header: its
+    ``p[<NAME>_NP] = <NAME>_DEFAULT_PARAMETERS`` has exactly NP initializers."""
+    page = (ROOT / "docs" / "_generated" / "controller-api.md").read_text()
+    example = re.search(r"^```c\n(.*?)^```", page, flags=re.S | re.M).group(1)
+    (tmp_path / "example.c").write_text(example)
+    package = generated(ROOT / "models" / "unicycle_stabilize.yaml")
+    for real in ("double", "float"):
+        build = subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic",
+                                f"-DGRADFLOW_REAL={real}", f"-I{Path(package.__file__).parent}",
+                                "-c", str(tmp_path / "example.c"), "-o", str(tmp_path / "e.o")],
+                               capture_output=True, text=True)
+        assert build.returncode == 0, build.stderr
+    assert (site / "_downloads").is_dir() and any(
+        path.name == "unicycle_stabilize_controller.h" for path in (site / "_downloads").rglob("*"))
 
 
 @needs_browser

@@ -125,49 +125,189 @@ def cli_reference() -> str:
     return "\n".join(lines) + "\n"
 
 
-def gallery() -> str:
+#: Thumbnails of the gallery: the figures scaled by this (a 1,320 px figure: 330 px).
+THUMBNAIL_SCALE = 0.25
+
+
+def _gallery_entries() -> list[dict]:
+    """What docs/figures.py draws, in its order: name, title, claim, measured, model file."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("figures", DOCS / "figures.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    titles = {example[0]: example[-1] for example in module.EXAMPLES}
-    lines = ["# Gallery", "",
-             "Every figure is drawn by `make figures` (`docs/figures.py`) from the model file "
-             "shown under it; the suite checks each claim (`tests/test_examples.py`). "
-             "Classical solutions blue, pi_eps-solutions green, gradient flow red, references "
-             "and bounds dark blue.", ""]
+    titles = {**{example[0]: example[-1] for example in module.EXAMPLES},
+              **module.VARIANT_TITLES}
+    entries = []
     for name, (claim, measured) in module.CLAIMS.items():
-        figure = DOCS / "figures" / f"{name}.png"
-        if not figure.exists():
+        if not (DOCS / "figures" / f"{name}.png").exists():
             continue
         model = next((ROOT / "models" / f"{stem}.yaml" for stem in (name, name.split("_eps")[0])
                       if (ROOT / "models" / f"{stem}.yaml").exists()), None)
-        lines += [f"## {name}", "", titles.get(name, ""), "", f"![{name}](../figures/{name}.png)",
-                  "", f"**Claim**: {claim}", "", f"**Measured**: {measured}", ""]
-        if model is not None:
-            lines += [f"```{{literalinclude}} ../../models/{model.name}", ":language: yaml",
-                      "```", ""]
-    return "\n".join(lines) + "\n"
+        entries.append({"name": name, "title": titles.get(name, name), "claim": claim,
+                        "measured": measured, "model": model})
+    return entries
+
+
+def _thumbnail(name: str) -> str:
+    """OUT/gallery/thumbs/<name>-thumb.png, made from the figure when missing or older."""
+    from matplotlib import image
+
+    figure = DOCS / "figures" / f"{name}.png"
+    thumb = OUT / "gallery" / "thumbs" / f"{name}-thumb.png"
+    if not thumb.exists() or thumb.stat().st_mtime < figure.stat().st_mtime:
+        thumb.parent.mkdir(parents=True, exist_ok=True)
+        image.thumbnail(str(figure), str(thumb), scale=THUMBNAIL_SCALE)
+    return f"gallery/thumbs/{name}-thumb.png"
+
+
+def gallery() -> str:
+    """The gallery's index: a grid of thumbnails, each opening its figure's page."""
+    entries = _gallery_entries()
+    lines = ["# Gallery", "",
+             "Every figure is drawn by `make figures` (`docs/figures.py`) from the model file "
+             "on its page; the suite checks each claim (`tests/test_examples.py`). "
+             "Classical solutions blue, $\\pi_\\varepsilon$-solutions green, gradient flow red, "
+             "references and bounds dark blue. Open a figure for its claim, what was "
+             "measured and the model file.", "", "::::{container} gallery-grid", ""]
+    for entry in entries:
+        lines += [":::{container} gallery-item", "",
+                  f"[![{entry['title']}]({_thumbnail(entry['name'])})](gallery/{entry['name']}.md)",
+                  "", f"[{entry['title']}](gallery/{entry['name']}.md)", "", ":::", ""]
+    lines += ["::::", "", "```{toctree}", ":hidden:", "",
+              *(f"gallery/{entry['name']}" for entry in entries), "```", ""]
+    return "\n".join(lines)
+
+
+def gallery_page(entry: dict) -> str:
+    """One figure at full size, its claim, what was measured and its model file."""
+    name, model = entry["name"], entry["model"]
+    lines = [f"# {entry['title']}", "", "```{figure} ../../figures/" + f"{name}.png",
+             f":alt: {entry['title']}: {entry['claim']}".replace("`", "").replace("$", ""),
+             "", f"`{name}`", "```", "", f"**Claim**: {entry['claim']}", "",
+             f"**Measured**: {entry['measured']}", ""]
+    if model is not None:
+        lines += [f"The model file, `models/{model.name}` "
+                  f"({{download}}`download <../../../models/{model.name}>`):", "",
+                  ":::{container} gallery-model", "",
+                  f"```{{literalinclude}} ../../../models/{model.name}", ":language: yaml",
+                  "```", "", ":::", ""]
+    return "\n".join(lines)
+
+
+#: The C example of the controller page (compiled by tests/test_docs.py against the shipped
+#: unicycle's controller, warnings as errors).
+CONTROLLER_EXAMPLE = """\
+#include "unicycle_stabilize_controller.h"
+
+/* the robot's own: read the state, send the controls */
+extern int read_state(double* t, unicycle_stabilize_real x[UNICYCLE_STABILIZE_N]);
+extern void send_controls(const unicycle_stabilize_real u[UNICYCLE_STABILIZE_M]);
+
+int run(void)
+{
+    static unicycle_stabilize_controller c;  /* all its state: no allocation */
+    const unicycle_stabilize_real p[UNICYCLE_STABILIZE_NP] = UNICYCLE_STABILIZE_DEFAULT_PARAMETERS;
+    unicycle_stabilize_real x[UNICYCLE_STABILIZE_N], u[UNICYCLE_STABILIZE_M];
+    double t;
+    int status = unicycle_stabilize_controller_init(&c, p, UNICYCLE_STABILIZE_DEFAULT_GAMMA,
+                                                    UNICYCLE_STABILIZE_DEFAULT_EPSILON, 0.0,
+                                                    NULL);  /* NULL: the model's limits */
+    while (status == UNICYCLE_STABILIZE_OK && read_state(&t, x)) {
+        status = unicycle_stabilize_controller_step(&c, x, t, u);
+        if (status == UNICYCLE_STABILIZE_OK)
+            send_controls(u);
+    }
+    return status;  /* UNICYCLE_STABILIZE_SINGULAR, _NONFINITE or _BADARG: see the table */
+}
+"""
+
+
+def _header_comments(header: str) -> dict[str, str]:
+    """Each exported function's comment in the header (the comment just above it, or above
+    the function it is declared with), by function name without the model prefix."""
+    import re
+
+    comments, last = {}, ""
+    for comment, name in re.findall(r"(/\*(?:(?!\*/).)*\*/\s*)?GRADFLOW_EXPORT [^(]*?\b"
+                                    r"unicycle_stabilize_(\w+)\(", header, flags=re.S):
+        if comment:
+            last = " ".join(line.strip(" */") for line in comment.strip().splitlines())
+        comments[name] = last if comment or name.startswith("controller_tick") else ""
+    return comments
+
+
+def _generic(text: str) -> str:
+    return text.replace("UNICYCLE_STABILIZE", "<NAME>").replace("unicycle_stabilize", "<name>")
 
 
 def controller_api() -> str:
-    """The C controller's header, as the generator writes it for the shipped unicycle."""
+    """The C controller: how to use it, its API table from the generator's function table
+    (with the header's comments), the options and the status codes; the header itself is a
+    download."""
+    import re
+    import shutil
     import tempfile
 
     from gradflow_codegen.codegen.pipeline import generate
+    from gradflow_codegen.runtime.interface import CONTROLLER_API, OPTIONS_FIELDS
 
     with tempfile.TemporaryDirectory() as scratch:
         _, result = generate(str(ROOT / "models" / "unicycle_stabilize.yaml"), scratch)
-        header = (result.path / "unicycle_stabilize_controller.h").read_text()
-    return "\n".join([
+        source = result.path / "unicycle_stabilize_controller.h"
+        header = source.read_text()
+        OUT.mkdir(exist_ok=True)
+        if not (OUT / source.name).exists() or (OUT / source.name).read_text() != header:
+            shutil.copyfile(source, OUT / source.name)
+    comments = _header_comments(header)
+    lines = [
         "# The C controller", "",
-        "Every package holds `<name>_controller.c` and `<name>_controller.h`: the pi_eps law "
-        "for a robot's own loop or firmware (C99, no allocation, `-DGRADFLOW_REAL=float` for "
-        "single-precision targets; see [the firmware page](../firmware.md)). Below, the header "
-        "the generator writes for `models/unicycle_stabilize.yaml`, as it is: every function, "
-        "the options, the status codes and the sizes, each with its comment.", "",
-        "```c", header.rstrip(), "```", ""])
+        "Every package holds `<name>_controller.c` and `<name>_controller.h`: the "
+        "$\\pi_\\varepsilon$ law for a robot's own loop or firmware. C99, no allocation, no "
+        "threads, no stdio; all state is in one struct, so it is re-entrant (one controller "
+        "per thread). Build it with `-DGRADFLOW_REAL=float` for single-precision targets "
+        "(the clock stays double); the symbols carry the real type (`..._float`, "
+        "`..._double`), so a caller built for the other type does not link. See "
+        "[the firmware page](../firmware.md) for a build on a Cortex-M4F.", "",
+        "Below, `<name>` is the model's name and `<NAME>` the same in capitals; the "
+        "examples use the shipped unicycle, whose header is "
+        f"{{download}}`unicycle_stabilize_controller.h <{source.name}>`.", "",
+        "## A loop", "",
+        "Initialize once with the model's defaults (or your own limits in a "
+        "`<name>_options`), then call `step` with each measured state; it samples the "
+        "coefficients at each sampling instant and returns the controls in between:", "",
+        "```c", CONTROLLER_EXAMPLE.rstrip(), "```", "",
+        "A timer-driven target calls `controller_set_tick` once and `controller_tick` with "
+        "its tick counter instead of `step`: no double arithmetic per call.", "",
+        "## Functions", "", "| function | what it does |", "|---|---|"]
+    for function in CONTROLLER_API:
+        arguments = ", ".join(f"{_generic(ctype.format(p='unicycle_stabilize'))} {name}"
+                              for ctype, name in function.arguments) or "void"
+        signature = (f"{_generic(function.returns.format(p='unicycle_stabilize'))} "
+                     f"<name>_{function.name}({arguments})")
+        what = _generic(comments.get(function.name, "")) or \
+            "sizeof(<name>_controller), for a target that places the struct itself"
+        lines.append(f"| `{_cell(signature)}` | {_cell(what)} |")
+    lines += ["", "## Options", "",
+              "`<name>_options_default` fills in the model file's own; `INFINITY` means no "
+              "bound. Rows are the controls, then the declared actuators (`<NAME>_NR` in all).",
+              "", "| field | type | meaning |", "|---|---|---|"]
+    for ctype, name, length, meaning in OPTIONS_FIELDS:
+        shown = _generic(ctype.format(p="unicycle_stabilize"))
+        shown += "[<NAME>_NR]" if length == "rows" else ""
+        lines.append(f"| `{name}` | `{shown}` | "
+                     f"{_cell(meaning.replace('{P}', '<NAME>'))} |")
+    lines += ["", "## Status codes", "", "| code | value | meaning |", "|---|---|---|"]
+    for code, value, meaning in re.findall(
+            r"#define UNICYCLE_STABILIZE_([A-Z]+) (\d+)  /\* (.*?) \*/", header):
+        if code in {"OK", "SINGULAR", "NONFINITE", "NOMEM", "BADARG", "COLLISION"}:
+            lines.append(f"| `<NAME>_{code}` | {value} | {_cell(meaning)} |")
+    lines += ["", "Sizes and indices are macros and enums: `<NAME>_N`, `<NAME>_M`, `<NAME>_NP`, "
+              "`<NAME>_STATE_<state>`, `<NAME>_CONTROL_<control>`, "
+              "`<NAME>_PARAMETER_<parameter>`, and the model file's defaults "
+              "`<NAME>_DEFAULT_GAMMA`, `_EPSILON`, `_PARAMETERS` (exactly `<NAME>_NP` "
+              "initializers), `_LIMITS`, `_RATE_LIMITS`, `_HOLD`, `_SMOOTH`, `_SAMPLING`.", ""]
+    return "\n".join(lines)
 
 
 PAGES = {"model-file.md": model_file_reference, "cli.md": cli_reference,
@@ -179,9 +319,12 @@ def write_pages(app=None) -> None:
     notebook = (ROOT / "examples" / "notebook.ipynb").read_bytes()
     if not (OUT / "notebook.ipynb").exists() or (OUT / "notebook.ipynb").read_bytes() != notebook:
         (OUT / "notebook.ipynb").write_bytes(notebook)
-    for name, make in PAGES.items():
-        text = make()
+    pages = {name: make() for name, make in PAGES.items()}
+    pages.update({f"gallery/{entry['name']}.md": gallery_page(entry)
+                  for entry in _gallery_entries()})
+    for name, text in pages.items():
         path = OUT / name
+        path.parent.mkdir(exist_ok=True)
         if not path.exists() or path.read_text() != text:
             path.write_text(text)
 

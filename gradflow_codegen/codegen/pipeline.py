@@ -165,8 +165,8 @@ def cache_folder() -> Path:
     Returns
     -------
     Path
-        $GRADFLOW_CACHE, else $XDG_CACHE_HOME/gradflow-codegen, else
-        ~/.cache/gradflow-codegen. A model's package goes to ``<cache>/<hash prefix>/<name>``
+        ``$GRADFLOW_CACHE``, else ``$XDG_CACHE_HOME/gradflow-codegen``, else
+        ``~/.cache/gradflow-codegen``. A model's package goes to ``<cache>/<hash prefix>/<name>``
         (:func:`cached_outdir`), so two models of one name never share a folder.
     """
     chosen = os.environ.get("GRADFLOW_CACHE")

@@ -53,10 +53,11 @@ def load_model_text(text: str, name: str = "<string>") -> Model:
     ... ''')
     >>> model.n, model.m, model.plant.controls
     (3, 2, ('f1', 'f2'))
-    >>> load_model_text("name: bad\\nstates: [x]\\nvector_fields: {u: [1]}\\npotential: x.real")
+    >>> load_model_text("name: bad\\nstates: [x]\\nvector_fields: {u: [1]}\\n"
+    ...                 "potential: x.real")
     Traceback (most recent call last):
     ...
-    gradflow_codegen.errors.ExpressionError: <string>:4: potential: attribute access is not allowed ...
+    gradflow_codegen.errors.ExpressionError: <string>:4: potential: attribute access is not ...
     """
     if not isinstance(text, str):
         raise ModelError(f"expected the model's YAML text, got {describe(text)}", file=name)
