@@ -8,10 +8,10 @@ BENCH_STAMP := $(VENV)/.bench-installed
 
 .PHONY: demo test bench figures fuzz clean cross-compiler browser c-lint docs serve firmware
 
-# demo needs the core only; test adds the suite's and the studies' packages
+# demo needs the core and its figure (the plots extra); test adds the suite's packages
 $(CORE_STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e .
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[plots]'
 	touch $(CORE_STAMP)
 
 $(STAMP): $(CORE_STAMP)

@@ -541,3 +541,44 @@ def test_a_value_that_starts_with_a_dash_is_shown_how_to_give(capsys):
     assert main(["simulate", str(ROOT / "models" / "unicycle_stabilize.yaml"), "--csv",
                  "--plot", "x.png"]) == 2
     assert "goes after" not in capsys.readouterr().err  # the next option is not a value
+
+
+@pytest.mark.parametrize("option, name", [("--plot", "f.png"), ("--animate", "f.gif")])
+def test_a_figure_without_the_plots_extra_says_what_to_install(monkeypatch, capsys, tmp_path,
+                                                               option, name):
+    """A core install has no matplotlib: a figure is refused before anything is derived or
+    written, in one line naming the option and the extra."""
+    from gradflow_codegen import extras
+
+    monkeypatch.setitem(extras.EXTRAS, "plots", ("matplotlib", "no_such_package_here"))
+    model = ROOT / "models" / "unicycle_stabilize.yaml"
+    status = main(["simulate", str(model), "-o", str(tmp_path / "out"), option,
+                   str(tmp_path / name)])
+    error = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(error) == 1, error
+    assert f"{model}: {option}: a figure needs no_such_package_here: pip install " \
+           "'gradflow-codegen[plots]'" in error[0]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_trajectory_plot_without_matplotlib_names_the_extra(generated):
+    """Trajectory.plot() in an environment without matplotlib: one clear ModuleNotFoundError."""
+    package = generated(ROOT / "models" / "unicycle_stabilize.yaml")
+    code = ("import sys\n"
+            "class Block:\n"
+            "    def find_spec(self, name, path=None, target=None):\n"
+            "        if name.split('.')[0] == 'matplotlib':\n"
+            "            raise ModuleNotFoundError(f'No module named {name!r}', name=name)\n"
+            "sys.meta_path.insert(0, Block())\n"
+            f"sys.path.insert(0, {str(Path(package.__file__).parent.parent)!r})\n"
+            f"import {package.NAME} as p\n"
+            "run = p.simulate(t_final=0.5)\n"
+            "try:\n"
+            "    run.plot()\n"
+            "except ModuleNotFoundError as error:\n"
+            "    print(error)\n")
+    result = subprocess.run([PYTHON, "-c", code], capture_output=True, text=True,
+                            env=clean_env())
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == ("plot() needs matplotlib: pip install matplotlib (or "
+                                     "'gradflow-codegen[plots]')")

@@ -27,7 +27,8 @@ PACKAGE = ROOT / "gradflow_codegen"
 #: of gradflow_codegen (or a few top-level helper modules).
 LAYERS = (
     ("runtime", {"runtime"}),
-    ("shared helpers", {"errors", "version", "budget", "translate", "maps", "scratch"}),
+    ("shared helpers", {"errors", "version", "budget", "translate", "maps", "scratch",
+                        "extras"}),
     ("front end", {"frontend"}),
     ("derivation", {"derivation"}),
     ("code generation", {"codegen"}),

@@ -477,14 +477,15 @@ def test_run_settings_are_checked_before_anything_is_written(tmp_path, arguments
 def test_a_core_install_without_the_studies_extra_says_what_to_install(monkeypatch, capsys):
     """Without pandas or pyarrow (a core install) a study is refused before anything is
     derived or written, naming the extra to install."""
+    from gradflow_codegen import extras
     from gradflow_codegen.cli import main
     from gradflow_codegen.studies import sweep as module
 
-    monkeypatch.setattr(module, "STUDY_PACKAGES", ("pandas", "no_such_package_here"))
+    monkeypatch.setitem(extras.EXTRAS, "studies", ("pandas", "no_such_package_here"))
     status = main(["sweep", str(ROOT / "models" / "unicycle_stabilize.yaml"),
                    "--set", "gamma=1,2"])
     error = capsys.readouterr().err
-    assert status == 2 and "sweep: studies need no_such_package_here" in error
+    assert status == 2 and "sweep: a study needs no_such_package_here" in error
     assert "pip install 'gradflow-codegen[studies]'" in error
     with pytest.raises(UsageError, match=r"gradflow-codegen\[studies\]"):
         module.sweep(ROOT / "models" / "unicycle_stabilize.yaml", {"gamma": [1.0]})

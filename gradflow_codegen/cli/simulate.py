@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from ..errors import ModelError, UsageError
+from ..extras import require
 from .common import (add_robot_arguments, check_output_path, feasibility_lines, generated, load,
                      position_states, removed_on_failure, robot_options, scratch_path)
 
@@ -83,6 +84,9 @@ def _check_simulate_outputs(args, model) -> None:
         value = getattr(args, option[2:])
         if value is not None:
             check_output_path(args.model, option, value, suffixes)
+    for option in ("--plot", "--animate"):
+        if getattr(args, option[2:]) is not None:
+            require("plots", option, "a figure", file=args.model)
     if args.animate and position_states(model) is None:
         raise UsageError("an animation needs the position states: declare obstacles.coordinates "
                          "or plot: {position: [x, y]} in the model", file=args.model,

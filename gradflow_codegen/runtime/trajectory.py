@@ -102,7 +102,11 @@ class Trajectory:
     def plot(self, ax=None):
         """The states against time on ``ax`` (a new figure's axes when None); returns ax."""
         if ax is None:
-            import matplotlib.pyplot as plt
+            try:
+                import matplotlib.pyplot as plt
+            except ModuleNotFoundError:
+                raise ModuleNotFoundError("plot() needs matplotlib: pip install matplotlib (or "
+                                          "'gradflow-codegen[plots]')") from None
 
             _, ax = plt.subplots(figsize=(7, 4))
         for k, name in enumerate(self.columns()[1:1 + self.x.shape[-1]]):

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UsageError, printable
+from ..extras import require
 from ..scratch import scratch_file
 from .engines import engine, worker_spec
 from .grid import CHUNK_RUNS, Study, plan
@@ -226,19 +227,10 @@ def sweep(model_or_path, grid: Mapping[str, Sequence[float]], x0=None, *,
         runner.close()
 
 
-#: What a study needs beyond the core install: the ``studies`` extra.
-STUDY_PACKAGES = ("pandas", "pyarrow")
-
-
 def require_studies(field: str) -> None:
     """UsageError naming ``field`` when the studies extra is not installed (a core install
-    generates and simulates without pandas, pyarrow and Dask)."""
-    import importlib.util
-
-    missing = [name for name in STUDY_PACKAGES if importlib.util.find_spec(name) is None]
-    if missing:
-        raise UsageError(f"studies need {' and '.join(missing)}: pip install "
-                         "'gradflow-codegen[studies]'", field=field)
+    generates and simulates without pandas, pyarrow, Dask and matplotlib)."""
+    require("studies", field, "a study")
 
 
 def _run(study: Study, package_path: str, outdir, runner, progress: bool):
