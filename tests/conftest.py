@@ -38,6 +38,17 @@ def assert_close(actual, expected, tolerance: float, what: str = "") -> None:
     assert error <= tolerance, f"{what}: relative error {error:.3g} > {tolerance:.3g}"
 
 
+@pytest.fixture(scope="session", autouse=True)
+def private_cache(tmp_path_factory):
+    """The per-user package cache of the session (commands without -o build there, as
+    compile_model does): never the user's own ~/.cache. Tests that need another set their
+    own GRADFLOW_CACHE."""
+    cache = tmp_path_factory.mktemp("cache")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("GRADFLOW_CACHE", str(cache))
+        yield cache
+
+
 @pytest.fixture(scope="session")
 def generated(tmp_path_factory):
     """generated(model_path) -> the imported generated package (one build per session)."""

@@ -582,3 +582,23 @@ def test_trajectory_plot_without_matplotlib_names_the_extra(generated):
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == ("plot() needs matplotlib: pip install matplotlib (or "
                                      "'gradflow-codegen[plots]')")
+
+
+def test_check_and_simulate_build_into_the_per_user_cache_unless_told(tmp_path, monkeypatch,
+                                                                       capsys):
+    """Without -o, check and simulate put the package where compile_model looks (nothing in
+    the folder they run from) and say where it went; compile_model then reuses it."""
+    import gradflow_codegen
+
+    monkeypatch.setenv("GRADFLOW_CACHE", str(tmp_path / "cache"))
+    monkeypatch.chdir(tmp_path)
+    model = ROOT / "models" / "unicycle_stabilize.yaml"
+    assert main(["check", str(model)]) == 0
+    made = capsys.readouterr().out.strip().splitlines()[-1]
+    assert main(["simulate", str(model), "--t-final", "1"]) == 0
+    reused = capsys.readouterr().out.strip().splitlines()[-2]
+    package = gradflow_codegen.compile_model(model)
+    folder = Path(package.__file__).parent
+    assert folder.is_relative_to(tmp_path / "cache")
+    assert made == f"package: {folder} (generated)" and reused == f"package: {folder} (reused)"
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["cache"]

@@ -19,11 +19,12 @@ import argparse
 import os
 import re
 import sys
+import time
 
 from .. import budget
 from ..errors import BudgetExceeded, CompileError, ModelError, UsageError, printable
 from ..version import __version__
-from . import check, generate, report, simulate, sweep
+from . import check, common, generate, report, simulate, sweep
 
 COMMANDS = ("simulate", "check", "report", "sweep", "schema")
 _COMMANDS = {"simulate": simulate, "check": check, "report": report, "sweep": sweep}
@@ -83,6 +84,7 @@ def main(argv: list[str] | None = None) -> int:
         print("gradflow-gen: stdout: standard output is closed; redirect it to a file or "
               "/dev/null", file=sys.stderr)
         return 2
+    common.STARTED[0] = time.perf_counter()
     try:
         parser = _parser(command)
         parser.words = argv[1:] if command else argv  # for the error's hint

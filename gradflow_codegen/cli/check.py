@@ -4,14 +4,15 @@ feasibility, without writing anything but the package the run needs."""
 from __future__ import annotations
 
 from ..errors import UsageError
-from .common import feasibility_lines, load, print_warnings, removed_on_failure
+from .common import (feasibility_lines, load, package_line, package_outdir, print_warnings,
+                     removed_on_failure)
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("model", help="the model file (YAML)")
-    parser.add_argument("-o", "--outdir", default="build",
-                        help="where the package for the nominal run is kept "
-                             "(default: build)")
+    parser.add_argument("-o", "--outdir", default=None,
+                        help="the folder that gets OUTDIR/<name>/, the package of the nominal "
+                             "run (default: the per-user cache, where compile_model looks)")
 
 
 def run(args) -> int:
@@ -22,15 +23,18 @@ def run(args) -> int:
 
     model = load(args.model)
     print_warnings(model)
-    with removed_on_failure(args.outdir, model.name):
+    with removed_on_failure(package_outdir(model, args.outdir), model.name):
         # one budget for all of it, and one derivation: the report's and the package's
         with derivation_budget(model.file):
             derivation = derive(model)
             # refused before anything is written, at the substeps the package will run
             _check_nominal_run(args, model, derivation.substeps)
             print(check_text(derivation))
-            result = generate_model(model, args.outdir, derivation)
-        return _feasibility(args, model, import_package(result.path))
+            result = generate_model(model, package_outdir(model, args.outdir, create=True),
+                                    derivation)
+        status = _feasibility(args, model, import_package(result.path))
+    print(package_line(result))
+    return status
 
 
 def _feasibility(args, model, package) -> int:

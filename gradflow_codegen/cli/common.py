@@ -8,6 +8,7 @@ import math
 import os
 import shutil
 import sys
+import time
 from pathlib import Path
 
 from ..budget import alarm, derivation_budget, seconds_from_environment
@@ -45,14 +46,41 @@ def print_warnings(model) -> None:
         print(f"gradflow-gen: warning: {warning}", file=sys.stderr)
 
 
+#: When the running command began (set by main): the times commands report include
+#: their imports and the model's loading, not only the stage they end with.
+STARTED = [time.perf_counter()]
+
+
+def elapsed() -> float:
+    """Seconds since the running command began."""
+    return time.perf_counter() - STARTED[0]
+
+
+def package_outdir(model, outdir, create: bool = False) -> Path:
+    """The folder that gets the command's package: -o OUTDIR when given, else this model's
+    folder in the per-user cache (where compile_model looks too), made private on first use
+    when ``create``."""
+    from ..codegen.pipeline import cache_location, cached_outdir
+
+    if outdir is not None:
+        return Path(outdir)
+    return cached_outdir(model) if create else cache_location(model)
+
+
 def generated(model, outdir, derivation=None):
-    """generate_model under the derivation budget, with the model's warnings on stderr
-    (``derivation``: the model's, when the caller has it already)."""
+    """generate_model under the derivation budget into -o OUTDIR (None: the per-user cache),
+    with the model's warnings on stderr (``derivation``: the model's, when the caller has it
+    already)."""
     from ..codegen.pipeline import generate_model
 
     print_warnings(model)
     with derivation_budget(model.file):
-        return generate_model(model, outdir, derivation)
+        return generate_model(model, package_outdir(model, outdir, create=True), derivation)
+
+
+def package_line(result) -> str:
+    """Where the command's package is, and whether it was made or reused."""
+    return f"package: {result.path} ({'reused' if result.cached else 'generated'})"
 
 
 @contextlib.contextmanager

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import time
-
-from .common import generated, load
+from .common import elapsed, generated, load
 
 
 def add_arguments(parser) -> None:
@@ -14,10 +12,9 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    start = time.perf_counter()
     model = load(args.model)
     result = generated(model, args.outdir)
-    _print_generated(model, result, time.perf_counter() - start)
+    _print_generated(model, result, elapsed())
     return 0
 
 

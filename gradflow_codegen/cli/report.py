@@ -11,7 +11,8 @@ from .common import check_output_path, derive_model
 
 def add_arguments(parser) -> None:
     parser.add_argument("model", help="the model file (YAML)")
-    parser.add_argument("-o", "--output", help="write the Markdown here (default: stdout)")
+    parser.add_argument("-o", "--output", metavar="FILE",
+                        help="the file that gets the Markdown (default: stdout)")
 
 
 def run(args) -> int:

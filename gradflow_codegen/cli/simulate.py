@@ -4,13 +4,13 @@ feasibility lines, a CSV, a figure and an animation."""
 from __future__ import annotations
 
 import os
-import time
 from pathlib import Path
 
 from ..errors import ModelError, UsageError
 from ..extras import require
-from .common import (add_robot_arguments, check_output_path, feasibility_lines, generated, load,
-                     position_states, removed_on_failure, robot_options, scratch_path)
+from .common import (add_robot_arguments, check_output_path, elapsed, feasibility_lines,
+                     generated, load, package_line, package_outdir, position_states,
+                     removed_on_failure, robot_options, scratch_path)
 
 
 def add_arguments(parser) -> None:
@@ -39,25 +39,26 @@ def add_arguments(parser) -> None:
                              "C t_final): the same path, every control C times smaller")
     parser.add_argument("--animate", metavar="F.gif",
                         help="write an animation of the robot along its path")
-    parser.add_argument("-o", "--outdir", default="build",
-                        help="where the generated package is kept (default: build)")
+    parser.add_argument("-o", "--outdir", default=None,
+                        help="the folder that gets OUTDIR/<name>/, the package the runs use "
+                             "(default: the per-user cache, where compile_model looks)")
 
 
 def run(args) -> int:
     from ..budget import derivation_budget
     from ..codegen.pipeline import import_package, package_substeps
 
-    start = time.perf_counter()
     model = load(args.model)
     settings = _run_settings(args, model)  # checked before anything is derived or written
     _check_simulate_outputs(args, model)
     substeps, derivation = settings["substeps"], None
     if substeps is None:  # the model's, else the package's own choice
         with derivation_budget(model.file):
-            substeps, derivation = package_substeps(model, args.outdir)
+            substeps, derivation = package_substeps(model, package_outdir(model, args.outdir))
     _check_horizon(args, model, settings, substeps)
-    with removed_on_failure(args.outdir, model.name):
-        package = import_package(generated(model, args.outdir, derivation).path)
+    with removed_on_failure(package_outdir(model, args.outdir), model.name):
+        result = generated(model, args.outdir, derivation)
+        package = import_package(result.path)
         trajectories, unlimited = _run_modes(package, args, settings)
     potentials = {mode: package.potential(tr.x, tr.t) for mode, tr in trajectories.items()}
     for mode, trajectory in trajectories.items():
@@ -74,7 +75,8 @@ def run(args) -> int:
         animate(model, next(iter(trajectories.values())), args.animate,
                 position=position_states(model))
         print(f"wrote {args.animate}")
-    print(f"done in {time.perf_counter() - start:.2f} s")
+    print(package_line(result))
+    print(f"done in {elapsed():.2f} s")
     return 0
 
 

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from ..errors import UsageError, printable
-from .common import add_robot_arguments, load, robot_options
+from .common import add_robot_arguments, load, package_outdir, robot_options
 
 
 def add_arguments(parser) -> None:
@@ -46,9 +46,11 @@ def add_arguments(parser) -> None:
                         help="run a grid of more than 10^8 runs")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("-o", "--outdir", default=None,
-                        help="the study's folder (default: sweeps/<name>)")
-    parser.add_argument("--build", default="build",
-                        help="where the generated package is kept (default: build)")
+                        help="the study's folder: its tables, figures and report (default: "
+                             "sweeps/<name>)")
+    parser.add_argument("--build", default=None,
+                        help="the folder that gets BUILD/<name>/, the package the runs use "
+                             "(default: the per-user cache, where compile_model looks)")
 
 
 def run(args) -> int:
@@ -84,7 +86,7 @@ def run(args) -> int:
             x0 = np.array([model.simulation.x0])
         robot = robot_options(args, model)
         with derivation_budget(model.file):
-            substeps, derivation = package_substeps(model, args.build)
+            substeps, derivation = package_substeps(model, package_outdir(model, args.build))
         study = plan(model, grid, x0, seed=args.seed, mode=args.mode, noise=args.noise,
                      plant=plant, limits=robot.pop("limits"), chunk=args.chunk,
                      allow_huge=args.yes, names=OPTION_NAMES, robot=robot, substeps=substeps)
@@ -129,13 +131,13 @@ def _outputs(study, outdir: Path, quiet: bool, located: dict):
         raise error.located(**located) from None
 
 
-def _generated_in_build(model, build: str, derivation):
+def _generated_in_build(model, build: str | None, derivation):
     """The package generated in --build (the generator names its folder -o: here it is
     --build's)."""
     from ..codegen.pipeline import generate_model
 
     try:
-        return generate_model(model, build, derivation)
+        return generate_model(model, package_outdir(model, build, create=True), derivation)
     except UsageError as error:
         if error.field != "-o":
             raise

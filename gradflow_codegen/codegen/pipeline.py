@@ -176,12 +176,18 @@ def cache_folder() -> Path:
     return Path(base) / "gradflow-codegen"
 
 
+def cache_location(model: Model) -> Path:
+    """The cache folder that gets ``<name>/`` for this model, whether or not it exists yet
+    (:func:`cached_outdir` makes it)."""
+    return cache_folder() / model.hash[:16]
+
+
 def cached_outdir(model: Model) -> Path:
     """The cache folder that gets ``<name>/`` for this model, made if missing. The cache and
     its entries are private (0700): a cache that another user owns or can open is refused
     (UsageError naming GRADFLOW_CACHE), never used."""
     cache = cache_folder()
-    folder = cache / model.hash[:16]
+    folder = cache_location(model)
     for entry in (cache, folder):
         try:
             entry.mkdir(mode=0o700, parents=True, exist_ok=True)
