@@ -229,3 +229,35 @@ def test_a_grid_of_10_8_points_is_planned_as_it_runs():
     assert first.runs == range(0, 1) and first.inputs == {"gamma": 0.5, "w": 1.0}
     assert chunks[3].inputs["w"] == pytest.approx(1.0 + 3 / 9_999)
     assert time.process_time() - start < 20.0
+
+
+@pytest.mark.parametrize("size", [2, 6, 12])
+def test_heatmap_labels_never_overlap(size):
+    """Labels are sized to their cells: on a 2 x 2, a 6 x 6 and a 12 x 12 grid no two of a
+    map's labels overlap and none leaves its cell (the old fixed size printed
+    0.00640.0059)."""
+    import matplotlib.pyplot as plt
+
+    from gradflow_codegen.studies.outputs import heatmap_figure
+
+    grid = np.linspace(0.01, 0.2, size)
+    first, second = np.meshgrid(grid, grid)
+    rng = np.random.default_rng(1)
+    points = pd.DataFrame({"epsilon": first.ravel(), "gamma": second.ravel(),
+                           "reached": rng.uniform(0, 1, size * size),
+                           "final_distance": rng.uniform(1e-3, 1e-2, size * size),
+                           "control_energy": rng.uniform(100, 999, size * size)})
+    figure = heatmap_figure(points, "epsilon", "gamma")
+    figure.canvas.draw()
+    renderer = figure.canvas.get_renderer()
+    for ax in figure.axes[:3]:
+        boxes = [text.get_window_extent(renderer) for text in ax.texts]
+        if not boxes:
+            assert "too small to label" in ax.get_title() and size == 12
+            continue
+        assert len(boxes) == size * size
+        cell = ax.get_window_extent(renderer).width / size
+        assert all(box.width < cell for box in boxes)
+        for i, box in enumerate(boxes):
+            assert not any(box.overlaps(other) for other in boxes[i + 1:]), ax.get_title()
+    plt.close(figure)

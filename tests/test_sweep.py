@@ -67,6 +67,12 @@ def test_one_row_per_run_with_the_named_columns_and_metrics(build, tmp_path, gen
         assert (tmp_path / "study" / name).stat().st_size > 0
     assert pd.read_parquet(tmp_path / "study" / "sweep.parquet").equals(table)
     assert "| 0.1 | 0.5 | 100% |" in (tmp_path / "study" / "summary.md").read_text()
+    report = (tmp_path / "study" / "report.html").read_text()
+    settings = report[report.index("<h2>Settings</h2>"):report.index("<h2>Runs by status")]
+    for name, value in (("swept: epsilon", "0.1, 0.2"), ("swept: gamma", "0.5, 1"),
+                        ("initial states", str(len(x0))), ("mode", "pi"), ("seed", "0"),
+                        ("RK4 steps per interval", str(package.SIMULATION["substeps"]))):
+        assert f"<tr><th>{name}</th><td class=\"setting\">{value}</td></tr>" in settings, name
 
 
 def test_noise_and_plant_mismatch_change_the_runs_reproducibly(build):

@@ -279,6 +279,7 @@ def heatmap_figure(points, first: str, second: str, exact: bool = True):
     panels = ((axes[0], rate, "share reaching the target", "viridis", "{:.0%}"),
               (axes[1], distance, "median final distance" + pooled, "magma", "{:.2g}"),
               (axes[2], energy, "median control energy" + pooled, "cividis", "{:.3g}"))
+    labelled = []
     for ax, values, title, cmap, text in panels:
         array = values.to_numpy(dtype=float)
         finite = array[np.isfinite(array)]
@@ -296,19 +297,48 @@ def heatmap_figure(points, first: str, second: str, exact: bool = True):
             norm = LogNorm(vmin=low, vmax=high if high > low else low * 10)
             array = np.where(array > 0, array, low)
         image = ax.imshow(array, origin="lower", aspect="auto", cmap=cmap, norm=norm)
-        for (row, column), value in np.ndenumerate(values.to_numpy(dtype=float)):
-            if np.isfinite(value):
-                shade = norm(array[row, column])
-                ax.text(column, row, text.format(value), ha="center", va="center", fontsize=8,
-                        color="black" if shade > 0.6 else "white")
         ax.set_xticks(range(len(values.columns)), [f"{v:.3g}" for v in values.columns],
                       rotation=45)
         ax.set_yticks(range(len(values.index)), [f"{v:.3g}" for v in values.index])
         ax.set_xlabel(first)
         ax.set_ylabel(second)
         figure.colorbar(image, ax=ax)
+        labelled.append((ax, values.to_numpy(dtype=float), array, norm, text))
     figure.tight_layout()
+    for ax, values, shown, norm, text in labelled:  # sized to the cells the layout gave
+        _cell_labels(ax, values, shown, norm, text)
     return figure
+
+
+#: Cell labels of a heatmap: their largest font size, and the smallest still drawn (a map of
+#: cells too small for it shows colours only and says so).
+LABEL_POINTS, SMALLEST_LABEL_POINTS = 9.0, 5.0
+
+
+def _cell_labels(ax, values, shown, norm, text: str) -> None:
+    """Each finite cell's value at the largest font size (up to LABEL_POINTS) at which the
+    longest label fits its cell's width and height, none overlapping its neighbours."""
+    labels = {cell: text.format(value) for cell, value in np.ndenumerate(values)
+              if np.isfinite(value)}
+    if not labels:
+        return
+    from matplotlib.font_manager import FontProperties
+
+    renderer = ax.figure.canvas.get_renderer()
+    box = ax.get_window_extent(renderer)
+    width, height = box.width / values.shape[1], box.height / values.shape[0]  # pixels
+    font = FontProperties(size=LABEL_POINTS)
+    widest = max(renderer.get_text_width_height_descent(label, font, ismath=False)[0]
+                 for label in labels.values())
+    tallest = renderer.get_text_width_height_descent("0%", font, ismath=False)[1]
+    # 0.85 of a cell's width keeps a gap between neighbours; 0.7 of its height
+    size = LABEL_POINTS * min(1.0, 0.85 * width / widest, 0.7 * height / tallest)
+    if size < SMALLEST_LABEL_POINTS:
+        ax.set_title(ax.get_title() + " (cells too small to label)", fontsize=10)
+        return
+    for (row, column), label in labels.items():
+        ax.text(column, row, label, ha="center", va="center", fontsize=size,
+                color="black" if norm(shown[row, column]) > 0.6 else "white")
 
 
 def line_plot(points, name: str, outdir: Path) -> Path:
@@ -335,6 +365,30 @@ def line_plot(points, name: str, outdir: Path) -> Path:
     return path
 
 
+#: Values of a swept input the report lists before it says how many more there are.
+SHOWN_VALUES = 12
+
+
+def study_settings(study: Study) -> list[tuple[str, str]]:
+    """(setting, value) of everything that shaped the study's runs, as the report lists it."""
+    def values(items) -> str:
+        shown = ", ".join(f"{value:.6g}" for value in list(items)[:SHOWN_VALUES])
+        more = len(items) - SHOWN_VALUES
+        return shown + (f", ... ({len(items)} values)" if more > 0 else "")
+
+    rows = [("model", f"{study.model.name} ({study.model.file}, hash "
+                      f"{study.model.hash[:16]})")]
+    rows += [(f"swept: {name}", values(grid)) for name, grid in study.grid.items()]
+    rows += [("initial states", f"{len(study.x0):,}"), ("mode", study.mode),
+             ("seed", str(study.seed)), ("measurement noise", f"{study.noise:g}"),
+             ("RK4 steps per interval", str(study.substeps)),
+             ("runs per chunk", f"{study.chunk:,}")]
+    rows += [(f"plant: {name}", f"{value:g}") for name, value in study.plant.items()]
+    rows += [("limits", "the model's" if study.limits is None else str(study.limits))]
+    rows += [(name.replace("_", " "), str(value)) for name, value in study.robot.items()]
+    return rows
+
+
 def report_html(study: Study, totals: Totals, points, figures) -> str:
     """One self-contained page: the counts, the table per grid point and the figures
     embedded (a file to mail or open anywhere: no other file, no network)."""
@@ -349,6 +403,8 @@ def report_html(study: Study, totals: Totals, points, figures) -> str:
         f"{study.seed}; {totals.share:.1%} reached the target (within {REACH_TOLERANCE}).</p>")
     statuses = "".join(f"<tr><td>{html.escape(str(status))}</td><td>{count}</td></tr>"
                        for status, count in totals.statuses.most_common())
+    settings = "".join(f"<tr><th>{html.escape(name)}</th><td class=\"setting\">"
+                       f"{html.escape(value)}</td></tr>" for name, value in study_settings(study))
     columns = names + ["reached"] + shown_metrics(study)
     rows = "".join("<tr>" + "".join(
         f"<td>{point[name]:.0%}</td>" if name == "reached" else f"<td>{point[name]:.4g}</td>"
@@ -359,10 +415,12 @@ def report_html(study: Study, totals: Totals, points, figures) -> str:
         f"{html.escape(path.name)}</figcaption></figure>" for path in figures)
     style = ("body{font-family:sans-serif;max-width:70em;margin:2em auto;padding:0 1em}"
              "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;"
-             "padding:.25em .6em;text-align:right}img{max-width:100%}")
+             "padding:.25em .6em;text-align:right}td.setting{text-align:left}"
+             "img{max-width:100%}")
     return ("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<title>{title}</title><link rel=\"icon\" href=\"data:,\"><style>{style}</style>"
-            f"</head><body><h1>{title}</h1>{head}<h2>Runs by status</h2><table><tr><th>status"
+            f"</head><body><h1>{title}</h1>{head}<h2>Settings</h2><table>{settings}</table>"
+            "<h2>Runs by status</h2><table><tr><th>status"
             f"</th><th>runs</th></tr>{statuses}</table><h2>Per grid point (medians)</h2><table>"
             "<tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in columns) + f"</tr>{rows}"
             f"</table><h2>Figures</h2>{images}</body></html>\n")
