@@ -62,6 +62,13 @@ class BasisError(ModelError):
 class UsageError(ModelError):
     """Bad command-line usage or an unusable output location."""
 
+    def render(self) -> str:
+        """As a ModelError's; a usage error of no file and no field (the command line as a
+        whole) is its message alone."""
+        if self.file is None and self.field is None and self.line is None:
+            return printable(self.message)
+        return super().render()
+
 
 class CompileError(RuntimeError):
     """The C compiler rejected code that gradflow-codegen generated: not the user's input

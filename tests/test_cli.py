@@ -109,6 +109,13 @@ def test_simulate_options_override_the_model(tmp_path, capsys):
     (["simulate"], "the following arguments are required: model"),
     (["simulate", "m.yaml", "--mode", "euler"], "invalid choice"),
     (["check", "missing.yaml"], "cannot read the model file"),
+    (["simulte", "m.yaml"], "gradflow-gen: no command or model file 'simulte': did you mean "
+                            "simulate?"),
+    (["chek"], "did you mean check?"),
+    (["m.yaml", "--frobnicate"], "gradflow-gen: unrecognized arguments: --frobnicate (see "
+                                 "gradflow-gen --help)"),
+    (["simulate", "m.yaml", "--frobnicate"], "gradflow-gen: simulate: unrecognized arguments: "
+                                             "--frobnicate (see gradflow-gen simulate --help)"),
 ])
 def test_usage_errors_exit_2_with_one_line(argv, message, capsys):
     assert main(argv) == 2

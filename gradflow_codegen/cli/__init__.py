@@ -40,7 +40,23 @@ class _Parser(argparse.ArgumentParser):
             value = words[at + 1] if at is not None and at + 1 < len(words) else ""
             if re.match(r"-[\d.]", value):  # a negative number, not the next option
                 message += f" (a value that starts with '-' goes after '=': {words[at]}={value})"
-        raise UsageError(f"{message} (see gradflow-gen --help)", file=self.prog)
+        command = self.prog.removeprefix("gradflow-gen").strip() or None
+        raise UsageError(f"{message} (see {self.prog} --help)", file=command)
+
+
+def _unknown_command(argv: list[str]) -> None:
+    """A first word that is neither a command nor a file but reads like a command's typo
+    (``simulte``) is refused as such, not as a model file with stray arguments."""
+    import difflib
+
+    word = argv[0] if argv else ""
+    if word.startswith("-") or word in COMMANDS or os.path.exists(word):
+        return
+    match = difflib.get_close_matches(word, COMMANDS, n=1, cutoff=0.6)
+    if match:
+        raise UsageError(f"no command or model file {word!r}: did you mean {match[0]}? "
+                         f"(commands: {', '.join(COMMANDS)}; a model file alone generates "
+                         "its package)")
 
 
 def _parser(command: str | None) -> argparse.ArgumentParser:
@@ -86,6 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     common.STARTED[0] = time.perf_counter()
     try:
+        _unknown_command(argv)
         parser = _parser(command)
         parser.words = argv[1:] if command else argv  # for the error's hint
         args = parser.parse_args(parser.words)
