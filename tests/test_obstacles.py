@@ -91,6 +91,19 @@ def test_a_moving_target_is_the_package_target_at_each_time(generated, tmp_path)
     assert np.allclose(package.target(times), expected, atol=1e-15)
     assert package.TARGET == [1.0, 0.0, 0.0]
     assert np.allclose(package.target(2.5), expected[-1])
+    assert package._SPEC.moving_target
+
+
+def test_a_still_target_is_evaluated_once_for_every_time(generated):
+    """A target that does not depend on time (it may on the parameters) is the same row at
+    every time, and is computed once, not through a CasADi map of the trajectory's length."""
+    package = generated(MODELS / "unicycle_stabilize.yaml")
+    assert not package._SPEC.moving_target
+    times = np.linspace(0.0, 6.0, 200_001)
+    moved = package.target(times, {"xs1": 2.0})
+    assert moved.shape == (len(times), 3)
+    assert np.array_equal(moved, np.tile(package.target(0.0, {"xs1": 2.0}), (len(times), 1)))
+    assert moved[0, 0] == 2.0
 
 
 def test_generated_code_grows_linearly_with_the_number_of_disks():

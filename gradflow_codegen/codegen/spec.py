@@ -39,6 +39,9 @@ def controller_spec(derivation: Derivation, key: str) -> ControllerSpec:
         units={"states": dict(robot.units[0]), "controls": dict(robot.units[1])},
         angles=tuple(plant.angles),
         target=None if objective.target is None else tuple(objective.target_values),
+        moving_target=objective.target is not None and any(
+            plant.time in {str(symbol) for symbol in expr.free_symbols}
+            for expr in objective.target),
         feedforward=any(expr != 0 for expr in design.feedforward),
         workspace=obstacles is not None and obstacles.workspace is not None,
         obstacles=0 if obstacles is None else

@@ -317,6 +317,9 @@ class Runtime:
         times = times.reshape(-1)
         if not len(times) or not np.all(np.isfinite(times)):
             raise ArgumentError("t must be one finite number or a non-empty array of them")
+        if not self.spec.moving_target:  # the same x* at every time: evaluated once
+            still = self.call("target", float(times[0]), p).reshape(1, self.n)
+            return np.repeat(still, len(times), axis=0)
         return np.asarray(self._mapped("target", len(times))(times[None, :], p),
                           dtype=np.float64).T.reshape(len(times), self.n)
 

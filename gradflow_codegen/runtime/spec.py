@@ -54,6 +54,7 @@ class ControllerSpec:
     units: dict = field(default_factory=dict)        # {"states": {...}, "controls": {...}}
     angles: tuple = ()           # the 2 pi-periodic states, by name
     target: tuple | None = None  # x* at t0 and the default parameters, when declared
+    moving_target: bool = False  # whether x* depends on time (it may on the parameters)
     feedforward: bool = False    # whether the model has a feedforward
     workspace: bool = False      # whether the obstacles have a workspace
     obstacles: int = 0           # obstacle rows of the C (the workspace's edge first)
