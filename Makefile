@@ -80,7 +80,7 @@ firmware: $(STAMP) cross-compiler
 
 ## test: set up if needed and run the whole suite
 test: $(STAMP) cross-compiler browser c-lint
-	$(BIN)/python -m pytest -q -n 2
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
 ## bench: the benchmarks, written to benchmarks/RESULTS.md
 bench: $(BENCH_STAMP) cross-compiler

@@ -19,6 +19,10 @@ import pytest
 
 from .conftest import ROOT
 
+#: One worker runs this module (make test's --dist loadgroup): the site is built once and
+#: one browser opens it, not one of each per worker.
+pytestmark = pytest.mark.xdist_group("site")
+
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 DRIVER = shutil.which("chromedriver")
 needs_browser = pytest.mark.skipif(
@@ -135,24 +139,6 @@ def browser(site):
         server.server_close()
 
 
-@needs_browser
-def test_every_page_loads_without_console_errors_and_with_every_image(site, browser):
-    driver, base = browser
-    problems = []
-    for page in pages(site):
-        relative = page.relative_to(site).as_posix()
-        driver.get(urljoin(base, relative))
-        driver.execute_script("return document.readyState")
-        images = driver.execute_script(
-            "return Array.from(document.images).map(i => [i.currentSrc || i.src, i.complete,"
-            " i.naturalWidth]);")
-        problems += [f"{relative}: image {src} not loaded" for src, complete, width in images
-                     if not (complete and width > 0)]
-        problems += [f"{relative}: console {entry['level']}: {entry['message']}"
-                     for entry in driver.get_log("browser") if entry["level"] == "SEVERE"]
-    assert not problems, "\n".join(problems[:40])
-
-
 #: Per page: how far the page scrolls sideways, the raw dollars left in its prose (math
 #: MathJax did not typeset: code, preformatted text and typeset math are left out), the
 #: prose or code elements wider than their box, the header's height and the left
@@ -185,16 +171,24 @@ def _typeset(driver) -> None:
 
 
 @needs_browser
-def test_the_site_is_typeset_and_fits_in_1280_pixels(site, browser):
-    """Formulas are typeset by the site's own MathJax (no raw $ in any page's prose, no
-    script from elsewhere); nothing scrolls sideways at 1280 x 900, prose and code blocks
-    fit their column; the header is one row; every page in a section has its navigation."""
+def test_every_page_loads_typeset_and_fits_in_1280_pixels(site, browser):
+    """Every page loads without console errors and with every image; formulas are typeset
+    by the site's own MathJax (no raw $ in any page's prose, no script from elsewhere);
+    nothing scrolls sideways at 1280 x 900, prose and code blocks fit their column; the
+    header is one row; every page in a section has its navigation."""
     driver, base = browser
     problems, math = [], {}
     for page in pages(site):
         relative = page.relative_to(site).as_posix()
         driver.get(urljoin(base, relative))
         _typeset(driver)
+        images = driver.execute_script(
+            "return Array.from(document.images).map(i => [i.currentSrc || i.src, i.complete,"
+            " i.naturalWidth]);")
+        problems += [f"{relative}: image {src} not loaded" for src, complete, width in images
+                     if not (complete and width > 0)]
+        problems += [f"{relative}: console {entry['level']}: {entry['message']}"
+                     for entry in driver.get_log("browser") if entry["level"] == "SEVERE"]
         found = driver.execute_script(LAYOUT)
         math[relative] = found["math"]
         problems += [f"{relative}: scrolls {found['scroll']} px sideways"] * (found["scroll"] > 0)

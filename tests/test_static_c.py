@@ -218,15 +218,16 @@ def test_the_c_controller_refuses_what_python_refuses(generated):
 
 @pytest.mark.slow
 def test_the_static_c_passes_gcc_s_analyzer(generated, tmp_path):
-    """gcc -fanalyzer over both translation units of the smallest model (the static C is
-    the same for every model; CasADi's part is straight-line code). Its uninitialized-value
+    """gcc -fanalyzer over the translation units of the smallest model (the static C is
+    the same for every model; CasADi's part is straight-line code): the loop's, which
+    includes the controller's (in double: the float build is the same code, which cppcheck
+    and the -Werror builds check in float), and the lane kernel's. Its uninitialized-value
     check is off: it follows CasADi's ``if (res[k] != 0)`` guards into paths where a result
     is never written, and the caller's own arrays (x, u) as if nobody filled them; every
     other check (leaks, NULL, out-of-bounds, double free ...) is on, warnings are errors."""
     package = generated(UNICYCLE)
     folder = folder_of(package)
-    for source, flags in (("unicycle_stabilize_controller.c", ["-DGRADFLOW_REAL=float"]),
-                          ("unicycle_stabilize.c", []),
+    for source, flags in (("unicycle_stabilize.c", []),
                           ("unicycle_stabilize_lanes.c", ["-DGRADFLOW_MVEC"])):
         result = subprocess.run([GCC, *STRICT, "-fanalyzer",
                                  "-Wno-analyzer-use-of-uninitialized-value", *flags, "-c",
