@@ -14,8 +14,9 @@ from .conftest import MODEL_IDS, MODELS, ROOT, assert_close, relative_error
 
 POINTS = 200
 #: Points for a degree-4 basis: its finite differences nest three deep, (4 n)^3 field
-#: evaluations per bracket and point (a minute per model at 200 points).
-DEGREE_4_POINTS = 50
+#: evaluations per bracket and point (a minute per model at 200 points; the random points
+#: cover the horizon and the states around x0 at 25 as at 200).
+DEGREE_4_POINTS = 25
 
 
 def numeric(derivation, matrix):

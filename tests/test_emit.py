@@ -240,11 +240,12 @@ def key_in_process(env: dict | None = None, source: Path | None = None) -> str:
 
 def test_the_cache_key_covers_the_generator_flags_and_compiler(tmp_path, monkeypatch):
     """Every input that shapes a package, changed in a copy, changes its build key, and a
-    changed key makes it be rebuilt (shown in full for the first change; the others are
-    checked on the key, which is all the reuse compares)."""
+    changed key makes it be rebuilt (generation reuses a package whose stored key and
+    manifest hold: package_is_current, checked here against the changed key)."""
     import shutil
 
     from gradflow_codegen.codegen import compiler, emit
+    from gradflow_codegen.codegen.cache import package_is_current
     from gradflow_codegen.frontend.model import load_model
 
     outdir = tmp_path / "out"
@@ -267,8 +268,10 @@ def test_the_cache_key_covers_the_generator_flags_and_compiler(tmp_path, monkeyp
     assert key_in_process(source=source) == original  # an identical copy
     with open(source / "gradflow_codegen" / "codegen" / "functions.py", "a") as handle:
         handle.write("\n# a change to the build stage\n")
-    assert generate_in_process(outdir, source=source) == "generated"
     keys = {key_in_process(source=source)}
+    # a package is reused on its key alone: another key rebuilds it
+    assert not package_is_current(outdir, model.name, model.hash, key=next(iter(keys)))
+    assert package_is_current(outdir, model.name, model.hash, key=original)
     # ... and its templates, its static C and its runtime ...
     for changed, line in (("templates/model.h.j2", "/* a change to the tables */"),
                           ("gradflow_codegen/runtime/c/gradflow_loop.c", "/* the loop */"),
