@@ -26,8 +26,13 @@ from .interface import options_type
 from .library import bind_library, library_constants
 from .manifest import file_digest, listed_digests
 from .spec import ControllerSpec
-from .options import Bounds, Options, checked_options
+from .options import NO_BOUNDS, Bounds, Options, checked_options
 from .trajectory import Trajectory, TrajectoryBatch
+
+#: The state check's fast path: a float64 vector whose sum is finite has finite entries (an
+#: overflowing sum of finite entries takes the full check).
+_FLOAT = np.dtype(np.float64)
+_add = np.add.reduce
 
 #: The most CasADi maps (one per function and stack size) a package keeps.
 _MAPS_KEPT = 64
@@ -47,6 +52,7 @@ class Runtime:
                               "is another build's); import it again")
         self._check_build(folder)
         self.n, self.m, self.nb = len(spec.states), len(spec.controls), len(spec.brackets)
+        self._state_shape = (self.n,)
         self.kappa = np.asarray(spec.kappa, dtype=np.float64)
         self.degrees = tuple(spec.degrees or (2,) * self.nb)
         self._library_path = folder / spec.library
@@ -124,6 +130,9 @@ class Runtime:
     # -- arguments -------------------------------------------------------------------------
 
     def state(self, x, name: str = "x") -> np.ndarray:
+        if type(x) is np.ndarray and x.dtype == _FLOAT and x.shape == self._state_shape \
+                and x.flags.c_contiguous and math.isfinite(_add(x)):
+            return x  # the common case: a finite float vector (a finite sum: finite entries)
         refuse_complex(x, name)
         try:
             array = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
@@ -405,11 +414,13 @@ class Runtime:
                  rate_limits: dict | None = None, hold: float | None = None,
                  smooth: bool | None = None, sampling: str | dict | None = None,
                  slow_down: float | None = None, controls: bool = True) -> Trajectory:
+        bounds = NO_BOUNDS if limits is None and rate_limits is None and hold is None and \
+            smooth is None and sampling is None else \
+            Bounds(limits, rate_limits, hold, smooth, sampling)
         return simulation.simulate(self, x0, t0, t_final, mode=mode, params=params,
                                    gamma=gamma, epsilon=epsilon, substeps=substeps,
-                                   keep=keep,
-                                   bounds=Bounds(limits, rate_limits, hold, smooth, sampling),
-                                   slow_down=slow_down, controls=controls)
+                                   keep=keep, bounds=bounds, slow_down=slow_down,
+                                   controls=controls)
 
     def simulate_batch(self, X0, t0: float | None = None, t_final: float | None = None, *,
                        mode: str = "pi", params: dict | None = None,

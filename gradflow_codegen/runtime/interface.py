@@ -251,6 +251,25 @@ class Plan:
             values[index] = free[name]
         return self._c(*values)
 
+    def positional(self, *names: str):
+        """The plan as a function of its free arguments in this order, every one named here
+        once (checked now, so that the hot call checks nothing): what a loop calls again and
+        again."""
+        if sorted(names) != sorted(self.free):
+            raise TypeError(f"{self.name}: expected the arguments {sorted(self.free)}, got "
+                            f"{sorted(names)}")
+        where = dict((name, index) for index, name in self._slots)
+        indices = tuple(where[name] for name in names)
+        template, c = self._template, self._c
+
+        def call(*values):
+            arguments = template.copy()
+            for index, value in zip(indices, values):
+                arguments[index] = value
+            return c(*arguments)
+
+        return call
+
 
 def options_declaration(prefix: str, rows: int) -> str:
     """The C fields of ``<prefix>_options``, one per line with what it means."""

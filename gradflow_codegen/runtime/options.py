@@ -35,6 +35,11 @@ class Bounds:
     sampling: str | dict | None = None  # "fixed", "adaptive" or {"mode": ..., "max_epsilon": ...}
 
 
+#: A call that asks for nothing: the model's own bounds (one instance, so that the hot path
+#: can tell it by identity).
+NO_BOUNDS = Bounds()
+
+
 @dataclass(frozen=True)
 class Options:
     """One run's bounds, checked: arrays (rows,) with inf for none; rows are the controls,

@@ -22,7 +22,7 @@ from .arguments import finite, refuse_complex, whole
 from .constants import (KEEP, MAX_OUTPUT_BYTES, MAX_STEPS, MAX_SUBSTEPS, MAX_THREADS, MODES, OK,
                         STEPS_PER_TONE, fastest_tone)
 from .errors import ArgumentError, SimulationError
-from .options import Bounds, Options, slowed
+from .options import NO_BOUNDS, Bounds, Options, slowed
 from .trajectory import Trajectory, TrajectoryBatch
 
 if TYPE_CHECKING:
@@ -45,7 +45,8 @@ class Run:
     structure: object    # options as the C struct (kept alive while the call runs)
     count_rows: object   # the C's <name>_rows (keyword call): the one rule of kept rows
     coarse: str | None = None  # the warning a step too coarse for the dithers gets
-    single: object = None      # simulate's C call with these settings fixed (a Plan)
+    single: object = None      # simulate's C call with these settings fixed: x0 and the
+    #                            outputs' addresses, positionally (Plan.positional)
     kept: int = 0              # the rows the whole run keeps (the C's count)
 
     @property
@@ -90,7 +91,7 @@ def settings(runtime: Runtime, **arguments) -> Run:
 
 #: Argument types a settings key takes as they are (with their type: 1, 1.0 and True differ).
 _PLAIN = frozenset({type(None), str, int, float, bool})
-_NO_BOUNDS = Bounds()
+_NO_BOUNDS = NO_BOUNDS
 
 
 def _settings_key(arguments: dict):
@@ -112,7 +113,8 @@ def _settings_key(arguments: dict):
         return type(value), value
 
     try:
-        key = tuple([(type(value), value) if type(value) in _PLAIN else frozen(value)
+        key = tuple([(type(value), value) if type(value) in _PLAIN else
+                     Bounds if value is _NO_BOUNDS else frozen(value)
                      for value in arguments.values()])
         hash(key)
     except (TypeError, ValueError):  # (an array compared inside Bounds raises ValueError)
@@ -152,7 +154,8 @@ def checked_settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, g
                   f"{STEPS_PER_TONE * fastest}")
     single = runtime.c["simulate"].plan(
         t0=t0, intervals=intervals, substeps=int(substeps), eps=epsilon, gamma=gamma, p=p,
-        options=structure, mode=MODES.index(mode), keep=KEEP.index(keep))
+        options=structure, mode=MODES.index(mode), keep=KEEP.index(keep)).positional(
+        "x0", *_OUTPUTS)
     kept = runtime.c["rows"](intervals=intervals, substeps=int(substeps), keep=KEEP.index(keep))
     return Run(t0, intervals, int(substeps), epsilon, gamma, p, mode, keep, options,
                structure, runtime.c["rows"], coarse, single, kept)
@@ -247,17 +250,17 @@ def simulate(runtime: Runtime, x0=None, t0: float | None = None,
     run = settings(runtime, t0=t0, t_final=t_final, epsilon=epsilon, gamma=gamma,
                    substeps=substeps, mode=mode, keep=keep, params=params, bounds=bounds,
                    slow_down=slow_down)
-    n, m = runtime.n, runtime.m
-    check_output(run.kept, 1, 1 + n + m, keep, run.intervals)
+    n = runtime.n
+    check_output(run.kept, 1, 1 + n + runtime.m, keep, run.intervals)
     buffer, addresses, (t, x, u, t_samples, stretch, u_end, used, fault) = _outputs(
-        run.kept, run.intervals, n, m)
+        run.kept, run.intervals, n, runtime.m)
     if not controls:
-        addresses["u_out"], u = 0, None  # NULL: the loop records no control
-    status = run.single(x0=x0.ctypes.data, **addresses)
+        addresses[2], u = 0, None  # NULL: the loop records no control
+    status = run.single(x0.ctypes.data, *addresses)
     if status:
         raise runtime.fault(status, float(fault[0]), fault[1:n + 1], int(fault[n + 1]))
     j = int(used[0])
-    rows = run.rows(j)
+    rows = run.kept if j == run.intervals else run.rows(j)
     return runtime.named(Trajectory(t[:rows], x[:rows], None if u is None else u[:rows], mode,
                                     t_samples[:j + 1],
                                     stretch[:j], u_end[:j] if mode == "pi" else None,
@@ -269,33 +272,34 @@ _OUTPUTS = ("t_out", "x_out", "u_out", "t_samples", "stretch", "u_end", "used", 
 
 @functools.lru_cache(maxsize=64)
 def _layout(rows: int, intervals: int, n: int, m: int) -> tuple:
-    """Where one run's outputs lie in its buffer: (size, ((name, shape, dtype, byte offset),
-    ...)) for t (rows,), x (rows, n), u (rows, m), t_samples and stretch (J + 1,), u_end
-    (J + 1, m), used (1, C long), fault (n + 2)."""
+    """Where one run's outputs lie in its buffer, in 8-byte words: (size, ((start, stop,
+    shape), ...) in :data:`_OUTPUTS`' order, (start, stop) of u_end and fault) for t
+    (rows,), x (rows, n), u (rows, m), t_samples and stretch (J + 1,), u_end (J + 1, m),
+    used (1 C long), fault (n + 2)."""
     shapes = ((rows,), (rows, n), (rows, m), (intervals + 1,), (intervals + 1,),
               (intervals + 1, m), (1,), (n + 2,))
     offset, fields = 0, []
-    for name, shape in zip(_OUTPUTS, shapes):
-        fields.append((name, shape, np.dtype(np.int_ if name == "used" else np.float64),
-                       8 * offset))
-        offset += math.prod(shape)
-    return offset, tuple(fields)
+    for shape in shapes:
+        size = math.prod(shape)
+        fields.append((offset, offset + size, shape))
+        offset += size
+    return offset, tuple(fields), (fields[5][0], fields[7][1])
 
 
 def _outputs(rows: int, intervals: int, n: int, m: int):
     """What one run's C call fills in, as views of one buffer (one allocation, one address
-    taken): (the buffer, the views' addresses by argument name, the views in
-    :func:`_layout`'s order); u_end NaN until written, used 0, fault NaN with no obstacle."""
-    size, fields = _layout(rows, intervals, n, m)
+    taken): (the buffer, the views' addresses in :data:`_OUTPUTS`' order, the views); u_end
+    and fault NaN until written (fault's last word -1: no obstacle), used 0."""
+    size, fields, (nan_from, nan_to) = _layout(rows, intervals, n, m)
     buffer = np.empty(size)
     base = buffer.ctypes.data
-    views = [np.ndarray(shape, dtype, buffer, offset) for _, shape, dtype, offset in fields]
-    addresses = {name: base + offset for name, _, _, offset in fields}
-    views[5].fill(np.nan)
+    buffer[nan_from:nan_to] = np.nan  # u_end, used, fault: used is set below
+    views = [buffer[start:stop] if len(shape) == 1 else buffer[start:stop].reshape(shape)
+             for start, stop, shape in fields]
+    views[6] = views[6].view(np.int_)
     views[6][0] = 0
-    views[7].fill(np.nan)
     views[7][-1] = -1
-    return buffer, addresses, views
+    return buffer, [base + 8 * start for start, _, _ in fields], views
 
 
 def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
