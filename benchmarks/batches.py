@@ -139,6 +139,7 @@ def main() -> None:
         lines.append("| all cores ≥ 3 × faster than jax.vmap | JAX not installed (pip install "
                      "'.[bench]') | - |")
     lines += [""] + single_lines(package, simulate, jax_rows[0] if jax_rows else None)
+    lines += [""] + wrapper_lines(package)
     lines += [""] + start_lines()
     figure({label: statistics.median(values) for label, values in times.items()}, floor)
     lines += ["", "Figure: docs/figures/batches.png."]
@@ -197,6 +198,48 @@ def single_lines(package, simulate, jax_single) -> list[str]:
     ours = statistics.median(times[next(iter(rows))]) / base
     lines.append(f"| target: ≤ 0.6 × numba | {ours:.2f} × | {ours <= 0.6} |")
     return lines
+
+
+def wrapper_lines(package) -> list[str]:
+    """simulate()'s fixed cost: a one-interval final-state run (50 RK4 steps) against the
+    same C call made directly with its arguments prepared (CPU time, one core, interleaved
+    rounds of 2,000 calls): what the Python around the C loop adds per call."""
+    from gradflow_codegen.runtime import simulation
+
+    runtime = package._RUNTIME
+    x0 = np.array([0.1, 0.2, 0.3])
+    run = simulation.settings(runtime, t0=None, t_final=RUN["eps"], epsilon=RUN["eps"],
+                              gamma=None, substeps=None, mode="pi", keep="final", params=None,
+                              bounds=simulation.NO_BOUNDS, slow_down=None)
+    _, addresses, _ = simulation._outputs(run.kept, run.intervals, runtime.n, runtime.m)
+    addresses[2] = 0  # no controls
+    plan = runtime.c["simulate"].plan(t0=run.t0, intervals=run.intervals,
+                                      substeps=run.substeps, eps=run.epsilon,
+                                      gamma=run.gamma, p=run.p, options=run.structure,
+                                      mode=0, keep=2)
+    free = dict(zip(("x0", *simulation._OUTPUTS), [x0.ctypes.data, *addresses]))
+    values = list(plan._template)
+    for index, name in plan._slots:
+        values[index] = free[name]
+    c = plan._c
+    rows = {"C call alone (baseline)": lambda: c(*values),
+            "`simulate(x0, t_final=eps, keep=\"final\", controls=False)`": lambda:
+                package.simulate(x0, t_final=RUN["eps"], epsilon=RUN["eps"], keep="final",
+                                 controls=False)}
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {0})
+    times = {label: [] for label in rows}
+    for _ in range(15):
+        for label, function in rows.items():
+            times[label].append(cpu(lambda: [function() for _ in range(2000)]) / 2000)
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
+    base, full = (statistics.median(values) * 1e6 for values in times.values())
+    return ["| simulate()'s fixed cost (one core, CPU) | µs (median) |", "|---|---|",
+            f"| the C call alone, one interval (baseline) | {base:.1f} |",
+            f"| `simulate()` of the same run | {full:.1f} |",
+            f"| fixed cost: the Python around the C loop (target ≤ 10 µs) | {full - base:.1f} "
+            f"({full / base:.2f} × the call; met: {full - base <= 10}) |"]
 
 
 def start_lines() -> list[str]:

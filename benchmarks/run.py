@@ -328,8 +328,22 @@ def main() -> None:
               f"| cache hit ≤ 2 × bare import | {generation['hit']:.2f} × | {generation['hit'] <= 2} |",
               f"| n = 15 generates in < 10 s | {growth['n15_generation']:.2f} s | {growth['n15_generation'] < 10} |",
               f"| cost per step grows no faster than n^3 | n^{growth['slope']:.2f} | {growth['slope'] <= 3} |", ""]
-    (HERE / "RESULTS.md").write_text("\n".join(lines))
+    kept = _owned_by_others(HERE / "RESULTS.md")
+    (HERE / "RESULTS.md").write_text("\n".join(lines) + ("\n" + kept if kept else ""))
     print("\n".join(lines))
+
+
+def _owned_by_others(path: Path) -> str:
+    """The sections of RESULTS.md that other scripts own (between their ``<!-- name:begin
+    -->`` and ``<!-- name:end -->`` markers, benchmarks/sections.py), kept as they are when
+    this script rewrites its own: a run of this script alone does not erase them."""
+    if not path.exists():
+        return ""
+    text = path.read_text()
+    first = text.find("<!-- ")
+    while first != -1 and not text[first:].split("\n", 1)[0].endswith(":begin -->"):
+        first = text.find("<!-- ", first + 1)
+    return text[first:] if first != -1 else ""
 
 
 if __name__ == "__main__":

@@ -305,6 +305,8 @@ def test_the_performance_page_states_the_committed_benchmark_run():
         "start": number(r"cache hit, first run \| [\d.]+ \(([\d.]+) ×"),
         "floor": number(r"`simulate_batch\(threads=1\)`, (?!libm|one)\w+ lanes \| [\d.]+ \| "
                         r"[\d.]+ \| ([\d.]+) \|"),
+        "wrapper": number(r"fixed cost: the Python around the C loop \(target ≤ 10 µs\) \| "
+                          r"([\d.]+)"),
     }
     page = (ROOT / "docs" / "performance.md").read_text(encoding="utf-8")
     stated = re.findall(r"<!-- results:(\w+) -->\s*([\d.]+)", page)
