@@ -172,20 +172,32 @@ def latency(lines: list[str]) -> dict:
     python = sys.executable
     script = shutil.which("gradflow-gen", path=str(Path(python).parent)) or "gradflow-gen"
     bare = timed(lambda: subprocess.run([python, "-c", "import sympy, casadi, numpy"], check=True), 7)
-    cold = []
-    for _ in range(5):
-        folder = tempfile.mkdtemp(dir=OUT)
-        start = time.perf_counter()
-        subprocess.run([script, str(UNICYCLE), "-o", folder], check=True, capture_output=True)
-        cold.append(time.perf_counter() - start)
+
+    def cold_runs() -> list[float]:
+        cold = []
+        for _ in range(5):
+            folder = tempfile.mkdtemp(dir=OUT)
+            start = time.perf_counter()
+            subprocess.run([script, str(UNICYCLE), "-o", folder], check=True,
+                           capture_output=True)
+            cold.append(time.perf_counter() - start)
+        return cold
+
+    cold_one = cold_runs()  # this section runs pinned to one core: the C files one by one
+    pinned(None)  # all cores: the C files compile side by side, as they do for a user
+    cold = cold_runs()
+    pinned({0})
+    folder = tempfile.mkdtemp(dir=OUT)
+    subprocess.run([script, str(UNICYCLE), "-o", folder], check=True, capture_output=True)
     hit = timed(lambda: subprocess.run([script, str(UNICYCLE), "-o", folder], check=True,
                                        capture_output=True), 7)
     base = statistics.median(bare)
     lines += ["## 3. Generation latency (`gradflow-gen models/unicycle_stabilize.yaml`)", "",
               "| what | time s (min / median / max) | × bare import |", "|---|---|---|",
-              f"| `python -c \"import sympy, casadi, numpy\"` (baseline) | {spread(bare, 1)} | 1 |",
-              f"| cold generation (derive, CasADi C, gcc -O3) | {spread(cold, 1)} | {statistics.median(cold) / base:.2f} |",
-              f"| unchanged model (cache hit) | {spread(hit, 1)} | {statistics.median(hit) / base:.2f} |", ""]
+              f"| `python -c \"import sympy, casadi, numpy\"` (baseline, one core) | {spread(bare, 1)} | 1 |",
+              f"| cold generation (derive, CasADi C, gcc -O3), all cores | {spread(cold, 1)} | {statistics.median(cold) / base:.2f} |",
+              f"| cold generation, one core (the three C files one after another) | {spread(cold_one, 1)} | {statistics.median(cold_one) / base:.2f} |",
+              f"| unchanged model (cache hit, one core) | {spread(hit, 1)} | {statistics.median(hit) / base:.2f} |", ""]
     return {"cold": statistics.median(cold) / base, "hit": statistics.median(hit) / base}
 
 
@@ -324,7 +336,7 @@ def main() -> None:
               f"| one run ≤ 1.0 × numba | {single['ours_vs_numba']:.2f} × | {single['ours_vs_numba'] <= 1.0} |",
               f"| one run ≥ 500 × faster than sympy + solve_ivp (`f(x) @ u`) | {single['sympy_vs_ours']:.0f} × (tuned rhs: {single['tuned_vs_ours']:.0f} ×) | {single['sympy_vs_ours'] >= 500} |",
               f"| 2,000 runs ≥ 1.7 × faster than serial numba | {many['batch']:.2f} × | {many['batch'] >= 1.7} |",
-              f"| cold generation ≤ 6 × bare import | {generation['cold']:.2f} × | {generation['cold'] <= 6} |",
+              f"| cold generation ≤ 6 × bare import (all cores) | {generation['cold']:.2f} × | {generation['cold'] <= 6} |",
               f"| cache hit ≤ 2 × bare import | {generation['hit']:.2f} × | {generation['hit'] <= 2} |",
               f"| n = 15 generates in < 10 s | {growth['n15_generation']:.2f} s | {growth['n15_generation'] < 10} |",
               f"| cost per step grows no faster than n^3 | n^{growth['slope']:.2f} | {growth['slope'] <= 3} |", ""]
