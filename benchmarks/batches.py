@@ -166,12 +166,24 @@ def figure(medians: dict, floor: float) -> None:
     plt.close(fig)
 
 
+def one_core_rounds(rows: dict, calls: int, rounds: int = 15) -> dict:
+    """CPU seconds per call of each row's function, pinned to one core, over interleaved
+    rounds of ``calls`` calls: {label: [seconds per call, one per round]}."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {0})
+    times = {label: [] for label in rows}
+    for _ in range(rounds):
+        for label, function in rows.items():
+            times[label].append(cpu(lambda: [function() for _ in range(calls)]) / calls)
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
+    return times
+
+
 def single_lines(package, simulate, jax_single) -> list[str]:
     """One final-state run (pinned to one core, CPU time, interleaved rounds of 50 calls):
     simulate(keep="final", controls=False) against numba's (``simulate``, compiled), JAX's
     and diffrax's."""
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {0})
     intervals = int(round((RUN["t_final"] - RUN["t0"]) / RUN["eps"]))
     x0 = np.zeros(3)
     rows = {"`simulate(keep=\"final\", controls=False)`": lambda: package.simulate(
@@ -184,12 +196,7 @@ def single_lines(package, simulate, jax_single) -> list[str]:
     diffrax_single = baselines.diffrax_pi_rk4(RUN)
     if diffrax_single is not None:
         rows["diffrax (RK4 tableau, StepTo, float64)"] = lambda: diffrax_single(x0)
-    times = {label: [] for label in rows}
-    for _ in range(15):
-        for label, function in rows.items():
-            times[label].append(cpu(lambda: [function() for _ in range(50)]) / 50)
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
+    times = one_core_rounds(rows, 50)
     base = statistics.median(times["numba (baseline)"])
     lines = ["| one final-state run (one core, CPU) | µs (median) | × numba |", "|---|---|---|"]
     for label, values in times.items():
@@ -226,14 +233,7 @@ def wrapper_lines(package) -> list[str]:
             "`simulate(x0, t_final=eps, keep=\"final\", controls=False)`": lambda:
                 package.simulate(x0, t_final=RUN["eps"], epsilon=RUN["eps"], keep="final",
                                  controls=False)}
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {0})
-    times = {label: [] for label in rows}
-    for _ in range(15):
-        for label, function in rows.items():
-            times[label].append(cpu(lambda: [function() for _ in range(2000)]) / 2000)
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
+    times = one_core_rounds(rows, 2000)
     base, full = (statistics.median(values) * 1e6 for values in times.values())
     return ["| simulate()'s fixed cost (one core, CPU) | µs (median) |", "|---|---|",
             f"| the C call alone, one interval (baseline) | {base:.1f} |",

@@ -53,6 +53,16 @@ def test_the_site_builds_without_warnings_and_has_every_section(site):
     assert "gradflow-gen sweep" in (site / "_generated" / "cli.html").read_text()
 
 
+def test_the_notebook_page_shows_its_run(site):
+    """The site's build runs examples/notebook.ipynb in a real kernel (an error fails the
+    build): its page holds the check's verdict, a Trajectory and a figure."""
+    import html
+
+    page = html.unescape((site / "_generated" / "notebook.html").read_text())
+    assert "rank condition: holds" in page and "Trajectory(mode='pi'" in page
+    assert re.search(r'<img[^>]+src="[^"]*_images/[0-9a-f]+\.png"', page)
+
+
 @pytest.mark.parametrize("module", ["gradflow_codegen.frontend.expressions",
                                     "gradflow_codegen.frontend.python_api",
                                     "gradflow_codegen.derivation.basis",

@@ -205,37 +205,36 @@ def test_plain_pip_install_ships_the_templates(tmp_path):
     assert "gradflow_controller.c" in probe.stdout and "gradflow_common.h" in probe.stdout
 
 
-def generate_in_process(outdir: Path, env: dict | None = None, source: Path | None = None) -> str:
-    """Generate the unicycle into OUTDIR in a fresh process (with the tool's sources from
-    ``source`` when given); returns its report line ("generated" or "unchanged, reused")."""
-    env = dict(env or clean_env())
-    if source is not None:
-        env["PYTHONPATH"] = str(source)
-    result = subprocess.run([PYTHON, "-c", (
-        "import sys, gradflow_codegen.codegen.emit as e\n"
-        f"assert e.__file__.startswith({str(source or ROOT)!r}), e.__file__\n"
-        "from gradflow_codegen.codegen.pipeline import generate\n"
-        f"_, r = generate({str(UNICYCLE)!r}, {str(outdir)!r})\n"
-        "print('reused' if r.cached else 'generated')\n")],
-        capture_output=True, text=True, env=env, cwd=outdir.parent)
-    assert result.returncode == 0, result.stderr
-    return result.stdout.strip()
-
-
-def key_in_process(env: dict | None = None, source: Path | None = None) -> str:
-    """The unicycle's build key as a fresh process with the tool's sources from ``source``
-    (and the environment ``env``) computes it: what its package is reused on."""
+def in_process(code: str, env: dict | None = None, source: Path | None = None,
+               cwd: Path = ROOT) -> str:
+    """What ``code`` prints in a fresh process with the tool's sources from ``source`` when
+    given (checked: the process imports that copy), in ``cwd``."""
     env = dict(env or clean_env())
     if source is not None:
         env["PYTHONPATH"] = str(source)
     result = subprocess.run([PYTHON, "-c", (
         "import gradflow_codegen.codegen.cache as c\n"
-        f"assert c.__file__.startswith({str(source or ROOT)!r}), c.__file__\n"
-        "from gradflow_codegen.frontend.model import load_model\n"
-        f"print(c.build_key(load_model({str(UNICYCLE)!r}).hash))\n")],
-        capture_output=True, text=True, env=env, cwd=source or ROOT)
+        f"assert c.__file__.startswith({str(source or ROOT)!r}), c.__file__\n" + code)],
+        capture_output=True, text=True, env=env, cwd=cwd)
     assert result.returncode == 0, result.stderr
     return result.stdout.strip()
+
+
+def generate_in_process(outdir: Path, env: dict | None = None, source: Path | None = None) -> str:
+    """Generate the unicycle into OUTDIR in a fresh process (with the tool's sources from
+    ``source`` when given); returns "generated" or "reused"."""
+    return in_process("from gradflow_codegen.codegen.pipeline import generate\n"
+                      f"_, r = generate({str(UNICYCLE)!r}, {str(outdir)!r})\n"
+                      "print('reused' if r.cached else 'generated')\n", env, source,
+                      cwd=outdir.parent)
+
+
+def key_in_process(env: dict | None = None, source: Path | None = None) -> str:
+    """The unicycle's build key as a fresh process with the tool's sources from ``source``
+    (and the environment ``env``) computes it: what its package is reused on."""
+    return in_process("from gradflow_codegen.frontend.model import load_model\n"
+                      f"print(c.build_key(load_model({str(UNICYCLE)!r}).hash))\n", env, source,
+                      cwd=source or ROOT)
 
 
 def test_the_cache_key_covers_the_generator_flags_and_compiler(tmp_path, monkeypatch):
