@@ -112,6 +112,7 @@ def test_simulate_options_override_the_model(tmp_path, capsys):
     (["simulte", "m.yaml"], "gradflow-gen: no command or model file 'simulte': did you mean "
                             "simulate?"),
     (["chek"], "did you mean check?"),
+    (["check.yaml"], "check.yaml: cannot read the model file"),
     (["m.yaml", "--frobnicate"], "gradflow-gen: unrecognized arguments: --frobnicate (see "
                                  "gradflow-gen --help)"),
     (["simulate", "m.yaml", "--frobnicate"], "gradflow-gen: simulate: unrecognized arguments: "

@@ -50,7 +50,8 @@ def _unknown_command(argv: list[str]) -> None:
     import difflib
 
     word = argv[0] if argv else ""
-    if word.startswith("-") or word in COMMANDS or os.path.exists(word):
+    if word.startswith("-") or word in COMMANDS or os.path.exists(word) or "." in word \
+            or os.sep in word:  # an option, a command, or a file's name (missing or not)
         return
     match = difflib.get_close_matches(word, COMMANDS, n=1, cutoff=0.6)
     if match:
