@@ -288,18 +288,25 @@ def test_a_default_search_that_finds_nothing_stops_and_says_so(tmp_path, capsys,
     """Four degree-4 entries on a ring of four inputs: no family among the first
     MAX_DEFAULT_CANDIDATES passes; the search stops there (exit 2 naming basis.brackets)
     instead of running out of the derivation budget. The budget is wall-clock by design, so
-    the test gives it room (a loaded machine must not fail it) and bounds the CPU time."""
+    the test gives it room (a loaded machine must not fail it) and bounds the CPU time. (The
+    search runs to 100 families here: the whole 400 take about 14 s of CPU, a fixed multiple
+    of these.)"""
     import resource
 
     from gradflow_codegen.cli import main
+    from gradflow_codegen.derivation import basis, frequencies
 
+    monkeypatch.setattr(frequencies, "MAX_DEFAULT_CANDIDATES", 100)
+    monkeypatch.setattr(basis, "MAX_DEFAULT_CANDIDATES", 100)
+    frequencies._default_frequencies.cache_clear()
     monkeypatch.setenv("GRADFLOW_DERIVE_SECONDS", "1200")
     before = resource.getrusage(resource.RUSAGE_SELF).ru_utime
     assert main([str(ROOT / "tests" / "models" / "many_quads.yaml"), "-o",
                  str(tmp_path / "out")]) == 2
-    assert resource.getrusage(resource.RUSAGE_SELF).ru_utime - before < 60  # default: 120 s
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_utime - before < 15  # 100 of 400
+    frequencies._default_frequencies.cache_clear()
     err = capsys.readouterr().err
-    assert "basis.brackets: none of the first 400 frequency families" in err and "give kappa" in err
+    assert "basis.brackets: none of the first 100 frequency families" in err and "give kappa" in err
     assert not (tmp_path / "out").exists()
 
 

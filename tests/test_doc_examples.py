@@ -42,15 +42,27 @@ def _name(page: Path) -> str:
 
 PYTHON_CASES = [(page, index, code) for page in PAGES
                 for index, code in enumerate(blocks(page, "python"))]
-CONSOLE_CASES = [(page, index, command, stated) for page in PAGES
-                 for index, block in enumerate(blocks(page, "console"))
-                 for command, stated in commands(block) if not SET_UP.fullmatch(command)]
+def _console_cases() -> list:
+    """(pages, command, every page's stated lines) per distinct command: a command that
+    several pages show runs once, against what each of them says it prints."""
+    cases: dict = {}
+    for page in PAGES:
+        for block in blocks(page, "console"):
+            for command, stated in commands(block):
+                if not SET_UP.fullmatch(command):
+                    words = tuple(shlex.split(command))
+                    key = (words[0].removeprefix(".venv/bin/"), *words[1:])
+                    cases.setdefault(key, (command, []))[1].append((page, stated))
+    return list(cases.values())
+
+
+CONSOLE_CASES = _console_cases()
 
 
 def test_the_pages_have_examples_and_every_command_is_run_or_set_up():
     assert {_name(page) for page, _, _ in PYTHON_CASES} >= {
         "docs/python.md", "docs/studies.md", "docs/getting-started.md", "README.md"}
-    assert len(CONSOLE_CASES) >= 6
+    assert len(CONSOLE_CASES) >= 4 and sum(len(pages) for _, pages in CONSOLE_CASES) >= 9
     for page in PAGES:
         for block in blocks(page, "console"):
             for command, _ in commands(block):
@@ -85,23 +97,23 @@ def test_a_documented_example_runs(page, index, code, tmp_path, cache):
     assert result.returncode == 0, f"{_name(page)} block {index}:\n{code}\n{result.stderr}"
 
 
-@pytest.mark.parametrize("page, index, command, stated", CONSOLE_CASES,
-                         ids=[f"{_name(page)}-{index}-{command.split()[1]}"
-                              for page, index, command, _ in CONSOLE_CASES])
-def test_a_documented_command_runs_and_prints_what_the_page_says(page, index, command, stated,
-                                                                 tmp_path, cache):
+@pytest.mark.parametrize("command, pages", CONSOLE_CASES,
+                         ids=[" ".join(shlex.split(command)[1:2]) for command, _ in CONSOLE_CASES])
+def test_a_documented_command_runs_and_prints_what_the_pages_say(command, pages, tmp_path,
+                                                                 cache):
     words = shlex.split(command)
     assert words[0].removeprefix(".venv/bin/") == "gradflow-gen", command
     env = _folder(tmp_path, cache, False)
     result = subprocess.run([PYTHON, "-m", "gradflow_codegen.cli", *words[1:]],
                             capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300)
-    assert result.returncode == 0, f"{_name(page)}: {command}\n{result.stderr}"
+    assert result.returncode == 0, f"{command}\n{result.stderr}"
     printed = [line.rstrip() for line in result.stdout.splitlines()]
-    at = 0
-    for line in stated:
-        if line.strip() == "...":
-            continue
-        following = printed[at:]
-        assert line in following, f"{_name(page)}: {command}: {line!r} not printed " \
-                                  f"(after line {at}):\n{result.stdout}"
-        at += following.index(line) + 1
+    for page, stated in pages:
+        at = 0
+        for line in stated:
+            if line.strip() == "...":
+                continue
+            following = printed[at:]
+            assert line in following, f"{_name(page)}: {command}: {line!r} not printed " \
+                                      f"(after line {at}):\n{result.stdout}"
+            at += following.index(line) + 1

@@ -224,10 +224,10 @@ simulation: {x0: [0.1, 0.2, 0.3], t_final: 1}
 
 def test_the_derivation_budget_stops_a_costly_stage_with_its_name(tmp_path):
     path = _write(tmp_path, "slow_determinant", SLOW_DETERMINANT)
-    # 15 s: room for the stages before det F (about 2 s here) on a machine 7 times slower
-    # or busier (the budget is wall-clock by design; the simplify it stops runs for more
-    # than ten minutes)
-    env = {**os.environ, "GRADFLOW_DERIVE_SECONDS": "15"}
+    # 8 s: the stages before det F take about 0.5 s here (det F's progress line comes 2 s
+    # into it), room for a machine 10 times slower or busier (the budget is wall-clock by
+    # design; the simplify it stops runs for more than ten minutes)
+    env = {**os.environ, "GRADFLOW_DERIVE_SECONDS": "8"}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     result = subprocess.run([sys.executable, "-m", "gradflow_codegen.cli", str(path), "-o",
                              str(tmp_path / "out"), "--progress"], capture_output=True,
@@ -238,10 +238,10 @@ def test_the_derivation_budget_stops_a_costly_stage_with_its_name(tmp_path):
     # the progress line after 2 s, asked for (stderr is a pipe here; on a busy machine an
     # earlier stage may print one too)
     assert any(line.endswith("det F and F^-1 ...") for line in lines[:-1]), lines
-    assert "derivation: det F and F^-1 ran out of the derivation budget of 15 s" in lines[-1]
+    assert "derivation: det F and F^-1 ran out of the derivation budget of 8 s" in lines[-1]
     assert "GRADFLOW_DERIVE_SECONDS" in lines[-1]
     assert not (tmp_path / "out").exists()
-    assert after.ru_utime - before.ru_utime < 30  # CPU time: stopped at its budget
+    assert after.ru_utime - before.ru_utime < 20  # CPU time: stopped at its budget
 
 
 def test_a_bad_budget_setting_is_a_usage_error(tmp_path):
