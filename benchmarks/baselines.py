@@ -118,6 +118,30 @@ def numba_pi_rk4_final():
     return simulate
 
 
+def _jax_law(jnp, gamma: float, eps: float):
+    """The unicycle's pi_eps law in JAX, shared by the JAX and diffrax baselines: (frozen:
+    x -> (a1, a2, cosine amplitude, sine amplitude) at a sampling instant, field: (y, t,
+    frozen) -> ydot), the numba baselines' law in the same operations."""
+    target = jnp.asarray(TARGET)
+
+    def frozen(x):
+        g = 2 * (x - target)
+        c, s = jnp.cos(x[2]), jnp.sin(x[2])
+        a1, a2 = -gamma * (g[0] * c + g[1] * s), -gamma * g[2]
+        a12 = -gamma * (g[0] * s - g[1] * c)
+        amplitude = 2.0 * jnp.sqrt(jnp.pi * jnp.abs(a12) / eps)
+        return a1, a2, amplitude * jnp.sign(a12), amplitude
+
+    def field(y, t, law):
+        a1, a2, amp_cos, amplitude = law
+        phase = 2.0 * jnp.pi * t / eps
+        u1 = a1 + amp_cos * jnp.cos(phase)
+        u2 = a2 + amplitude * jnp.sin(phase)
+        return jnp.stack([u1 * jnp.cos(y[2]), u1 * jnp.sin(y[2]), u2])
+
+    return frozen, field
+
+
 def jax_pi_rk4(run: dict):
     """The same loop in JAX (float64, jit + lax.scan over intervals and steps; jax.vmap over
     members): (one run's final state from x0, the batch's from X0), or None without JAX."""
@@ -130,23 +154,16 @@ def jax_pi_rk4(run: dict):
 
     eps, gamma, substeps = run["eps"], run["gamma"], run["substeps"]
     intervals = int(round((run["t_final"] - run["t0"]) / eps))
-    h, target = eps / substeps, jnp.asarray(TARGET)
+    h = eps / substeps
+    frozen, field = _jax_law(jnp, gamma, eps)
 
     def final(x0):
         def interval(x, j):
             tj = run["t0"] + j * eps
-            g = 2 * (x - target)
-            c, s = jnp.cos(x[2]), jnp.sin(x[2])
-            a1, a2 = -gamma * (g[0] * c + g[1] * s), -gamma * g[2]
-            a12 = -gamma * (g[0] * s - g[1] * c)
-            amplitude = 2.0 * jnp.sqrt(jnp.pi * jnp.abs(a12) / eps)
-            amp_cos = amplitude * jnp.sign(a12)
+            law = frozen(x)
 
             def rhs(y, t):
-                phase = 2.0 * jnp.pi * t / eps
-                u1 = a1 + amp_cos * jnp.cos(phase)
-                u2 = a2 + amplitude * jnp.sin(phase)
-                return jnp.stack([u1 * jnp.cos(y[2]), u1 * jnp.sin(y[2]), u2])
+                return field(y, t, law)
 
             def step(y, k):
                 t = tj + k * h
@@ -191,28 +208,14 @@ def diffrax_pi_rk4(run: dict):
 
     eps, gamma, substeps = run["eps"], run["gamma"], run["substeps"]
     intervals = int(round((run["t_final"] - run["t0"]) / eps))
-    target = jnp.asarray(TARGET)
-
-    def field(t, y, args):
-        a1, a2, amp_cos, amplitude = args
-        phase = 2.0 * jnp.pi * t / eps
-        u1 = a1 + amp_cos * jnp.cos(phase)
-        u2 = a2 + amplitude * jnp.sin(phase)
-        return jnp.stack([u1 * jnp.cos(y[2]), u1 * jnp.sin(y[2]), u2])
-
-    term, solver = diffrax.ODETerm(field), RK4()
+    frozen, field = _jax_law(jnp, gamma, eps)
+    term, solver = diffrax.ODETerm(lambda t, y, law: field(y, t, law)), RK4()
 
     def interval(x, j):
         tj = run["t0"] + j * eps
-        g = 2 * (x - target)
-        c, s = jnp.cos(x[2]), jnp.sin(x[2])
-        a1, a2 = -gamma * (g[0] * c + g[1] * s), -gamma * g[2]
-        a12 = -gamma * (g[0] * s - g[1] * c)
-        amplitude = 2.0 * jnp.sqrt(jnp.pi * jnp.abs(a12) / eps)
         grid = tj + jnp.arange(substeps + 1) * (eps / substeps)
         solution = diffrax.diffeqsolve(
-            term, solver, tj, tj + eps, None, x, args=(a1, a2, amplitude * jnp.sign(a12),
-                                                       amplitude),
+            term, solver, tj, tj + eps, None, x, args=frozen(x),
             stepsize_controller=diffrax.StepTo(grid), saveat=diffrax.SaveAt(t1=True),
             max_steps=substeps)
         return solution.ys[-1], None

@@ -161,9 +161,8 @@ def _thumbnail(name: str) -> str:
     return f"gallery/thumbs/{name}-thumb.png"
 
 
-def gallery() -> str:
+def gallery(entries: list[dict]) -> str:
     """The gallery's index: a grid of thumbnails, each opening its figure's page."""
-    entries = _gallery_entries()
     lines = ["# Gallery", "",
              "Every figure is drawn by `make figures` (`docs/figures.py`) from the model file "
              "on its page; the suite checks each claim (`tests/test_examples.py`). "
@@ -311,7 +310,7 @@ def controller_api() -> str:
 
 
 PAGES = {"model-file.md": model_file_reference, "cli.md": cli_reference,
-         "gallery.md": gallery, "controller-api.md": controller_api}
+         "controller-api.md": controller_api}
 
 
 def write_pages(app=None) -> None:
@@ -320,8 +319,9 @@ def write_pages(app=None) -> None:
     if not (OUT / "notebook.ipynb").exists() or (OUT / "notebook.ipynb").read_bytes() != notebook:
         (OUT / "notebook.ipynb").write_bytes(notebook)
     pages = {name: make() for name, make in PAGES.items()}
-    pages.update({f"gallery/{entry['name']}.md": gallery_page(entry)
-                  for entry in _gallery_entries()})
+    entries = _gallery_entries()  # docs/figures.py read once: the index and its pages
+    pages["gallery.md"] = gallery(entries)
+    pages.update({f"gallery/{entry['name']}.md": gallery_page(entry) for entry in entries})
     for name, text in pages.items():
         path = OUT / name
         path.parent.mkdir(exist_ok=True)
