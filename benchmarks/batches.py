@@ -218,16 +218,15 @@ def wrapper_lines(package) -> list[str]:
     run = simulation.settings(runtime, t0=None, t_final=RUN["eps"], epsilon=RUN["eps"],
                               gamma=None, substeps=None, mode="pi", keep="final", params=None,
                               bounds=simulation.NO_BOUNDS, slow_down=None)
-    _, addresses, _ = simulation._outputs(run.kept, run.intervals, runtime.n, runtime.m)
-    addresses[2] = 0  # no controls
+    memory, address = run.block.fresh(x0)  # (kept alive: the C call writes into it)
     plan = runtime.c["simulate"].plan(t0=run.t0, intervals=run.intervals,
                                       substeps=run.substeps, eps=run.epsilon,
                                       gamma=run.gamma, p=run.p, options=run.structure,
                                       mode=0, keep=2)
-    free = dict(zip(("x0", *simulation._OUTPUTS), [x0.ctypes.data, *addresses]))
+    offsets = run.block.offsets(controls=False)
     values = list(plan._template)
     for index, name in plan._slots:
-        values[index] = free[name]
+        values[index] = 0 if offsets[name] is None else address + offsets[name]
     c = plan._c
     rows = {"C call alone (baseline)": lambda: c(*values),
             "`simulate(x0, t_final=eps, keep=\"final\", controls=False)`": lambda:

@@ -36,24 +36,22 @@ def test_keyword_calls_refuse_a_missing_unknown_or_positional_argument(generated
         c["coefficients_checked"](x, 0.0, p, 1.0, a)  # positional: the order is not trusted
 
 
-def test_a_positional_plan_names_every_free_argument_once(generated):
-    """A planned call taken positionally (simulate's hot path) names its free arguments
-    once, when it is made: a missing, unknown or repeated name is refused there, and the
-    call then puts each value where its name is in C."""
+def test_an_addressed_plan_names_every_free_argument_once(generated):
+    """A planned call on one block of memory (simulate's hot path) names its free arguments
+    once, when it is made: a missing or unknown name is refused there, and the call then
+    puts each pointer (the block's address plus its offset) where its name is in C."""
     c = generated(UNICYCLE)._RUNTIME.c
     x, p = np.array([1.0, 1.0, 0.0]), np.zeros(3)
     plan = c["coefficients_checked"].plan(t=0.0, p=p, gamma=2.0)
-    for names, message in ((("x",), r"got \['x'\]"), (("x", "a", "g"), "'g'"),
-                           (("x", "x"), r"got \['x', 'x'\]")):
+    for offsets, message in (({"x": 0}, r"got \['x'\]"), ({"x": 0, "a": 24, "g": 48}, "'g'")):
         with pytest.raises(TypeError, match=message):
-            plan.positional(*names)
-    forward, backward = plan.positional("x", "a"), plan.positional("a", "x")
-    a, b = np.empty(3), np.empty(3)
-    assert forward(x.ctypes.data, a.ctypes.data) == 0
-    assert backward(b.ctypes.data, x.ctypes.data) == 0
+            plan.addressed(**offsets)
+    forward, backward = plan.addressed(x=0, a=24), plan.addressed(a=0, x=24)
+    one, other = np.concatenate([x, np.empty(3)]), np.concatenate([np.empty(3), x])
+    assert forward(one.ctypes.data) == 0 and backward(other.ctypes.data) == 0
     expected = np.empty(3)
     assert c["coefficients_checked"](x=x, t=0.0, p=p, gamma=2.0, a=expected) == 0
-    assert np.array_equal(a, expected) and np.array_equal(b, expected)
+    assert np.array_equal(one[3:], expected) and np.array_equal(other[:3], expected)
 
 
 def test_an_argument_of_the_wrong_type_cannot_pass(generated):

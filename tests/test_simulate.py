@@ -318,6 +318,10 @@ def test_repeated_settings_are_checked_once_and_never_confused(generated):
         package.simulate(t_final=0.5, substeps=2)
     with pytest.warns(RuntimeWarning, match="coarse"):
         package.simulate(t_final=0.5, substeps=2)  # warned at every call
+    with pytest.warns(RuntimeWarning, match="coarse"):
+        package.simulate(t_final=0.5, substeps=1)
+    with pytest.raises(package.ArgumentError, match="substeps must be a whole number"):
+        package.simulate(t_final=0.5, substeps=True)  # == 1 and hashed alike: another key
     with pytest.raises(package.ArgumentError, match="limits"):
         package.simulate(t_final=0.5, limits=np.array([1.0, 2.0]))  # not a dict: refused
     package.simulate(t_final=0.5, params=None, epsilon=0.1)

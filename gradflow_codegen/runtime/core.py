@@ -30,9 +30,9 @@ from .options import NO_BOUNDS, Bounds, Options, checked_options
 from .trajectory import Trajectory, TrajectoryBatch
 
 #: The state check's fast path: a float64 vector whose sum is finite has finite entries (an
-#: overflowing sum of finite entries takes the full check).
+#: overflowing sum of finite entries takes the full check; Python sums a short list faster
+#: than numpy reduces the array).
 _FLOAT = np.dtype(np.float64)
-_add = np.add.reduce
 
 #: The most CasADi maps (one per function and stack size) a package keeps.
 _MAPS_KEPT = 64
@@ -53,6 +53,7 @@ class Runtime:
         self._check_build(folder)
         self.n, self.m, self.nb = len(spec.states), len(spec.controls), len(spec.brackets)
         self._state_shape = (self.n,)
+        self._names = tuple(spec.states), tuple(spec.controls)  # (see named)
         self.kappa = np.asarray(spec.kappa, dtype=np.float64)
         self.degrees = tuple(spec.degrees or (2,) * self.nb)
         self._library_path = folder / spec.library
@@ -131,7 +132,7 @@ class Runtime:
 
     def state(self, x, name: str = "x") -> np.ndarray:
         if type(x) is np.ndarray and x.dtype == _FLOAT and x.shape == self._state_shape \
-                and x.flags.c_contiguous and math.isfinite(_add(x)):
+                and x.flags.c_contiguous and math.isfinite(sum(x.tolist())):
             return x  # the common case: a finite float vector (a finite sum: finite entries)
         refuse_complex(x, name)
         try:
@@ -443,5 +444,5 @@ class Runtime:
 
     def named(self, trajectory: Trajectory) -> Trajectory:
         """The trajectory with this model's state and control names."""
-        trajectory.states, trajectory.controls = tuple(self.spec.states), tuple(self.spec.controls)
+        trajectory.states, trajectory.controls = self._names
         return trajectory

@@ -251,21 +251,28 @@ class Plan:
             values[index] = free[name]
         return self._c(*values)
 
-    def positional(self, *names: str):
-        """The plan as a function of its free arguments in this order, every one named here
-        once (checked now, so that the hot call checks nothing): what a loop calls again and
-        again."""
-        if sorted(names) != sorted(self.free):
+    def addressed(self, **offsets):
+        """The plan as a function of one address: every free argument is a pointer into one
+        block of memory, ``offsets[name]`` bytes past its start (None: NULL), every free
+        name given once (checked now, so that the hot call checks nothing): what a loop
+        calls again and again with a fresh block."""
+        if offsets.keys() != self.free:
             raise TypeError(f"{self.name}: expected the arguments {sorted(self.free)}, got "
-                            f"{sorted(names)}")
+                            f"{sorted(offsets)}")
         where = dict((name, index) for index, name in self._slots)
-        indices = tuple(where[name] for name in names)
-        template, c = self._template, self._c
+        template = list(self._template)
+        pointers = []
+        for name, offset in offsets.items():
+            if offset is None:
+                template[where[name]] = 0
+            else:
+                pointers.append((where[name], offset))
+        c = self._c
 
-        def call(*values):
+        def call(base: int):
             arguments = template.copy()
-            for index, value in zip(indices, values):
-                arguments[index] = value
+            for index, offset in pointers:
+                arguments[index] = base + offset
             return c(*arguments)
 
         return call

@@ -9,7 +9,7 @@ where a bracket coefficient changes sign.
 
 from __future__ import annotations
 
-import functools
+import ctypes
 import math
 import os
 import warnings
@@ -45,9 +45,10 @@ class Run:
     structure: object    # options as the C struct (kept alive while the call runs)
     count_rows: object   # the C's <name>_rows (keyword call): the one rule of kept rows
     coarse: str | None = None  # the warning a step too coarse for the dithers gets
-    single: object = None      # simulate's C call with these settings fixed: x0 and the
-    #                            outputs' addresses, positionally (Plan.positional)
     kept: int = 0              # the rows the whole run keeps (the C's count)
+    block: Block | None = None  # where simulate's x0 and outputs lie in one block
+    single: tuple = ()         # simulate's C call with these settings fixed, as a function
+    #                            of the block's address: (without controls, with them)
 
     @property
     def limited(self) -> bool:
@@ -92,11 +93,18 @@ def settings(runtime: Runtime, **arguments) -> Run:
 #: Argument types a settings key takes as they are (with their type: 1, 1.0 and True differ).
 _PLAIN = frozenset({type(None), str, int, float, bool})
 _NO_BOUNDS = NO_BOUNDS
+_PLAIN_OR_NONE_BOUND = _PLAIN | {Bounds}
 
 
 def _settings_key(arguments: dict):
     """A hashable key of a call's arguments (its callers pass them in one order), or None
     when one cannot be frozen (an array, an object without a hash)."""
+    values = tuple(arguments.values())
+    types = tuple(map(type, values))
+    if _PLAIN_OR_NONE_BOUND.issuperset(types) and (
+            Bounds not in types or arguments.get("bounds") is _NO_BOUNDS):
+        return None, values, types  # the common call: numbers, names, no bounds
+
     def frozen(value):
         if type(value) in _PLAIN:
             return type(value), value
@@ -113,9 +121,7 @@ def _settings_key(arguments: dict):
         return type(value), value
 
     try:
-        key = tuple([(type(value), value) if type(value) in _PLAIN else
-                     Bounds if value is _NO_BOUNDS else frozen(value)
-                     for value in arguments.values()])
+        key = tuple(frozen(value) for value in values)  # (no item None, as the fast key's)
         hash(key)
     except (TypeError, ValueError):  # (an array compared inside Bounds raises ValueError)
         return None
@@ -152,13 +158,15 @@ def checked_settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, g
         coarse = (f"{runtime.spec.name}: the step eps/{substeps} is coarse for the fastest "
                   f"dither tone ({fastest} periods per interval); use substeps >= "
                   f"{STEPS_PER_TONE * fastest}")
-    single = runtime.c["simulate"].plan(
-        t0=t0, intervals=intervals, substeps=int(substeps), eps=epsilon, gamma=gamma, p=p,
-        options=structure, mode=MODES.index(mode), keep=KEEP.index(keep)).positional(
-        "x0", *_OUTPUTS)
     kept = runtime.c["rows"](intervals=intervals, substeps=int(substeps), keep=KEEP.index(keep))
+    check_output(kept, 1, 1 + runtime.n + runtime.m, keep, intervals)
+    block = Block.of(kept, intervals, runtime.n, runtime.m)
+    plan = runtime.c["simulate"].plan(
+        t0=t0, intervals=intervals, substeps=int(substeps), eps=epsilon, gamma=gamma, p=p,
+        options=structure, mode=MODES.index(mode), keep=KEEP.index(keep))
+    single = tuple(plan.addressed(**block.offsets(controls)) for controls in (False, True))
     return Run(t0, intervals, int(substeps), epsilon, gamma, p, mode, keep, options,
-               structure, runtime.c["rows"], coarse, single, kept)
+               structure, runtime.c["rows"], coarse, kept, block, single)
 
 
 def check_horizon(t0: float, t_final: float, epsilon: float, substeps) -> int:
@@ -250,56 +258,84 @@ def simulate(runtime: Runtime, x0=None, t0: float | None = None,
     run = settings(runtime, t0=t0, t_final=t_final, epsilon=epsilon, gamma=gamma,
                    substeps=substeps, mode=mode, keep=keep, params=params, bounds=bounds,
                    slow_down=slow_down)
-    n = runtime.n
-    check_output(run.kept, 1, 1 + n + runtime.m, keep, run.intervals)
-    buffer, addresses, (t, x, u, t_samples, stretch, u_end, used, fault) = _outputs(
-        run.kept, run.intervals, n, runtime.m)
-    if not controls:
-        addresses[2], u = 0, None  # NULL: the loop records no control
-    status = run.single(x0.ctypes.data, *addresses)
+    block = run.block
+    memory, base = block.fresh(x0)
+    status = run.single[bool(controls)](base)
     if status:
-        raise runtime.fault(status, float(fault[0]), fault[1:n + 1], int(fault[n + 1]))
-    j = int(used[0])
+        raise runtime.fault(status, *block.fault(memory))
+    j = block.used(memory)
     rows = run.kept if j == run.intervals else run.rows(j)
-    return runtime.named(Trajectory(t[:rows], x[:rows], None if u is None else u[:rows], mode,
-                                    t_samples[:j + 1],
-                                    stretch[:j], u_end[:j] if mode == "pi" else None,
-                                    run.epsilon, run.substeps))
+    return runtime.named(block.trajectory(memory, rows, j, mode, bool(controls), run))
 
 
+#: The C loop's outputs, in its argument order.
 _OUTPUTS = ("t_out", "x_out", "u_out", "t_samples", "stretch", "u_end", "used", "fault")
 
 
-@functools.lru_cache(maxsize=64)
-def _layout(rows: int, intervals: int, n: int, m: int) -> tuple:
-    """Where one run's outputs lie in its buffer, in 8-byte words: (size, ((start, stop,
-    shape), ...) in :data:`_OUTPUTS`' order, (start, stop) of u_end and fault) for t
-    (rows,), x (rows, n), u (rows, m), t_samples and stretch (J + 1,), u_end (J + 1, m),
-    used (1 C long), fault (n + 2)."""
-    shapes = ((rows,), (rows, n), (rows, m), (intervals + 1,), (intervals + 1,),
-              (intervals + 1, m), (1,), (n + 2,))
-    offset, fields = 0, []
-    for shape in shapes:
-        size = math.prod(shape)
-        fields.append((offset, offset + size, shape))
-        offset += size
-    return offset, tuple(fields), (fields[5][0], fields[7][1])
+@dataclass(frozen=True)
+class Block:
+    """Where one run's initial state and outputs lie in the one block of memory its C call
+    fills (one allocation, one address taken per call): ``start[name]``, in 8-byte words, of
+    t (rows,), x (rows, n), u (rows, m), t_samples and stretch (J + 1,), u_end (J + 1, m),
+    used (one C long), fault (n + 2) and x0 (n), in that order. What follows t_samples
+    starts as :attr:`tail` holds it: u_end and fault NaN until written (fault's last word -1:
+    no obstacle), used 0; x0 is the call's."""
 
+    n: int
+    m: int
+    start: dict
+    size: int
+    tail: np.ndarray
 
-def _outputs(rows: int, intervals: int, n: int, m: int):
-    """What one run's C call fills in, as views of one buffer (one allocation, one address
-    taken): (the buffer, the views' addresses in :data:`_OUTPUTS`' order, the views); u_end
-    and fault NaN until written (fault's last word -1: no obstacle), used 0."""
-    size, fields, (nan_from, nan_to) = _layout(rows, intervals, n, m)
-    buffer = np.empty(size)
-    base = buffer.ctypes.data
-    buffer[nan_from:nan_to] = np.nan  # u_end, used, fault: used is set below
-    views = [buffer[start:stop] if len(shape) == 1 else buffer[start:stop].reshape(shape)
-             for start, stop, shape in fields]
-    views[6] = views[6].view(np.int_)
-    views[6][0] = 0
-    views[7][-1] = -1
-    return buffer, [base + 8 * start for start, _, _ in fields], views
+    @classmethod
+    def of(cls, rows: int, intervals: int, n: int, m: int) -> Block:
+        sizes = (rows, rows * n, rows * m, intervals + 1, intervals + 1, (intervals + 1) * m,
+                 1, n + 2, n)
+        start, offset = {}, 0
+        for name, size in zip((*_OUTPUTS, "x0"), sizes):
+            start[name] = offset
+            offset += size
+        tail = np.full(offset - start["u_end"], np.nan)
+        tail[start["used"] - start["u_end"]] = 0.0  # (the bits of a C long 0)
+        tail[start["x0"] - start["u_end"] - 1] = -1.0  # fault: no obstacle
+        return cls(n, m, start, offset, tail)
+
+    def offsets(self, controls: bool) -> dict:
+        """The C call's pointer arguments as bytes past the block's start (u_out NULL
+        without controls: the loop records none)."""
+        offsets = {name: 8 * self.start[name] for name in ("x0", *_OUTPUTS)}
+        if not controls:
+            offsets["u_out"] = None
+        return offsets
+
+    def fresh(self, x0: np.ndarray) -> tuple[np.ndarray, int]:
+        """A new block holding x0 and the outputs' initial values, and its address."""
+        memory = np.empty(self.size)
+        memory[self.start["u_end"]:] = self.tail
+        memory[self.start["x0"]:] = x0
+        return memory, ctypes.addressof(ctypes.c_char.from_buffer(memory))
+
+    def used(self, memory: np.ndarray) -> int:
+        """The intervals the run used (the C long the loop wrote)."""
+        return ctypes.c_long.from_buffer(memory, 8 * self.start["used"]).value
+
+    def fault(self, memory: np.ndarray) -> tuple[float, np.ndarray, int]:
+        """A failed run's time, last good state and obstacle entered (-1: none)."""
+        fault = memory[self.start["fault"]:self.start["x0"]]
+        return float(fault[0]), fault[1:-1].copy(), int(fault[-1])
+
+    def trajectory(self, memory: np.ndarray, rows: int, j: int, mode: str, controls: bool,
+                   run: Run) -> Trajectory:
+        """The first ``rows`` rows and ``j`` intervals of a run, as views of its block."""
+        start, n, m = self.start, self.n, self.m
+        t, x, u = start["t_out"], start["x_out"], start["u_out"]
+        return Trajectory(
+            memory[t:t + rows], memory[x:x + rows * n].reshape(rows, n),
+            memory[u:u + rows * m].reshape(rows, m) if controls else None, mode,
+            memory[start["t_samples"]:start["t_samples"] + j + 1],
+            memory[start["stretch"]:start["stretch"] + j],
+            memory[start["u_end"]:start["u_end"] + j * m].reshape(j, m) if mode == "pi" else None,
+            run.epsilon, run.substeps)
 
 
 def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
