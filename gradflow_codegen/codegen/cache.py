@@ -31,7 +31,7 @@ def build_key(model_hash: str) -> str:
     digest = hashlib.sha256(
         f"{model_hash}\ngradflow-codegen {__version__}\ncasadi {_casadi_version()}\n"
         f"flags {' '.join(compiler.COMPILE_FLAGS)} {' '.join(vector[0] + vector[1])}\n"
-        f"large {compiler.LARGE_SOURCE_BYTES} {compiler.LARGE_SOURCE_FLAG}\n"
+        f"large units {compiler.LARGE_SOURCE_BYTES} {compiler.LARGE_SOURCE_FLAG}\n"
         f"compiler {identity}\n".encode())
     digest.update(generator_digest())
     return digest.hexdigest()

@@ -7,6 +7,7 @@ from __future__ import annotations
 import functools
 import os
 import platform
+import re
 import shutil
 import signal
 import subprocess
@@ -108,7 +109,7 @@ def _run_compiler(compiler: str, folder: Path, name: str, key: str, seconds: flo
     objects, running = [], []
     try:
         for source in c_sources(name):
-            level = LARGE_SOURCE_FLAG if (folder / source).stat().st_size > LARGE_SOURCE_BYTES \
+            level = LARGE_SOURCE_FLAG if unit_bytes(folder, source) > LARGE_SOURCE_BYTES \
                 else flags[0]
             objects.append(source[:-2] + ".o")
             command = [compiler, level, *flags[1:], "-c", "-o", objects[-1], source]
@@ -127,6 +128,25 @@ def _run_compiler(compiler: str, folder: Path, name: str, key: str, seconds: flo
                 _kill_group(process)
         for item in objects:
             (folder / item).unlink(missing_ok=True)
+
+
+_LOCAL_INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.MULTILINE)
+
+
+def unit_bytes(folder: Path, source: str) -> int:
+    """The size of a translation unit: the source and every file of the package it
+    includes with quotes, each counted once (``<name>.c`` is a few lines that include the
+    controller, which holds the model's functions: its size is the controller's)."""
+    seen, pending, total = set(), [source], 0
+    while pending:
+        name = pending.pop()
+        path = folder / name
+        if name in seen or not path.is_file():
+            continue  # (a system or compiler header: not the package's code)
+        seen.add(name)
+        total += path.stat().st_size
+        pending.extend(_LOCAL_INCLUDE.findall(path.read_text(encoding="utf-8", errors="replace")))
+    return total
 
 
 def _started(command: list, folder: Path) -> subprocess.Popen:
