@@ -116,8 +116,9 @@ typedef struct {
   double u4[NU * GRADFLOW_LANES], next[NX * GRADFLOW_LANES];
   double slow[NU * GRADFLOW_LANES], first[(NB + 1) * GRADFLOW_LANES];
   double second[(NB + 1) * GRADFLOW_LANES], rate[GRADFLOW_LANES];
+  const double* feedforward[GRADFLOW_LANES];  /* each lane's member's, or NULL */
   int lane_of[GRADFLOW_LANES];  /* the member each lane carries */
-  int direct;
+  int direct, fed;  /* fed: a lane has a feedforward */
 } lane_pack_t;
 
 #if HAS_LANES
@@ -128,10 +129,13 @@ static void pack_interval(const run_t* run, const member_t* group, int count,
   int l, k, b, first = 0;
   while (first < count && group[first].state != MEMBER_RUNNING) ++first;
   pack->direct = first < count;
+  pack->fed = 0;
   for (l = 0; l < GRADFLOW_LANES; ++l) {
     const int i = l < count && group[l].state == MEMBER_RUNNING ? l : first;
     const frozen_t* frozen = &group[i < count ? i : 0].frozen;
     pack->lane_of[l] = i;
+    pack->feedforward[l] = group[i < count ? i : 0].feedforward;
+    pack->fed |= pack->feedforward[l] != NULL;
     if (frozen->ramp > 0 || frozen->held) pack->direct = 0;
     for (k = 0; k < NP; ++k) pack->p[k * GRADFLOW_LANES + l] = run->plant_p[k];
     for (k = 0; k < NU; ++k) pack->slow[k * GRADFLOW_LANES + l] = frozen->slow[k];
@@ -144,14 +148,15 @@ static void pack_interval(const run_t* run, const member_t* group, int count,
 }
 
 /* The stage-i controls of every lane from the dither table (direct packs only). */
-static void lane_controls(const run_t* run, const member_t* group, const lane_pack_t* pack,
-                          int i, double* u) {
+static void lane_controls(const run_t* run, const lane_pack_t* pack, int i, double* u) {
   const double* firsts = run->firsts + i * NB;
   const double* seconds = run->seconds + i * NB;
   int l, k, b;
-  for (k = 0; k < NU; ++k)
+  if (!pack->fed)  /* (+ 0 as frozen_controls adds it: the lanes are the scalar law's) */
+    for (k = 0; k < NU * GRADFLOW_LANES; ++k) u[k] = pack->slow[k] + 0.0;
+  for (k = 0; pack->fed && k < NU; ++k)
     for (l = 0; l < GRADFLOW_LANES; ++l) {
-      const double* ff = group[pack->lane_of[l]].feedforward;
+      const double* ff = pack->feedforward[l];
       u[k * GRADFLOW_LANES + l] = pack->slow[k * GRADFLOW_LANES + l]
                                   + (ff ? ff[i * NU + k] : 0);
     }
@@ -214,8 +219,8 @@ static void group_step(const run_t* run, loop_work_t* work, member_t* group, int
   }
 #if HAS_LANES
   if (direct) {
-    lane_controls(run, group, pack, 2 * s + 1, pack->u2);
-    lane_controls(run, group, pack, 2 * s + 2, pack->u4);
+    lane_controls(run, pack, 2 * s + 1, pack->u2);
+    lane_controls(run, pack, 2 * s + 2, pack->u4);
   }
   if (lanes) lanes_step(work, group, count, s, pack, u2);
 #endif
