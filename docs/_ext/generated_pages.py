@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import re
 from pathlib import Path
 
 DOCS = Path(__file__).resolve().parent.parent
@@ -178,11 +179,26 @@ def gallery(entries: list[dict]) -> str:
     return "\n".join(lines)
 
 
+#: What the alt text of a figure writes for the LaTeX of its title and claim.
+_PLAIN_TEX = {r"\varepsilon": "ε", r"\varphi": "φ", r"\gamma": "γ", r"\kappa": "κ",
+              r"\pi": "π", r"\le": "≤", r"\|": "‖", r"\,": " ", r"\max": "max",
+              r"\bigl": "", r"\bigr": "", r"\cdot": "·", "^*": "*"}
+
+
+def plain(text: str) -> str:
+    """``text`` without markup, for alt text: code spans and formulas as plain characters
+    (``$\\varepsilon = 0.1$`` -> ``ε = 0.1``)."""
+    text = re.sub(r"\\mathrm\{(\w+)\}", r"\1", text.replace("`", ""))
+    for tex, character in _PLAIN_TEX.items():
+        text = text.replace(tex, character)
+    return re.sub(r"\\[a-zA-Z]+", "", text).replace("$", "").replace("{", "").replace("}", "")
+
+
 def gallery_page(entry: dict) -> str:
     """One figure at full size, its claim, what was measured and its model file."""
     name, model = entry["name"], entry["model"]
     lines = [f"# {entry['title']}", "", "```{figure} ../../figures/" + f"{name}.png",
-             f":alt: {entry['title']}: {entry['claim']}".replace("`", "").replace("$", ""),
+             f":alt: {plain(entry['title'])}: {plain(entry['claim'])}",
              "", f"`{name}`", "```", "", f"**Claim**: {entry['claim']}", "",
              f"**Measured**: {entry['measured']}", ""]
     if model is not None:

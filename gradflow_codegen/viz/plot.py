@@ -189,11 +189,21 @@ def _draw_obstacles(axes, obstacles, times) -> None:
                               va="center")
 
 
+#: State names drawn as their Greek letter (theta1 -> theta_1 as the letter, subscript 1).
+GREEK = frozenset("alpha beta gamma delta epsilon zeta eta theta iota kappa lambda mu nu xi "
+                  "pi rho sigma tau upsilon phi chi psi omega Gamma Delta Theta Lambda Xi Pi "
+                  "Sigma Phi Psi Omega".split())
+
+
 def _tex(name: str) -> str:
-    """x1 -> x_{1} (letters then digits), any other name as upright text with its
-    underscores escaped (x_1 -> \\mathrm{x\\_1}: mathtext would read x_1's _ as a subscript)."""
+    """x1 -> x_{1} (letters then digits; a Greek letter's name as the letter: theta0 ->
+    \\theta_{0}), any other name as upright text with its underscores escaped (x_1 ->
+    \\mathrm{x\\_1}: mathtext would read x_1's _ as a subscript)."""
     stripped = name.rstrip("0123456789")
     digits = name[len(stripped):]
+    letter = "\\" + stripped if stripped in GREEK else stripped
+    if stripped in GREEK and not digits:
+        return letter
     if digits and stripped.isalpha():
-        return f"{stripped}_{{{digits}}}"
+        return f"{letter}_{{{digits}}}"
     return r"\mathrm{" + name.replace("_", r"\_") + "}"
