@@ -81,6 +81,7 @@ def numba_final():
 
 def main() -> None:
     out = HERE / "out" / "batches"
+    out.parent.mkdir(exist_ok=True)  # (run alone, before run.py made it)
     _, result = generate(str(UNICYCLE), out)
     package = import_package(result.path)
     X0 = np.random.default_rng(0).normal(size=(MEMBERS, 3))

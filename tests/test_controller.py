@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from .conftest import MODEL_IDS, MODELS, ROOT, assert_close
+from .documented import assert_documented
 
 GCC = shutil.which("gcc") or shutil.which("cc")
 ARM = shutil.which("arm-none-eabi-gcc")
@@ -120,6 +121,8 @@ def test_double_and_float_controllers_against_the_package(model, generated, tmp_
           f"{worst:.2g} of the interval's amplitude")
     assert coefficients <= 1e-4
     assert worst <= 1e-4
+    assert_documented(f"float.{model}.coefficients", coefficients, relative=0.35)  # (1 digit)
+    assert_documented(f"float.{model}.controls", worst, relative=0.35)
 
 
 def cross_compiler() -> str:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from fractions import Fraction
 
 import numpy as np
@@ -15,6 +16,7 @@ from gradflow_codegen.errors import ModelError
 from gradflow_codegen.frontend.model import load_model
 
 from .conftest import ROOT, assert_close, slope
+from .documented import assert_documented
 
 MODELS = ROOT / "models"
 CHAINED, CAR = MODELS / "chained_form_4.yaml", MODELS / "car_stabilize.yaml"
@@ -51,6 +53,13 @@ def test_pi_eps_converges_to_the_gradient_flow(path, generated):
         errors.append(np.max(np.abs(pi.x - flow.x)))
     assert slope(EPSILONS, errors) >= 0.5, errors
     assert errors[-1] < 0.03, errors
+    if path == CHAINED:
+        for k, error in enumerate(errors, 1):
+            assert_documented(f"gallery.chained4.error{k}", error, relative=0.02)
+    else:
+        for k in range(1, len(errors)):
+            assert_documented(f"gallery.car.order{k}", math.log2(errors[k - 1] / errors[k]),
+                              absolute=0.006)
 
 
 @pytest.mark.parametrize("path, by", [(CHAINED, 9.0), (CAR, 9.0)], ids=["chained", "car"])
@@ -62,6 +71,13 @@ def test_degree_3_systems_are_stabilized(path, by, generated):
     # exponentially: a factor of at least 5 every 3 time units after t = 3
     at = [distance[np.searchsorted(trajectory.t, t)] for t in (3, 6, 9)]
     assert at[1] < at[0] / 5 and at[2] < at[1] / 5, at
+    if path == CHAINED:
+        assert_documented("gallery.chained4.final", distance[-1], relative=0.02)
+    else:  # the first sampling instant from which it stays within 1e-3
+        assert_documented("gallery.car.below", trajectory.t[np.flatnonzero(distance >= 1e-3)[-1] + 1],
+                          absolute=0.051)
+        classical = package.simulate(mode="classical", keep="final")  # docs/guide.md
+        assert_documented("car.classical", np.linalg.norm(classical.x[-1]), relative=0.05)
 
 
 def test_the_car_parks_sideways(generated):
@@ -69,7 +85,7 @@ def test_the_car_parks_sideways(generated):
     trajectory = package.simulate()
     target = np.array(package.TARGET)
     end = trajectory.x[-1]
-    assert np.hypot(*(end[:2] - target[:2])) < 0.01
+    assert np.hypot(*(end[:2] - target[:2])) < 1e-12  # (the gallery: within 1e-12 at t = 15)
     assert abs(end[2] - target[2]) < 0.02 and abs(end[3]) < 0.02
     assert np.max(np.abs(trajectory.x[:, 1] - 0.25)) >= 0.25  # it really moved sideways
 
@@ -81,9 +97,15 @@ def test_the_car_avoids_the_obstacles_with_its_steering_bounded(generated):
     for mode in ("pi", "gradient"):
         trajectory = package.simulate(mode=mode)  # every RK4 step is a row
         clearance = model.objective.obstacles.clearances(trajectory.x[:, :2])
+        steering = np.max(np.abs(trajectory.x[:, 3]))
+        final = np.linalg.norm(trajectory.x[-1] - package.TARGET)
         assert clearance.min() > 0.2, (mode, clearance.min())
-        assert np.max(np.abs(trajectory.x[:, 3])) < 0.5 * phi_max
-        assert np.linalg.norm(trajectory.x[-1] - package.TARGET) < 1e-3
+        assert steering < 0.5 * phi_max and final < 1e-3
+        if mode == "pi":
+            assert_documented("gallery.car_obstacles.clearance", clearance.min(), relative=0.02)
+            assert_documented("gallery.car_obstacles.steering", steering / phi_max,
+                              relative=0.02)
+            assert_documented("gallery.car_obstacles.final", final)
 
 
 def test_the_package_keeps_the_nested_basis(generated):

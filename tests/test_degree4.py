@@ -21,6 +21,7 @@ from gradflow_codegen.frontend.basis_entries import Bracket
 from gradflow_codegen.derivation.screen import Integrals, Letter, letters, screen
 
 from .conftest import ROOT, assert_close, slope
+from .documented import assert_documented
 
 MODELS = ROOT / "models"
 TRAILER, CHAINED = MODELS / "car_trailer_park.yaml", MODELS / "chained_form_5.yaml"
@@ -132,8 +133,13 @@ def flow_errors(package, epsilons, t_final=4.0, t0=0.0):
 @pytest.mark.parametrize("path", [CHAINED, TRAILER], ids=["chained", "trailer"])
 def test_pi_eps_approaches_the_gradient_flow_at_order_one_half(path, generated):
     package = generated(path)
-    errors = flow_errors(package, [0.2, 0.1, 0.05])
+    errors = flow_errors(package, [0.2, 0.1, 0.05, 0.025])
     assert min(orders(errors)) >= 0.5, errors
+    name = "chained5" if path == CHAINED else "trailer"
+    for k, error in enumerate(errors, 1):
+        assert_documented(f"{name}.error{k}", error, relative=0.03)  # docs/method.md
+    for k, order in enumerate(orders(errors), 1):
+        assert_documented(f"gallery.{name}.order{k}", order, absolute=0.006)
     # a schedule that does not start at a multiple of eps: the same (phase 0 at every t_j)
     assert_close(flow_errors(package, [0.1], t0=0.137), errors[1:2], 1e-9, "shifted t0")
 
@@ -142,7 +148,16 @@ def test_pi_eps_approaches_the_gradient_flow_at_order_one_half(path, generated):
 def test_the_state_settles_within_1e_3_of_the_target(path, by, generated):
     package = generated(path)
     run = package.simulate(t_final=by, keep="samples")
-    assert np.linalg.norm(run.x[-1] - np.asarray(package.TARGET)) < 1e-3
+    distance = np.linalg.norm(run.x[-1] - np.asarray(package.TARGET))
+    assert distance < 1e-3
+    if path == TRAILER:
+        assert_documented("gallery.trailer.settled", distance, absolute=0.5e-5)
+        return
+    final = package.simulate(keep="samples")  # the gallery's horizon, t = 12
+    assert_documented("gallery.chained5.final", np.linalg.norm(final.x[-1]), absolute=0.5e-6)
+    classical = package.simulate(mode="classical", keep="final")  # degree 4: no approximation
+    assert_documented("gallery.chained5.classical", np.linalg.norm(classical.x[-1]),
+                      relative=0.04)
 
 
 def test_the_loop_runs_the_symbolic_degree_4_law_and_the_controller_matches_it(generated):
@@ -204,6 +219,8 @@ def test_a_generic_degree_3_system_converges_with_the_new_default_and_not_with_1
                                       "generic_12"), epsilons)
     assert min(orders(good)) >= 0.5, good
     assert orders(resonant)[-1] < 0.45 and resonant[-1] > 2 * good[-1], (resonant, good)
+    assert_documented("resonant.order", orders(resonant)[-1], absolute=0.006)  # docs/method.md
+    assert_documented("resonant.ratio", resonant[-1] / good[-1], relative=0.03)
 
 
 def test_check_shows_the_screen_and_the_steps_the_fastest_tone_needs(tmp_path, capsys):

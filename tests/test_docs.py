@@ -293,33 +293,3 @@ def test_a_study_report_opens_with_its_figures_and_no_console_errors(browser, tm
     assert len(cells) >= 1 + 4  # the header and the four grid points
     severe = [entry for entry in driver.get_log("browser") if entry["level"] == "SEVERE"]
     assert not severe, severe
-
-
-def test_the_performance_page_states_the_committed_benchmark_run():
-    """docs/performance.md's figures after ``<!-- results:key -->`` are those of
-    benchmarks/RESULTS.md section 15 (within the page's rounding): they come from the last
-    `make bench`, not from memory, and a new run that changes them fails here until the
-    page says so."""
-    results = (ROOT / "benchmarks" / "RESULTS.md").read_text(encoding="utf-8")
-    section = results[results.index("<!-- batches:begin -->"):results.index("<!-- batches:end -->")]
-
-    def number(pattern: str) -> float:
-        found = re.search(pattern, section)
-        assert found, pattern
-        return float(found.group(1))
-
-    measured = {
-        "one_thread": number(r"one thread ≥ 5 × faster than serial numba \| ([\d.]+) ×"),
-        "against_jax": number(r"all cores ≥ 3 × faster than jax.vmap \| ([\d.]+) ×"),
-        "single_run": number(r"target: ≤ 0.6 × numba \| ([\d.]+) ×"),
-        "start": number(r"cache hit, first run \| [\d.]+ \(([\d.]+) ×"),
-        "floor": number(r"`simulate_batch\(threads=1\)`, (?!libm|one)\w+ lanes \| [\d.]+ \| "
-                        r"[\d.]+ \| ([\d.]+) \|"),
-        "wrapper": number(r"fixed cost: the Python around the C loop \(target ≤ 10 µs\) \| "
-                          r"([\d.]+)"),
-    }
-    page = (ROOT / "docs" / "performance.md").read_text(encoding="utf-8")
-    stated = re.findall(r"<!-- results:(\w+) -->\s*([\d.]+)", page)
-    assert {key for key, _ in stated} == set(measured)
-    for key, value in stated:
-        assert abs(float(value) - measured[key]) <= 0.01 * measured[key] + 0.05, (key, value)

@@ -8,6 +8,7 @@ import pytest
 from gradflow_codegen.frontend.model import load_model
 
 from .conftest import ROOT
+from .documented import assert_documented
 from .kitty import xc, yc
 
 MODELS = ROOT / "models"
@@ -55,6 +56,8 @@ def test_pi_eps_solutions_converge_to_the_gradient_flow(generated):
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert np.all(orders >= 0.4), (errors, orders)
     assert np.log2(errors[0] / errors[-1]) / 3 >= 0.4
+    for key, order in zip(("stabilize.order1", "stabilize.order2", "stabilize.order3"), orders):
+        assert_documented(f"gallery.{key}", order, absolute=0.006)
 
 
 @pytest.mark.parametrize("mode, bound", [("pi", 0.8), ("classical", 1.3)])
@@ -66,6 +69,7 @@ def test_lipschitz_kink_is_tracked_with_bounded_error(generated, mode, bound):
     error = np.linalg.norm(trajectory.x - reference, axis=1)
     assert np.max(error[t >= 5]) <= bound
     assert error[0] > bound  # it did have to catch up
+    assert_documented(f"gallery.kink.{mode}", np.max(error[t >= 5]))
 
 
 @pytest.mark.parametrize("mode", ["pi", "classical"])
@@ -78,6 +82,7 @@ def test_non_lipschitz_parabola_error_grows(generated, mode):
     windows = [np.max(error[(t >= start) & (t < start + 5)]) for start in range(5, 30, 5)]
     assert np.all(np.diff(windows) > 0), windows
     assert windows[-1] > 1.5 * windows[0]
+    assert_documented(f"gallery.parabola.{mode}", windows[-1] / windows[0], relative=0.03)
 
 
 @pytest.mark.parametrize("epsilon", [0.25, 0.1])
@@ -89,7 +94,11 @@ def test_obstacles_are_avoided_and_the_target_reached(generated, epsilon, mode):
     clearance = obstacles.clearances(trajectory.x[:, list(obstacles.coordinates)])
     assert clearance.min() > 0.2, clearance.min()  # never inside an obstacle nor outside W
     assert trajectory.t[-1] == pytest.approx(100)
-    assert np.linalg.norm(trajectory.x[-1] - [-2, 1, 0]) < 1e-2
+    final = np.linalg.norm(trajectory.x[-1] - [-2, 1, 0])
+    assert final < 1e-2
+    figure = "obstacles" if epsilon == 0.25 else "obstacles_eps0.1"
+    assert_documented(f"gallery.{figure}.{mode}.clearance", clearance.min(), relative=0.02)
+    assert_documented(f"gallery.{figure}.{mode}.final", final)
 
 
 def test_kitty_tracking_feasible_beats_infeasible(generated):
@@ -97,12 +106,17 @@ def test_kitty_tracking_feasible_beats_infeasible(generated):
     errors = {}
     for name in ("unicycle_track_kitty", "unicycle_track_kitty_feasible"):
         package = generated(MODELS / f"{name}.yaml")
-        trajectory = package.simulate(keep="samples")
+        trajectory = package.simulate()  # every RK4 step, as the gallery draws it
         s = 0.1 * trajectory.t
         reference = 0.01 * np.stack([xc(s), yc(s)], axis=1)
-        late = trajectory.t >= 10
+        late = trajectory.t >= 0.25 * trajectory.t[-1]  # the last three quarters
         errors[name] = np.max(np.linalg.norm(trajectory.x[late, :2] - reference[late], axis=1))
     assert errors["unicycle_track_kitty_feasible"] < 0.5 * errors["unicycle_track_kitty"], errors
+    assert_documented("gallery.kitty.error", errors["unicycle_track_kitty"], relative=0.02)
+    assert_documented("gallery.kitty_feasible.error", errors["unicycle_track_kitty_feasible"],
+                      relative=0.02)
+    assert_documented("gallery.kitty_feasible.smaller", errors["unicycle_track_kitty"]
+                      / errors["unicycle_track_kitty_feasible"], relative=0.02)
 
 
 @pytest.mark.parametrize("epsilon", [0.25, 0.1])
@@ -137,3 +151,26 @@ def test_navigation_with_large_K_is_too_flat_to_get_anywhere(generated, tmp_path
     trajectory = generated(path).simulate(mode="pi", keep="final")
     assert np.linalg.norm(trajectory.x[-1] - [1, -1, 0]) < 1.5  # moved little in 100 s
     assert np.linalg.norm(trajectory.x[-1] - [-2, 1, 0]) > 2.5  # and is nowhere near x*
+
+
+def test_beyond_the_unicycle_the_potential_falls_as_the_gallery_says(generated):
+    """The three-input integrator and the time-varying fields (their gallery pages), and
+    the fully actuated robot, whose solutions follow the gradient flow without dithers."""
+    integrator = generated(MODELS / "nonholonomic_integrator_3.yaml")
+    run = integrator.simulate(keep="samples")
+    potential = integrator.potential(run.x, run.t)
+    assert potential[-1] < 1e-12 < potential[0], potential[[0, -1]]
+    assert_documented("gallery.integrator3.start", potential[0], relative=0.01)
+    varying = generated(MODELS / "unicycle_varying_gains.yaml")
+    run = varying.simulate(keep="samples")
+    assert_documented("gallery.varying_gains.pi", varying.potential(run.x, run.t)[-1],
+                      relative=0.2)  # (stated with one digit)
+    robot = generated(MODELS / "omnidirectional_robot.yaml")
+    flow = robot.simulate(mode="gradient")
+    for mode in ("classical", "pi"):  # no dithers: only a frozen (pi) or not (classical)
+        run = robot.simulate(mode=mode)
+        distance = np.max(np.linalg.norm(run.x - flow.x, axis=1))
+        if mode == "classical":  # the flow itself, up to Dormand-Prince's tolerance
+            assert distance < 1e-9, distance
+        else:
+            assert_documented("gallery.omnidirectional.pi", distance, relative=0.02)

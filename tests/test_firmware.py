@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from .conftest import ROOT
+from .documented import assert_documented
 
 GCC = shutil.which("gcc")
 GXX = shutil.which("g++")
@@ -198,6 +199,7 @@ def test_a_controller_step_uses_less_than_1_kb_of_stack_on_the_m4f(generated, tm
     graph = (tmp_path / "controller.ci").read_text()
     used = deepest_stack(graph, f"{package.NAME}_controller_step_float")
     assert 0 < used < STACK_LIMITS.get(package.NAME, STACK_LIMIT), used
+    assert_documented(f"stack.{package.NAME}", used, absolute=0)  # docs/firmware.md
 
 
 KITTY = ROOT / "models" / "unicycle_track_kitty_feasible.yaml"

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import importlib.util
 import math
-import re
 import sys
 
 import numpy as np
@@ -14,6 +13,7 @@ import pytest
 from gradflow_codegen.analysis.feasibility import parked_time
 
 from .conftest import ROOT
+from .documented import assert_documented
 
 mujoco = pytest.importorskip("mujoco", reason="mujoco is a test dependency (pip install -e .[test])")
 
@@ -23,19 +23,6 @@ MODEL = ROOT / "models" / "diffdrive.yaml"
 PATH_TOLERANCE = 0.2
 #: Long enough to arrive within the wheel budget (about 33 s) and to sit there a while.
 T_FINAL = 50.0
-
-
-ROBOTS = ROOT / "docs" / "robots.md"
-
-
-def assert_documented(key: str, measured: float, relative: float = 0.05) -> None:
-    """docs/robots.md states, after ``<!-- measured:key -->``, the number this run measured
-    (within ``relative``): the page's numbers come from the suite's runs, not from memory."""
-    found = re.search(rf"<!-- measured:{re.escape(key)} -->\s*([-+0-9.eE]+)",
-                      ROBOTS.read_text(encoding="utf-8"))
-    assert found, f"docs/robots.md states no measured:{key}"
-    stated = float(found.group(1).rstrip("."))
-    assert abs(stated - measured) <= relative * abs(measured), (key, stated, measured)
 
 
 def example(name: str = "diffdrive"):
@@ -144,10 +131,18 @@ def test_the_truck_with_a_trailer_parks_within_150_s(generated):
     assert spinning < 0.03 and saturated < 0.03, (spinning, saturated)
     assert_documented("truck.spinning", 100 * spinning, relative=0.1)
     assert_documented("truck.parked", parked)
-    for sampling in ("fixed", "adaptive"):  # the kinematic model, as the page compares
+    for key, sampling in (("truck.kinematic_fixed", "fixed"),  # the kinematic model, as
+                          ("truck.kinematic_adaptive", "adaptive")):  # the page compares
         kinematic = package.simulate(t_final=250.0, sampling=sampling, hold=0)
-        assert_documented(f"truck.kinematic_{sampling}",
-                          parked_time(kinematic.t, kinematic.x, package.TARGET, [2, 4]))
+        assert_documented(key, parked_time(kinematic.t, kinematic.x, package.TARGET, [2, 4]))
+    parked = {}  # docs/method.md: at the sampling instants (a long interval's dithers sweep
+    for key, epsilon in (("truck.fixed_0.1", 0.1), ("truck.fixed_0.4", 0.4),  # through the
+                         ("truck.fixed_0.8", 0.8)):  # spot between them, long before it parks)
+        kinematic = package.simulate(t_final=400.0, sampling="fixed", epsilon=epsilon, hold=0,
+                                     keep="samples")
+        parked[epsilon] = parked_time(kinematic.t, kinematic.x, package.TARGET, [2, 4])
+        assert_documented(key, parked[epsilon])
+    assert parked[0.4] < min(parked[0.1], parked[0.8])  # neither the shortest nor the longest
     assert_documented("truck.position", 100 * position)
     assert_documented("truck.hitch", truck.largest_hitch_angle(run))
 

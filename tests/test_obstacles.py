@@ -9,6 +9,7 @@ import os
 import resource
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ from gradflow_codegen.maps import (free_starts, map_parameters, random_disks,
                                            unicycle_map_model)
 
 from .conftest import ROOT
+from .documented import assert_documented
 
 MODELS = ROOT / "models"
 
@@ -52,6 +54,9 @@ def test_cluttered_maps_are_crossed_by_the_barrier_potential(generated, tmp_path
     reached = total = 0
     smallest = math.inf
     for seed, disks in enumerate(maps):
+        if seed == 1:  # the first map is the gallery's figure (docs/figures.py)
+            assert_documented("gallery.clutter.first_reached", reached, absolute=0)
+            assert_documented("gallery.clutter.first_clearance", smallest, relative=0.04)
         params = map_parameters(disks)
         starts = free_starts(100 + seed, disks, 20, WORKSPACE)
         batch = package.simulate_batch(starts, params=params)
@@ -65,6 +70,7 @@ def test_cluttered_maps_are_crossed_by_the_barrier_potential(generated, tmp_path
             smallest = min(smallest, clearance)
     print(f"cluttered maps: {reached} of {total} reached, smallest clearance {smallest:.3f}")
     assert reached >= 0.9 * total, (reached, total)
+    assert_documented("gallery.clutter.reached", reached, absolute=0)
 
 
 def test_a_moving_obstacle_is_avoided_and_the_target_reached(generated):
@@ -73,9 +79,13 @@ def test_a_moving_obstacle_is_avoided_and_the_target_reached(generated):
     assert model.objective.obstacles.moving
     for mode in ("pi", "gradient"):
         trajectory = package.simulate(mode=mode)
-        assert _collision_free(model.objective.obstacles, trajectory) > 0.1, mode
+        clearance = _collision_free(model.objective.obstacles, trajectory)
+        assert clearance > 0.1, mode
+        assert_documented(f"gallery.moving.{mode}.clearance", clearance, relative=0.02)
         distance = np.linalg.norm(trajectory.x - package.target(trajectory.t), axis=1)
         assert distance[-1] < 0.05, (mode, distance[-1])
+        if mode == "pi":
+            assert_documented("gallery.moving.pi.final", distance[-1], relative=0.05)
     # the crossing disk does come close: the robot had to give way (without it the path
     # would stay on x2 = 0)
     assert np.max(np.abs(package.simulate().x[:, 1])) > 0.3
@@ -127,6 +137,22 @@ def test_generated_code_grows_linearly_with_the_number_of_disks():
     for kind in ("barrier", "navigation"):
         exponent = math.log(sizes[40, kind] / sizes[10, kind]) / math.log(4)
         assert exponent <= 1.15, (kind, sizes, exponent)
+
+
+def test_a_unit_is_as_large_as_the_package_code_it_includes(tmp_path, generated):
+    """The -O1 rule for large C (big maps) weighs each translation unit with the package's
+    files it includes: <name>.c is a few lines that include the controller, which holds
+    the model's functions (compiled at -O3 by its own size, 1,000 disks took 1.15 GB)."""
+    from gradflow_codegen.codegen.compiler import LARGE_SOURCE_BYTES, unit_bytes
+
+    (tmp_path / "model.c").write_text('#include <math.h>\n#include "controller.c"\n')
+    (tmp_path / "controller.c").write_text('#include "model.c"\n' + "x" * LARGE_SOURCE_BYTES)
+    assert unit_bytes(tmp_path, "model.c") > LARGE_SOURCE_BYTES  # (each file once)
+    package = generated(MODELS / "unicycle_obstacles.yaml")
+    folder = Path(package.__file__).parent
+    wrapper = unit_bytes(folder, "unicycle_obstacles.c")
+    assert wrapper > sum((folder / name).stat().st_size for name in
+                         ("unicycle_obstacles_controller.c", "gradflow_loop.c"))
 
 
 def test_check_warns_of_a_flat_potential_and_of_sampled_jumps(tmp_path, capsys):
