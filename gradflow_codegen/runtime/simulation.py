@@ -277,7 +277,7 @@ class Block:
     """Where one run's initial state and outputs lie in the one block of memory its C call
     fills (one allocation, one address taken per call): ``start[name]``, in 8-byte words, of
     t (rows,), x (rows, n), u (rows, m), t_samples and stretch (J + 1,), u_end (J + 1, m),
-    used (one C long), fault (n + 2) and x0 (n), in that order. What follows t_samples
+    used (one C long), fault (n + 2) and x0 (n), in that order. What follows stretch
     starts as :attr:`tail` holds it: u_end and fault NaN until written (fault's last word -1:
     no obstacle), used 0; x0 is the call's."""
 
