@@ -15,6 +15,14 @@ from .documented import MARKER, stated
 #: Where each ``results:`` key's number is in benchmarks/RESULTS.md: its section's marker
 #: ("": the sections run.py writes, before the others) and a pattern whose first group is the
 #: number.
+#: Section 14's tasks and the columns of its rows: the time to park, the median compute per
+#: tick, the largest.
+PARKING_TASKS = {"unicycle": r"unicycle \(0,0,0\) -> \(1,-1,pi\)",
+                 "sideways": "unicycle 0.3 m sideways", "truck": r"truck \+ trailer 0.3 m sideways"}
+PARKED = r"\| {task} \| {who} \| ([\d.]+) \|"
+TICK = r"\| {task} \| {who} \|(?: [^|]+ \|){{4}} ([\d.e+]+) /"
+TICK_MAX = r"\| {task} \| {who} \|(?: [^|]+ \|){{4}} [\d.e+]+ / ([\d.e+]+) \|"
+
 RESULTS = {
     "batches.one_thread": ("batches", r"one thread ≥ 5 × faster than serial numba \| ([\d.]+) ×"),
     "batches.against_jax": ("batches", r"all cores ≥ 3 × faster than jax.vmap \| ([\d.]+) ×"),
@@ -64,23 +72,20 @@ RESULTS = {
     "robots.stacks": ("robots", r"\(CasADi map\) [\d.]+ ms: ([\d.]+) x faster"),
     "parking.car_ratio": ("parking", r"car 0.2 m sideways: adaptive / fixed ([\d.]+)"),
     "parking.unicycle_ratio": ("parking", r"\(1,-1,pi\): adaptive / fixed ([\d.]+)"),
-    **{f"parking.{key}": ("parking", rf"\| {task} \| {who} \| ([\d.]+) \|")
-       for key, task, who in (
-           ("nmpc_unicycle", r"unicycle \(0,0,0\) -> \(1,-1,pi\)", "NMPC"),
-           ("nmpc_sideways", "unicycle 0.3 m sideways", "NMPC"),
-           ("adaptive_unicycle", r"unicycle \(0,0,0\) -> \(1,-1,pi\)", "ours, adaptive"),
-           ("adaptive_sideways", "unicycle 0.3 m sideways", "ours, adaptive"),
-           ("nmpc_truck", r"truck \+ trailer 0.3 m sideways", "NMPC"),
-           ("adaptive_truck", r"truck \+ trailer 0.3 m sideways", "ours, adaptive"),
-           ("polar_unicycle", r"unicycle \(0,0,0\) -> \(1,-1,pi\)", "polar law"),
-           ("polar_sideways", "unicycle 0.3 m sideways", "polar law"))},
-    **{f"parking.{key}": ("parking", rf"\| {task} \| {who} \|(?: [^|]+ \|){{4}} ([\d.e+]+) /")
-       for key, task, who in (
-           ("nmpc_tick_unicycle", r"unicycle \(0,0,0\) -> \(1,-1,pi\)", "NMPC"),
-           ("nmpc_tick_truck", r"truck \+ trailer 0.3 m sideways", "NMPC"),
-           ("ours_tick", r"unicycle \(0,0,0\) -> \(1,-1,pi\)", "ours, fixed"))},
-    "parking.adaptive_tick_max": ("parking", r"\| truck \+ trailer 0.3 m sideways \| ours, adaptive \|"
-                                             r"(?: [^|]+ \|){4} [\d.]+ / ([\d.]+) \|"),
+    **{f"parking.{key}": ("parking", column.format(task=PARKING_TASKS[task], who=who))
+       for key, column, task, who in (
+           ("nmpc_unicycle", PARKED, "unicycle", "NMPC"),
+           ("nmpc_sideways", PARKED, "sideways", "NMPC"),
+           ("adaptive_unicycle", PARKED, "unicycle", "ours, adaptive"),
+           ("adaptive_sideways", PARKED, "sideways", "ours, adaptive"),
+           ("nmpc_truck", PARKED, "truck", "NMPC"),
+           ("adaptive_truck", PARKED, "truck", "ours, adaptive"),
+           ("polar_unicycle", PARKED, "unicycle", "polar law"),
+           ("polar_sideways", PARKED, "sideways", "polar law"),
+           ("nmpc_tick_unicycle", TICK, "unicycle", "NMPC"),
+           ("nmpc_tick_truck", TICK, "truck", "NMPC"),
+           ("ours_tick", TICK, "unicycle", "ours, fixed"),
+           ("adaptive_tick_max", TICK_MAX, "truck", "ours, adaptive"))},
     "narrow.barrier_pi": ("narrow_gaps", r"\| barrier, gradient flow \| (\d+) / 100"),
     "narrow.barrier_flow": ("narrow_gaps", r"\| barrier, gradient flow \| [^|]+\| \d+ \| (\d+) / 100"),
     "narrow.navigation_pi": ("narrow_gaps", r"\| navigation [^|]*\| (\d+) / 100"),
@@ -110,24 +115,29 @@ def test_the_docs_state_the_committed_benchmark_run():
             assert abs(number - measured) <= 0.01 * measured + 0.05, (page, key, number, measured)
 
 
-def _key_like(node: ast.JoinedStr) -> bool:
-    """An f-string that can build a key: a literal part of it holds a dot (f"{x}" alone
-    would match every key)."""
-    return any(isinstance(part, ast.Constant) and "." in part.value for part in node.values)
-
-
 def _named_keys() -> tuple[set[str], list[re.Pattern]]:
-    """The strings the tests pass (keys) and their key-like f-strings as
-    patterns (f"gallery.kink.{mode}" -> gallery\\.kink\\.[\\w.]+)."""
+    """The keys the tests pass to ``assert_documented``: its first argument as a string, an
+    f-string (f"gallery.kink.{mode}" -> gallery\\.kink\\.[^.]+, each value one segment of
+    the key), or a variable (then every string of the function that makes the call)."""
     constants, patterns = set(), []
     for path in sorted((ROOT / "tests").glob("test_*.py")):
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if isinstance(node, ast.Constant) and isinstance(node.value, str):
-                constants.add(node.value)
-            elif isinstance(node, ast.JoinedStr) and _key_like(node):
-                parts = [re.escape(part.value) if isinstance(part, ast.Constant) else r"[\w.]+"
-                         for part in node.values]
-                patterns.append(re.compile("".join(parts)))
+        for function in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(function, ast.FunctionDef):
+                continue
+            for call in ast.walk(function):
+                if not (isinstance(call, ast.Call) and call.args
+                        and getattr(call.func, "id", None) == "assert_documented"):
+                    continue
+                key = call.args[0]
+                if isinstance(key, ast.JoinedStr):
+                    patterns.append(re.compile("".join(
+                        re.escape(part.value) if isinstance(part, ast.Constant) else r"[^.]+"
+                        for part in key.values)))
+                elif isinstance(key, ast.Constant):
+                    constants.add(key.value)
+                else:
+                    constants |= {node.value for node in ast.walk(function)
+                                  if isinstance(node, ast.Constant) and isinstance(node.value, str)}
     return constants, patterns
 
 

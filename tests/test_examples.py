@@ -56,8 +56,9 @@ def test_pi_eps_solutions_converge_to_the_gradient_flow(generated):
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert np.all(orders >= 0.4), (errors, orders)
     assert np.log2(errors[0] / errors[-1]) / 3 >= 0.4
-    for key, order in zip(("stabilize.order1", "stabilize.order2", "stabilize.order3"), orders):
-        assert_documented(f"gallery.{key}", order, absolute=0.006)
+    for key, order in zip(("gallery.stabilize.order1", "gallery.stabilize.order2",
+                           "gallery.stabilize.order3"), orders):
+        assert_documented(key, order, absolute=0.006)
 
 
 @pytest.mark.parametrize("mode, bound", [("pi", 0.8), ("classical", 1.3)])
@@ -96,9 +97,16 @@ def test_obstacles_are_avoided_and_the_target_reached(generated, epsilon, mode):
     assert trajectory.t[-1] == pytest.approx(100)
     final = np.linalg.norm(trajectory.x[-1] - [-2, 1, 0])
     assert final < 1e-2
-    figure = "obstacles" if epsilon == 0.25 else "obstacles_eps0.1"
-    assert_documented(f"gallery.{figure}.{mode}.clearance", clearance.min(), relative=0.02)
-    assert_documented(f"gallery.{figure}.{mode}.final", final)
+    keys = {  # the gallery's, spelled out: tests/test_documented.py sees what is asserted
+        (0.25, "pi"): ("gallery.obstacles.pi.clearance", "gallery.obstacles.pi.final"),
+        (0.25, "classical"): ("gallery.obstacles.classical.clearance",
+                              "gallery.obstacles.classical.final"),
+        (0.1, "pi"): ("gallery.obstacles_eps0.1.pi.clearance", "gallery.obstacles_eps0.1.pi.final"),
+        (0.1, "classical"): ("gallery.obstacles_eps0.1.classical.clearance",
+                             "gallery.obstacles_eps0.1.classical.final")}
+    clearance_key, final_key = keys[epsilon, mode]
+    assert_documented(clearance_key, clearance.min(), relative=0.02)
+    assert_documented(final_key, final)
 
 
 def test_kitty_tracking_feasible_beats_infeasible(generated):
