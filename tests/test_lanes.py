@@ -43,7 +43,6 @@ def _every_operation():
 def _compile_kernel(tmp_path: Path, function, flags=()) -> ctypes.CDLL:
     """The printed kernel of ``function`` as a shared library (exported under test_*)."""
     statements = lanes.lane_statements(function)
-    body = "\n".join(f"  {s}" for s in statements)
     source = tmp_path / "kernel.c"
     source.write_text(
         f"#define GRADFLOW_LANES {LANES}\n#define GRADFLOW_LANES_NONE 0\n"
@@ -52,9 +51,8 @@ def _compile_kernel(tmp_path: Path, function, flags=()) -> ctypes.CDLL:
         '#include "gradflow_lanes.c"\n'
         "void test_kernel(const double* const* arg, double* const* res,\n"
         "                 double (*w)[GRADFLOW_LANES]);\n"
-        "void test_kernel(const double* const* arg, double* const* res,\n"
-        "                 double (*w)[GRADFLOW_LANES]) {\n"
-        "  const lane_math_t* math = lane_math();\n  int l;\n" + body + "\n}\n")
+        + lanes.kernel_definition("test_kernel", function.n_in(), function.n_out(),
+                                  statements))
     library = tmp_path / "kernel.so"
     build = subprocess.run([GCC, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic",
                             "-O2", "-fPIC", "-shared", f"-I{STATIC_C}", *flags, str(source),
@@ -164,6 +162,33 @@ def test_members_that_fail_leave_their_lanes_and_the_rest_run_on(generated):
         package.lane_math("libm")
         _, identical, batch = _agree(package, X0, 0.5)
         assert identical and list(batch.status != 0) == [True, False, True, False] * 3
+    finally:
+        package.lane_math("best")
+
+
+def test_lane_intervals_record_account_and_fail_as_members_stepped_one_by_one(generated,
+                                                                            tmp_path, rng):
+    """A disk sweeps over the robots, which collide one after another, at different steps
+    of an interval: the whole intervals run in the lanes (the states, controls and efforts
+    stay there from one step to the next), and the libm lanes give what stepping member by
+    member gives, bit for bit: every kept row, each failure and its time, the efforts."""
+    from .test_safety import RUN_OVER
+
+    model = tmp_path / "run_over.yaml"
+    model.write_text(RUN_OVER)
+    package = generated(model)
+    X0 = rng.uniform(-1.5, 1.5, (LANES + 3, 3)) - np.array([1.5, 0, 0])
+    try:
+        for keep in ("all", "samples", "final"):
+            runs = {}
+            for math in ("libm", "none"):
+                assert package.lane_math(math) == math
+                runs[math] = package.simulate_batch(X0, keep=keep, failures="keep")
+            lanes, members = runs["libm"], runs["none"]
+            assert np.all(lanes.status != 0) and len(set(lanes.failure_time)) >= 3
+            for name in ("x", "u", "status", "failure_time", "max_abs_u", "control_energy"):
+                np.testing.assert_array_equal(getattr(lanes, name), getattr(members, name),
+                                              err_msg=f"{name}, keep={keep}")
     finally:
         package.lane_math("best")
 

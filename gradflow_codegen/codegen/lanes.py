@@ -59,8 +59,8 @@ def _operators() -> tuple[dict, dict, dict]:
 
 def lane_statements(function: ca.Function) -> list[str]:
     """The C statements of ``function`` over the lanes, one per instruction: ``w`` is the
-    work array (sz_w rows of GRADFLOW_LANES), ``arg``/``res`` the lane-major inputs and
-    outputs, ``math`` the lane math table."""
+    work array (sz_w rows of GRADFLOW_LANES), ``in<i>``/``out<j>`` the lane-major inputs
+    and outputs, ``math`` the lane math table."""
     if not function.is_a("SXFunction"):
         raise LanesUnsupported(f"{function.name()} is not a straight-line (SX) function")
     unary, binary, vector = _operators()
@@ -70,10 +70,10 @@ def lane_statements(function: ca.Function) -> list[str]:
         op, out = function.instruction_id(k), function.instruction_output(k)
         operands = function.instruction_input(k)
         if op == ca.OP_INPUT:
-            statements.append(f"{lanes}w[{out[0]}][l] = arg[{operands[0]}]"
+            statements.append(f"{lanes}w[{out[0]}][l] = in{operands[0]}"
                               f"[{operands[1]} * GRADFLOW_LANES + l];")
         elif op == ca.OP_OUTPUT:
-            statements.append(f"{lanes}res[{out[0]}][{out[1]} * GRADFLOW_LANES + l] = "
+            statements.append(f"{lanes}out{out[0]}[{out[1]} * GRADFLOW_LANES + l] = "
                               f"w[{operands[0]}][l];")
         elif op == ca.OP_CONST:
             statements.append(f"{lanes}w[{out[0]}][l] = "
@@ -119,12 +119,30 @@ def lanes_source(prefix: str, function: ca.Function) -> str:
         return head + (f"/* No lane kernel: {reason}. Batches step member by member. */\n"
                        "int GRADFLOW_MODEL(lane_mode)(int request) {\n"
                        "  (void)request;\n  return GRADFLOW_LANES_NONE;\n}\n")
+    return head + '#include "gradflow_lanes.c"\n\n' + kernel_definition(
+        "GRADFLOW_MODEL(step_pi_lanes)", function.n_in(), function.n_out(), statements,
+        "GRADFLOW_LANE_CLONES\n")
+
+
+def kernel_definition(name: str, inputs: int, outputs: int, statements: list[str],
+                      attributes: str = "") -> str:
+    """The C function ``name(arg, res, w)`` (``attributes`` before it) that runs
+    ``statements`` (lane_statements) over the lanes, through a static function of its inputs,
+    outputs and work as restrict parameters: distinct arrays, so the compiler keeps values
+    in registers across stores and checks no overlap at run time."""
     body = "\n".join(f"  {statement}" for statement in statements)
-    return head + '#include "gradflow_lanes.c"\n\n' + (
-        "GRADFLOW_LANE_CLONES\n"
-        "void GRADFLOW_MODEL(step_pi_lanes)(const double* const* arg, double* const* res,\n"
-        "                                   double (*w)[GRADFLOW_LANES]) {\n"
-        "  const lane_math_t* math = lane_math();\n"
-        "  int l;\n"
-        + ("" if "math->" in body else "  (void)math;  /* no transcendental function */\n")
-        + f"{body}\n}}\n")
+    used = [(f"const double* restrict in{i}", f"arg[{i}]") for i in range(inputs)
+            if f"in{i}[" in body]
+    used += [(f"double* restrict out{i}", f"res[{i}]") for i in range(outputs)
+             if f"out{i}[" in body]
+    used += [("double (*restrict w)[GRADFLOW_LANES]", "w"),
+             ("const lane_math_t* math", "lane_math()")]
+    inner = "lanes_body"
+    indent = " " * (len(name) + 6)
+    return (f"static GRADFLOW_LANE_INLINE void {inner}("
+            + ",\n    ".join(parameter for parameter, _ in used) + ") {\n  int l;\n"
+            + ("" if "math->" in body else "  (void)math;  /* no transcendental function */\n")
+            + f"{body}\n}}\n\n{attributes}"
+            f"void {name}(const double* const* arg, double* const* res,\n"
+            f"{indent}double (*w)[GRADFLOW_LANES]) {{\n"
+            f"  {inner}(" + ", ".join(argument for _, argument in used) + ");\n}\n")

@@ -35,18 +35,15 @@ static const lane_math_t LANE_MATH_LIBM = {lane_libm_sin, lane_libm_cos, lane_li
 #if defined(GRADFLOW_MVEC) && defined(__x86_64__) && defined(__GNUC__)
 #define GRADFLOW_LANES_VECTOR 1
 #include <immintrin.h>
-/* The kernel's arithmetic in AVX-512, AVX2 or SSE2, chosen by the CPU when the library
- * loads (GCC's function multi-versioning; -std=c99 fuses no multiply-add, so every clone
- * computes the same numbers). */
-#define GRADFLOW_LANE_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
 
 #pragma GCC push_options
 #pragma GCC target("avx2")
 #define LANE_AVX2(name)                                                   \
   __m256d _ZGVdN4v_##name(__m256d);                                       \
   static void lane_avx2_##name(double* out, const double* in) {           \
-    _mm256_storeu_pd(out, _ZGVdN4v_##name(_mm256_loadu_pd(in)));          \
-    _mm256_storeu_pd(out + 4, _ZGVdN4v_##name(_mm256_loadu_pd(in + 4)));  \
+    int l;                                                                \
+    for (l = 0; l < GRADFLOW_LANES; l += 4)                               \
+      _mm256_storeu_pd(out + l, _ZGVdN4v_##name(_mm256_loadu_pd(in + l)));  \
   }
 LANE_AVX2(sin)
 LANE_AVX2(cos)
@@ -60,7 +57,9 @@ LANE_AVX2(log)
 #define LANE_AVX512(name)                                                 \
   __m512d _ZGVeN8v_##name(__m512d);                                       \
   static void lane_avx512_##name(double* out, const double* in) {         \
-    _mm512_storeu_pd(out, _ZGVeN8v_##name(_mm512_loadu_pd(in)));          \
+    int l;                                                                \
+    for (l = 0; l < GRADFLOW_LANES; l += 8)                               \
+      _mm512_storeu_pd(out + l, _ZGVeN8v_##name(_mm512_loadu_pd(in + l)));  \
   }
 LANE_AVX512(sin)
 LANE_AVX512(cos)
@@ -84,7 +83,6 @@ static int lanes_best(void) {
 }
 #else
 #define GRADFLOW_LANES_VECTOR 0
-#define GRADFLOW_LANE_CLONES
 static int lanes_best(void) { return GRADFLOW_LANES_LIBM; }
 #endif
 

@@ -15,4 +15,19 @@ void GRADFLOW_MODEL(step_pi_lanes)(const double* const* arg, double* const* res,
                                    double (*w)[GRADFLOW_LANES]);
 int GRADFLOW_MODEL(lane_mode)(int request);
 
+/* The lanes' arithmetic (the kernel's, and the loop's around it) in AVX-512, AVX2 or SSE2,
+ * chosen by the CPU when the library loads (GCC's function multi-versioning; -std=c99
+ * fuses no multiply-add, so every clone computes the same numbers). */
+#if defined(GRADFLOW_MVEC) && defined(__x86_64__) && defined(__GNUC__)
+#define GRADFLOW_LANE_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#else
+#define GRADFLOW_LANE_CLONES
+#endif
+/* What a clone calls in the lanes is compiled into each clone (for its instructions). */
+#ifdef __GNUC__
+#define GRADFLOW_LANE_INLINE __attribute__((always_inline)) inline
+#else
+#define GRADFLOW_LANE_INLINE
+#endif
+
 #endif

@@ -2,9 +2,11 @@
  * gradflow-codegen: pi_eps-solutions (included by gradflow_loop.c), for a group of
  * members stepped together: one member for a single run, up to GRADFLOW_LANES in a batch,
  * whose RK4 steps then run in one call of the lane kernel (<name>_lanes.c: the same step
- * over the lanes, with vector sin and cos where the machine has them). Every member keeps
- * its own schedule, clock, hold and failure: a member whose clock has run out or that
- * failed stops stepping (its lane is filled with a running member's values and ignored).
+ * over the lanes, with vector sin and cos where the machine has them). An interval whose
+ * laws are all unwarped and not held runs in the lanes from its first step to its last
+ * (lanes_interval): states, controls and efforts stay there. Every member keeps its own
+ * schedule, clock, hold and failure: a member whose clock has run out or that failed stops
+ * stepping (its lane is filled with a running member's values and ignored).
  * ---------------------------------------------------------------------------------- */
 
 /* A member's run: where its output goes (set by the caller) and its state between steps. */
@@ -61,6 +63,11 @@ static int sample(const run_t* run, loop_work_t* work, const double* x, double t
   return GRADFLOW_STATUS_OK;
 }
 
+/* Whether the run keeps the row at the start of step s of an interval. */
+static int kept(const run_t* run, int s) {
+  return run->keep == GRADFLOW_KEEP_ALL || (run->keep == GRADFLOW_KEEP_SAMPLES && s == 0);
+}
+
 static void fail(member_t* m, int status, double t, const double* x) {
   m->status = failed(m->out, m->row, status, t, x, m->fault);
   m->state = MEMBER_FAILED;
@@ -108,20 +115,36 @@ static int member_step(const run_t* run, loop_work_t* work, member_t* m, double 
  * [k * GRADFLOW_LANES + l]), and the frozen laws of its interval for the stage controls of
  * every lane at once: when every running member's interval is unwarped and not held
  * (`direct`), the controls at stage i are rate (slow + feedforward + amp_first first_i +
- * amp_second second_i) with the dither table's row i, as frozen_controls() computes them.
- * Idle lanes (a member that ended or failed) carry the first running member's values. */
+ * amp_second second_i) with the dither table's row i, as frozen_controls() computes them,
+ * and the whole interval runs in the lanes (lanes_interval). Idle lanes (a member that
+ * ended or failed) carry a running member's values. */
 typedef struct {
-  double x[NX * GRADFLOW_LANES], t[GRADFLOW_LANES], h[GRADFLOW_LANES];
+  double x[NX * GRADFLOW_LANES], t[GRADFLOW_LANES], h[GRADFLOW_LANES], tj[GRADFLOW_LANES];
   double p[NP * GRADFLOW_LANES + 1], u1[NU * GRADFLOW_LANES], u2[NU * GRADFLOW_LANES];
   double u4[NU * GRADFLOW_LANES], next[NX * GRADFLOW_LANES];
   double slow[NU * GRADFLOW_LANES], first[(NB + 1) * GRADFLOW_LANES];
   double second[(NB + 1) * GRADFLOW_LANES], rate[GRADFLOW_LANES];
+  double effort[(NU + 1) * GRADFLOW_LANES];  /* direct packs: each lane's member's effort */
   const double* feedforward[GRADFLOW_LANES];  /* each lane's member's, or NULL */
   int lane_of[GRADFLOW_LANES];  /* the member each lane carries */
   int direct, fed;  /* fed: a lane has a feedforward */
 } lane_pack_t;
 
 #if HAS_LANES
+/* Rows k < rows of lane l of member-innermost values, into out. */
+static GRADFLOW_LANE_INLINE void lane_gather(const double* lanes, int rows, int l,
+                                             double* out) {
+  int k;
+  for (k = 0; k < rows; ++k) out[k] = lanes[k * GRADFLOW_LANES + l];
+}
+
+/* Rows k < rows of values into lane l of member-innermost lanes. */
+static GRADFLOW_LANE_INLINE void lane_scatter(const double* values, int rows, int l,
+                                              double* lanes) {
+  int k;
+  for (k = 0; k < rows; ++k) lanes[k * GRADFLOW_LANES + l] = values[k];
+}
+
 /* The interval's part of the pack: which member each lane carries, the plant's
  * parameters and (when direct) the frozen laws. */
 static void pack_interval(const run_t* run, const member_t* group, int count,
@@ -132,9 +155,12 @@ static void pack_interval(const run_t* run, const member_t* group, int count,
   pack->fed = 0;
   for (l = 0; l < GRADFLOW_LANES; ++l) {
     const int i = l < count && group[l].state == MEMBER_RUNNING ? l : first;
-    const frozen_t* frozen = &group[i < count ? i : 0].frozen;
+    const member_t* m = &group[i < count ? i : 0];
+    const frozen_t* frozen = &m->frozen;
     pack->lane_of[l] = i;
-    pack->feedforward[l] = group[i < count ? i : 0].feedforward;
+    pack->tj[l] = m->tj;
+    pack->h[l] = m->h;
+    pack->feedforward[l] = m->feedforward;
     pack->fed |= pack->feedforward[l] != NULL;
     if (frozen->ramp > 0 || frozen->held) pack->direct = 0;
     for (k = 0; k < NP; ++k) pack->p[k * GRADFLOW_LANES + l] = run->plant_p[k];
@@ -148,10 +174,12 @@ static void pack_interval(const run_t* run, const member_t* group, int count,
 }
 
 /* The stage-i controls of every lane from the dither table (direct packs only). */
-static void lane_controls(const run_t* run, const lane_pack_t* pack, int i, double* u) {
-  const double* firsts = run->firsts + i * NB;
-  const double* seconds = run->seconds + i * NB;
+static GRADFLOW_LANE_INLINE void lane_controls(const run_t* run, const lane_pack_t* pack,
+                                               int i, double* restrict u) {
+  double firsts[NB + 1], seconds[NB + 1];
   int l, k, b;
+  memcpy(firsts, run->firsts + i * NB, sizeof(double) * NB);
+  memcpy(seconds, run->seconds + i * NB, sizeof(double) * NB);
   if (!pack->fed)  /* (+ 0 as frozen_controls adds it: the lanes are the scalar law's) */
     for (k = 0; k < NU * GRADFLOW_LANES; ++k) u[k] = pack->slow[k] + 0.0;
   for (k = 0; pack->fed && k < NU; ++k)
@@ -169,74 +197,184 @@ static void lane_controls(const run_t* run, const lane_pack_t* pack, int i, doub
     for (l = 0; l < GRADFLOW_LANES; ++l) u[k * GRADFLOW_LANES + l] *= pack->rate[l];
 }
 
-/* The RK4 step of every running member in one call of the lane kernel. Direct packs compute
- * the midpoint and end controls in the lanes; others take the members' (u2: each member's
- * midpoint control, m->u4 its end control). Every running member gets its next state and
- * its end control. */
-static void lanes_step(loop_work_t* work, member_t* group, int count, int s,
-                       lane_pack_t* pack, double (*u2)[NU + 1]) {
+/* The lane kernel's RK4 step of the pack (its states x, stage controls u1, u2, u4 and the
+ * step's start times t) into next. */
+static GRADFLOW_LANE_INLINE void lanes_kernel(loop_work_t* work, lane_pack_t* pack) {
   const double* arg[7];
   double* res[1];
+  arg[0] = pack->x; arg[1] = pack->t; arg[2] = pack->h; arg[3] = pack->p;
+  arg[4] = pack->u1; arg[5] = pack->u2; arg[6] = pack->u4; res[0] = pack->next;
+  GRADFLOW_MODEL(step_pi_lanes)(arg, res, work->lanes);
+}
+
+/* The RK4 step s of every running member of a pack that is not direct, in one call of the
+ * lane kernel: the members' states and stage controls (u2: each member's midpoint control,
+ * m->u4 its end control) go in, every running member gets its next state. */
+static void lanes_step(loop_work_t* work, member_t* group, int count, int s,
+                       lane_pack_t* pack, double (*u2)[NU + 1]) {
   int l, k;
   for (l = 0; l < GRADFLOW_LANES; ++l) {
     const member_t* m = &group[pack->lane_of[l]];
     for (k = 0; k < NX; ++k) pack->x[k * GRADFLOW_LANES + l] = m->x[k];
-    for (k = 0; k < NU; ++k) pack->u1[k * GRADFLOW_LANES + l] = m->u[k];
-    for (k = 0; !pack->direct && k < NU; ++k) {
+    for (k = 0; k < NU; ++k) {
+      pack->u1[k * GRADFLOW_LANES + l] = m->u[k];
       pack->u2[k * GRADFLOW_LANES + l] = u2[pack->lane_of[l]][k];
       pack->u4[k * GRADFLOW_LANES + l] = m->u4[k];
     }
     pack->t[l] = m->tj + (double)s * m->h;
-    pack->h[l] = m->h;
   }
-  arg[0] = pack->x; arg[1] = pack->t; arg[2] = pack->h; arg[3] = pack->p;
-  arg[4] = pack->u1; arg[5] = pack->u2; arg[6] = pack->u4; res[0] = pack->next;
-  GRADFLOW_MODEL(step_pi_lanes)(arg, res, work->lanes);
+  lanes_kernel(work, pack);
+  for (l = 0; l < count; ++l)
+    for (k = 0; group[l].state == MEMBER_RUNNING && k < NX; ++k)
+      group[l].next[k] = pack->next[k * GRADFLOW_LANES + l];
+}
+
+/* Lane `to` of a direct pack takes lane `from`'s member, state and law (a member failed). */
+static void lane_copy(lane_pack_t* pack, int from, int to) {
+  double* const rows[] = {pack->x, pack->next, pack->u1, pack->u4, pack->slow, pack->first,
+                          pack->second};
+  const int sizes[] = {NX, NX, NU, NU, NU, NB, NB};
+  int r, k;
+  for (r = 0; r < 7; ++r)
+    for (k = 0; k < sizes[r]; ++k)
+      rows[r][k * GRADFLOW_LANES + to] = rows[r][k * GRADFLOW_LANES + from];
+  pack->t[to] = pack->t[from]; pack->h[to] = pack->h[from]; pack->tj[to] = pack->tj[from];
+  pack->rate[to] = pack->rate[from];
+  pack->feedforward[to] = pack->feedforward[from];
+  pack->lane_of[to] = pack->lane_of[from];
+}
+
+/* What account() adds for each lane's step-start control u1, in the lanes. */
+static GRADFLOW_LANE_INLINE void lanes_account(lane_pack_t* pack) {
+  double squared[GRADFLOW_LANES] = {0};
+  int k, l;
+  for (k = 0; k < NU; ++k)
+    for (l = 0; l < GRADFLOW_LANES; ++l) {
+      const double u = pack->u1[k * GRADFLOW_LANES + l];
+      double* const peak = &pack->effort[k * GRADFLOW_LANES + l];
+      if (fabs(u) > *peak) *peak = fabs(u);
+      squared[l] += u * u;
+    }
+  for (l = 0; l < GRADFLOW_LANES; ++l)
+    pack->effort[NU * GRADFLOW_LANES + l] += squared[l] * pack->h[l];
+}
+
+/* Whether every value of lane l in next is finite (x * 0 is NaN exactly when x is not
+ * finite), for all lanes at once. */
+static GRADFLOW_LANE_INLINE int lanes_finite(const lane_pack_t* pack, int* finite) {
+  double zero[GRADFLOW_LANES] = {0};
+  int k, l, all = 1;
+  for (k = 0; k < NX; ++k)
+    for (l = 0; l < GRADFLOW_LANES; ++l) zero[l] += pack->next[k * GRADFLOW_LANES + l] * 0.0;
+  for (l = 0; l < GRADFLOW_LANES; ++l) all &= finite[l] = zero[l] == 0.0;
+  return all;
+}
+
+/* Member m (lane l) fails in a step of a direct pack: its state before the step is its
+ * last good one, its effort so far is its own; its lane then carries a running member's. */
+static void lane_fail(const lane_pack_t* pack, member_t* m, int l, int status, double t) {
+  lane_gather(pack->x, NX, l, m->x);
+  if (m->out->effort) lane_gather(pack->effort, NU + 1, l, m->out->effort);
+  fail(m, status, t, m->x);
+}
+
+/* After step s of a direct pack whose lanes are not all finite, or that keeps the step's
+ * row or has obstacles: per member what a run records and checks (its output row, a finite
+ * state, the obstacles); a failed member's lane takes a running member's. Returns whether
+ * a member still runs. */
+static int lanes_checks(const run_t* run, loop_work_t* work, member_t* group, int count,
+                        int s, lane_pack_t* pack, const int* finite) {
+  int l, status, running = 0, live = -1;
+  for (l = 0; l < count; ++l) {
+    member_t* m = &group[l];
+    const double t = pack->t[l];
+    if (m->state != MEMBER_RUNNING) continue;
+    if (kept(run, s)) {
+      lane_gather(pack->x, NX, l, m->x);
+      lane_gather(pack->u1, NU, l, m->u);
+      record(m->row++, t, m->x, m->u, m->t_out, m->x_out, m->u_out);
+    }
+    status = finite[l] ? GRADFLOW_STATUS_OK : GRADFLOW_STATUS_NONFINITE;
+    if (!status && NOBS > 0) {
+      lane_gather(pack->next, NX, l, m->next);
+      status = guard_step(run, work, &m->guard, m->next, t + pack->h[l], 0, m->fault);
+    }
+    if (status) lane_fail(pack, m, l, status, t + pack->h[l]);
+    else live = l;
+    running += m->state == MEMBER_RUNNING;
+  }
+  for (l = 0; running && l < GRADFLOW_LANES; ++l)
+    if (pack->lane_of[l] >= count || group[pack->lane_of[l]].state != MEMBER_RUNNING)
+      lane_copy(pack, live, l);
+  return running;
+}
+
+/* The interval of a direct pack in the lanes: the states, controls and efforts go in once;
+ * each RK4 step forms its stage controls, steps and accounts every lane, then records and
+ * checks member by member; the running members take their states back at the end. */
+GRADFLOW_LANE_CLONES
+static void lanes_interval(const run_t* run, loop_work_t* work, member_t* group, int count,
+                           lane_pack_t* pack) {
+  static const double NO_EFFORT[NU + 1] = {0};
+  int finite[GRADFLOW_LANES], l, s;
+  for (l = 0; l < GRADFLOW_LANES; ++l) {
+    const member_t* m = &group[pack->lane_of[l]];
+    lane_scatter(m->x, NX, l, pack->x);
+    lane_scatter(m->u_next, NU, l, pack->u1);
+    lane_scatter(m->out->effort ? m->out->effort : NO_EFFORT, NU + 1, l, pack->effort);
+  }
+  for (s = 0; s < run->substeps; ++s) {
+    lane_controls(run, pack, 2 * s + 1, pack->u2);
+    lane_controls(run, pack, 2 * s + 2, pack->u4);
+    for (l = 0; l < GRADFLOW_LANES; ++l) pack->t[l] = pack->tj[l] + (double)s * pack->h[l];
+    lanes_kernel(work, pack);
+    lanes_account(pack);
+    if ((!lanes_finite(pack, finite) || kept(run, s) || NOBS > 0)
+        && !lanes_checks(run, work, group, count, s, pack, finite))
+      return;
+    memcpy(pack->x, pack->next, sizeof pack->x);
+    memcpy(pack->u1, pack->u4, sizeof pack->u1);
+  }
   for (l = 0; l < count; ++l) {
     member_t* m = &group[l];
     if (m->state != MEMBER_RUNNING) continue;
-    for (k = 0; k < NX; ++k) m->next[k] = pack->next[k * GRADFLOW_LANES + l];
-    for (k = 0; pack->direct && k < NU; ++k) m->u4[k] = pack->u4[k * GRADFLOW_LANES + l];
+    lane_gather(pack->x, NX, l, m->x);
+    lane_gather(pack->u1, NU, l, m->u_next);
+    if (m->out->effort) lane_gather(pack->effort, NU + 1, l, m->out->effort);
   }
 }
 #endif
 
-/* Step s of the interval for every running member: its controls at the step's stages, the
- * RK4 step (the lane kernel's, or member by member), then per member what a run records and
- * checks (its effort, its output row, a finite state, the obstacles). */
+/* Step s of the interval for every running member, unless the interval runs in the lanes:
+ * its controls at the step's stages, the RK4 step (the lane kernel's, or member by member),
+ * then per member what a run records and checks (its effort, its output row, a finite
+ * state, the obstacles). */
 static void group_step(const run_t* run, loop_work_t* work, member_t* group, int count,
                        int s, lane_pack_t* pack) {
   double u2[GRADFLOW_LANES][NU + 1];
-  const int lanes = pack != NULL, direct = lanes && pack->direct;
   int i, status;
   for (i = 0; i < count; ++i) {
     member_t* m = &group[i];
     if (m->state != MEMBER_RUNNING) continue;
     memcpy(m->u, m->u_next, sizeof(double) * NU);  /* u_next becomes the control at the end */
-    if (direct) continue;
     stage_controls(run, &m->frozen, m->feedforward, 2 * s + 1, u2[i]);
     stage_controls(run, &m->frozen, m->feedforward, 2 * s + 2, m->u4);
   }
 #if HAS_LANES
-  if (direct) {
-    lane_controls(run, pack, 2 * s + 1, pack->u2);
-    lane_controls(run, pack, 2 * s + 2, pack->u4);
-  }
-  if (lanes) lanes_step(work, group, count, s, pack, u2);
+  if (pack) lanes_step(work, group, count, s, pack, u2);
 #endif
   for (i = 0; i < count; ++i) {
     member_t* m = &group[i];
     const double t = m->tj + (double)s * m->h;
     if (m->state != MEMBER_RUNNING) continue;
-    status = lanes ? GRADFLOW_STATUS_OK : member_step(run, work, m, t, u2[i]);
+    status = pack ? GRADFLOW_STATUS_OK : member_step(run, work, m, t, u2[i]);
     if (status) {
       fail(m, status, t, m->x);
       continue;
     }
     memcpy(m->u_next, m->u4, sizeof(double) * NU);
     account(m->out->effort, m->u, m->h);
-    if (run->keep == GRADFLOW_KEEP_ALL || (run->keep == GRADFLOW_KEEP_SAMPLES && s == 0))
-      record(m->row++, t, m->x, m->u, m->t_out, m->x_out, m->u_out);
+    if (kept(run, s)) record(m->row++, t, m->x, m->u, m->t_out, m->x_out, m->u_out);
     if (!finite_all(m->next, NX)) {
       fail(m, GRADFLOW_STATUS_NONFINITE, t + m->h, m->x);
       continue;
@@ -297,9 +435,11 @@ static void integrate_pi(const run_t* run, loop_work_t* work, member_t* group, i
     if (!running) break;
 #if HAS_LANES
     if (lanes) pack_interval(run, group, count, &pack);
+    if (lanes && pack.direct) lanes_interval(run, work, group, count, &pack);
+    else
 #endif
-    for (s = 0; s < run->substeps; ++s)
-      group_step(run, work, group, count, s, lanes ? &pack : NULL);
+      for (s = 0; s < run->substeps; ++s)
+        group_step(run, work, group, count, s, lanes ? &pack : NULL);
     for (i = 0; i < count; ++i) {
       member_t* m = &group[i];
       if (m->state != MEMBER_RUNNING) continue;
