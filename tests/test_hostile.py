@@ -472,13 +472,13 @@ def test_a_failed_run_removes_only_what_it_made_in_the_output_folder(tmp_path):
 
 def test_a_chunk_folder_removed_mid_run_names_the_output_folder(tmp_path):
     """Writing a chunk into a folder that went away is -o's error, not stdout's."""
-    import pandas as pd
+    import pyarrow as pa
 
     from gradflow_codegen.errors import UsageError
     from gradflow_codegen.studies.sweep import _write_chunk
 
     with pytest.raises(UsageError, match="removed while the study ran") as caught:
-        _write_chunk(pd.DataFrame({"run": [0]}), "0" * 32, tmp_path / "gone" / "chunks")
+        _write_chunk(pa.table({"run": [0]}), "0" * 32, tmp_path / "gone" / "chunks")
     assert caught.value.field == "-o"
 
 

@@ -130,19 +130,19 @@ def test_an_interrupted_study_resumes_without_recomputing(build, tmp_path, monke
         model, build()).path)
     outputs.prepare_outdir(study, outdir)
     calls = []
-    real = engines.run_chunk
+    real = engines.simulate_chunk
 
-    def interrupted(*args, **kwargs):
+    def interrupted(*args, **kwargs):  # Ctrl-C during the sixth chunk's runs
         if len(calls) == 5:
             raise KeyboardInterrupt
         calls.append(args[2].key)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(engines, "run_chunk", interrupted)
+    monkeypatch.setattr(engines, "simulate_chunk", interrupted)
     with pytest.raises(KeyboardInterrupt):
         studies.execute(study, package, outdir, progress=False)
     assert len(list((outdir / "chunks").glob("*.parquet"))) == 5
-    monkeypatch.setattr(engines, "run_chunk", real)
+    monkeypatch.setattr(engines, "simulate_chunk", real)
     table, computed = studies.execute(study, package, outdir, progress=False)
     assert computed == len(study.chunks) - 5 and len(table) == 160
     fresh = sweep(UNICYCLE, GRID, x0, build=build(), chunk=10)
@@ -225,7 +225,7 @@ def test_a_dask_cluster_gives_the_local_result_bit_for_bit_even_when_a_worker_di
         stream = runner.run(package, engines.worker_spec(study), study.chunks)
         rows = []
         for chunk, table in stream:
-            rows.append(table)
+            rows.append(table.to_pandas())
             if not killed and len(rows) == 3:  # mid-sweep: one worker dies hard
                 os.killpg(workers[0].pid, signal.SIGKILL)
                 killed = True

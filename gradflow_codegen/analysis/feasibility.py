@@ -68,12 +68,12 @@ def actuator_rows(package, params=None) -> np.ndarray:
 
 def distance_to_target(package, x: np.ndarray, t=None, params=None) -> np.ndarray:
     """|x - x*(t)| per row (x* at each row's time when ``t`` is given, else TARGET), with the
-    angles' differences wrapped to (-pi, pi]."""
+    angles' differences wrapped to [-pi, pi)."""
     target = package.TARGET if t is None else package.target(t, params)
     difference = np.asarray(x, dtype=float) - np.asarray(target, dtype=float)
     for name in package.ANGLES:
         k = package.STATES.index(name)
-        difference[..., k] = np.angle(np.exp(1j * difference[..., k]))
+        difference[..., k] = np.remainder(difference[..., k] + math.pi, 2 * math.pi) - math.pi
     return np.sqrt(np.einsum("...i,...i->...", difference, difference))
 
 

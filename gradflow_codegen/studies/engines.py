@@ -9,7 +9,7 @@ import time
 
 from ..errors import UsageError
 from .grid import Study
-from .metrics import run_chunk
+from .metrics import reduce_chunk, run_chunk, simulate_chunk
 
 #: How long a scheduler may take to answer ($GRADFLOW_CONNECT_SECONDS overrides).
 CONNECT_SECONDS = 10.0
@@ -21,13 +21,27 @@ MAX_HANDSHAKE_BYTES = 64 * 1024
 
 
 class LocalEngine:
-    """Chunks one after the other in this process, each on all cores (the default)."""
+    """Chunks one after the other in this process, each on all cores (the default). The next
+    chunk's runs start, in a thread (the compiled loop releases the GIL), while this one's
+    metrics are computed and its file written: at most two chunks' trajectories in memory."""
 
     name = "local"
 
     def run(self, package_path: str, spec: dict, chunks):
-        for chunk in chunks:
-            yield chunk, run_chunk(package_path, spec, chunk)
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(1, thread_name_prefix="gradflow-chunk") as ahead:
+            pending = None
+            try:
+                for chunk in chunks:
+                    running = ahead.submit(simulate_chunk, package_path, spec, chunk)
+                    if pending is not None:
+                        yield pending[0], reduce_chunk(spec, pending[0], *pending[1].result())
+                    pending = (chunk, running)
+                if pending is not None:
+                    yield pending[0], reduce_chunk(spec, pending[0], *pending[1].result())
+            finally:  # stopped early (Ctrl-C, a failed write): only the running chunk finishes
+                ahead.shutdown(wait=True, cancel_futures=True)
 
     def close(self) -> None:
         pass

@@ -34,11 +34,14 @@ def _package(path: str):
 
 
 def run_chunk(package_path: str, study: dict, chunk: Chunk, threads: int | None = None):
-    """The table of one chunk (a pandas DataFrame), its trajectories dropped."""
-    import pandas as pd
+    """The table of one chunk (a pyarrow Table: written to its file as it is, a pandas
+    DataFrame only where a study's table is shown), its trajectories dropped."""
+    return reduce_chunk(study, chunk, *simulate_chunk(package_path, study, chunk, threads))
 
+
+def simulate_chunk(package_path: str, study: dict, chunk: Chunk, threads: int | None = None):
+    """One chunk's runs, one simulate_batch call: (the package, the batch)."""
     package = _package(package_path)
-    obstacles = study["obstacles"]
     settings = chunk.settings
     noise = None
     intervals = interval_count(study["t0"], settings["t_final"], settings["epsilon"])
@@ -52,16 +55,22 @@ def run_chunk(package_path: str, study: dict, chunk: Chunk, threads: int | None 
         threads=threads, limits=study["limits"], failures="keep", **study["robot"],
         plant_params=study["plant"] or None, noise=noise, controls=False,
         # the clearance needs every RK4 step; the rest needs only the sampling instants
-        keep="all" if obstacles is not None else "samples")
-    table = pd.DataFrame({name: np.full(len(chunk.states), value)
-                          for name, value in chunk.inputs.items()})
+        keep="all" if study["obstacles"] is not None else "samples")
+    return package, batch
+
+
+def reduce_chunk(study: dict, chunk: Chunk, package, batch):
+    """A chunk's table (pyarrow) from its batch: its inputs, then :func:`metrics`."""
+    import pyarrow as pa
+
+    table = {name: np.full(len(chunk.states), value) for name, value in chunk.inputs.items()}
     for k, state in enumerate(package.STATES):
         table[f"x0_{state}"] = chunk.states[:, k]
     table["seed"] = np.full(len(chunk.states), study["seed"], dtype=np.int64)
     table["run"] = np.asarray(chunk.runs, dtype=np.int64)  # its noise comes from (seed, run)
-    for name, values in metrics(package, batch, chunk, settings, obstacles).items():
-        table[name] = values
-    return table
+    table.update(metrics(package, batch, chunk, chunk.settings, study["obstacles"]))
+    table["status"] = pa.array(table["status"], pa.string())
+    return pa.table(table)
 
 
 def metrics(package, batch, chunk: Chunk, settings: dict, obstacles) -> dict:

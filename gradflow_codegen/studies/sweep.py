@@ -45,20 +45,22 @@ MAX_CHUNK_BYTES = 256 * 2 ** 20
 
 
 def _chunk_table(chunk, path: Path):
-    """A chunk file's table without its key column, or None when the file is not this
-    chunk's (another study's, damaged, too large, a link)."""
-    import pandas as pd
+    """A chunk file's table (pyarrow) without its key column, or None when the file is not
+    this chunk's (another study's, damaged, too large, a link)."""
+    import pyarrow.parquet as pq
 
     try:
         if path.is_symlink() or not path.is_file() or path.stat().st_size > MAX_CHUNK_BYTES:
             return None
-        table = pd.read_parquet(path)
-        keys = set(table[CHUNK_COLUMN]) if CHUNK_COLUMN in table else set()
-        if keys != {chunk.key} or sorted(table["run"]) != [int(r) for r in chunk.runs]:
+        table = pq.read_table(path)
+        names = table.column_names
+        keys = set(table[CHUNK_COLUMN].to_pylist()) if CHUNK_COLUMN in names else set()
+        if keys != {chunk.key} or "run" not in names \
+                or sorted(table["run"].to_pylist()) != [int(r) for r in chunk.runs]:
             return None
     except Exception:  # noqa: BLE001 - pyarrow raises many kinds on a damaged file
         return None
-    return table.drop(columns=[CHUNK_COLUMN])
+    return table.drop_columns([CHUNK_COLUMN])
 
 
 def _to_compute(chunks, folder: Path, kept: list, ignored: list):
@@ -84,7 +86,7 @@ def chunk_tables(study: Study, outdir: Path):
     """Every chunk's table in run order, read back from OUTDIR/chunks one at a time (the
     outputs stream: a study never holds more than one chunk's rows)."""
     for chunk in study.chunks:
-        yield _read_back(chunk, outdir / "chunks")
+        yield _read_back(chunk, outdir / "chunks").to_pandas()
 
 
 def _read_back(chunk, folder: Path):
@@ -107,7 +109,7 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
     in flight; the same call resumes. With ``collect`` the chunks computed now are kept in
     memory and the others read back; without it nothing is kept: the outputs are then
     written from the chunk files (:func:`chunk_tables`)."""
-    import pandas as pd
+    import pyarrow as pa
     from tqdm import tqdm
 
     chunks = study.chunks
@@ -136,20 +138,25 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
               "were computed again", file=sys.stderr)
     if not collect:
         return None, count
-    table = pd.concat([computed[chunk.key] if chunk.key in computed
-                       else _read_back(chunk, folder) for chunk in chunks], ignore_index=True)
+    table = pa.concat_tables([computed[chunk.key] if chunk.key in computed
+                              else _read_back(chunk, folder) for chunk in chunks]).to_pandas()
     return table.sort_values("run", kind="stable").reset_index(drop=True), count
 
 
 def _write_chunk(table, key: str, folder: Path) -> None:
-    """OUTDIR/chunks/<key>.parquet, written under a scratch name and renamed; a folder that
-    went away or a full disk is the output folder's error (exit 2 naming -o), never the
-    standard output's."""
+    """OUTDIR/chunks/<key>.parquet (``table``: pyarrow), written under a scratch name and
+    renamed; a folder that went away or a full disk is the output folder's error (exit 2
+    naming -o), never the standard output's. The files are the study's own (read back on
+    resuming): no dictionaries or statistics, which cost more than the write itself."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
     target = folder / f"{key}.parquet"
     scratch = None
     try:
         scratch = scratch_file(target)
-        table.assign(**{CHUNK_COLUMN: key}).to_parquet(scratch, index=False)
+        keyed = table.append_column(CHUNK_COLUMN, pa.array([key] * len(table), pa.string()))
+        pq.write_table(keyed, scratch, use_dictionary=False, write_statistics=False)
         os.replace(scratch, target)
     except OSError as error:
         if scratch is not None:
