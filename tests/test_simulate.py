@@ -326,6 +326,11 @@ def test_repeated_settings_are_checked_once_and_never_confused(generated):
         package.simulate(t_final=0.5, limits=np.array([1.0, 2.0]))  # not a dict: refused
     package.simulate(t_final=0.5, params=None, epsilon=0.1)
     assert package.simulate(t_final=0.5, epsilon=np.float64(0.05)).epsilon == 0.05
+    runtime.settings_cache.clear()
+    for _ in range(2):  # floats, None and names: one key; an int among them: another
+        package.simulate(t_final=0.5, epsilon=0.1, keep="final")
+        package.simulate(t_final=0.5, epsilon=0.1, keep="final", substeps=50)
+    assert len(runtime.settings_cache) == 2
 
 
 def test_a_run_without_controls_keeps_none(generated):

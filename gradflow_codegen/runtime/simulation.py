@@ -49,6 +49,7 @@ class Run:
     block: Block | None = None  # where simulate's x0 and outputs lie in one block
     single: tuple = ()         # simulate's C call with these settings fixed, as a function
     #                            of the block's address: (without controls, with them)
+    own_clock: bool = False    # intervals may stretch or change length (options.own_clock)
 
     @property
     def limited(self) -> bool:
@@ -94,16 +95,21 @@ def settings(runtime: Runtime, **arguments) -> Run:
 _PLAIN = frozenset({type(None), str, int, float, bool})
 _NO_BOUNDS = NO_BOUNDS
 _PLAIN_OR_NONE_BOUND = _PLAIN | {Bounds}
+#: ... and those whose equal values are equal settings (no int among floats: True == 1).
+_UNAMBIGUOUS = frozenset({type(None), str, float, Bounds})
 
 
 def _settings_key(arguments: dict):
     """A hashable key of a call's arguments (its callers pass them in one order), or None
     when one cannot be frozen (an array, an object without a hash)."""
     values = tuple(arguments.values())
-    types = tuple(map(type, values))
-    if _PLAIN_OR_NONE_BOUND.issuperset(types) and (
-            Bounds not in types or arguments.get("bounds") is _NO_BOUNDS):
-        return None, values, types  # the common call: numbers, names, no bounds
+    types = set(map(type, values))
+    if Bounds in types and arguments.get("bounds") is not _NO_BOUNDS:
+        pass  # bounds given: frozen below
+    elif _UNAMBIGUOUS.issuperset(types):
+        return values  # the commonest call: floats, None and names (no bounds)
+    elif _PLAIN_OR_NONE_BOUND.issuperset(types):
+        return None, values, tuple(map(type, values))  # numbers, names, no bounds
 
     def frozen(value):
         if type(value) in _PLAIN:
@@ -166,7 +172,7 @@ def checked_settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, g
         options=structure, mode=MODES.index(mode), keep=KEEP.index(keep))
     single = tuple(plan.addressed(**block.offsets(controls)) for controls in (False, True))
     return Run(t0, intervals, int(substeps), epsilon, gamma, p, mode, keep, options,
-               structure, runtime.c["rows"], coarse, kept, block, single)
+               structure, runtime.c["rows"], coarse, kept, block, single, options.own_clock)
 
 
 def check_horizon(t0: float, t_final: float, epsilon: float, substeps) -> int:
@@ -263,7 +269,7 @@ def simulate(runtime: Runtime, x0=None, t0: float | None = None,
     status = run.single[bool(controls)](base)
     if status:
         raise runtime.fault(status, *block.fault(memory))
-    j = block.used(memory)
+    j = block.used(memory) if run.own_clock else run.intervals  # (a fixed clock: all of them)
     rows = run.kept if j == run.intervals else run.rows(j)
     return runtime.named(block.trajectory(memory, rows, j, mode, bool(controls), run))
 
@@ -373,7 +379,7 @@ def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
                    slow_down=slow_down)
     threads = min(os.cpu_count() or 1, MAX_THREADS) if threads is None \
         else whole(threads, "threads", 1, MAX_THREADS)
-    own_clock = run.options.own_clock and mode == "pi"
+    own_clock = run.own_clock and mode == "pi"
     B = X0.shape[0]
     check_output(run.rows(), B, 1 + runtime.n + runtime.m, keep, run.intervals)
     out = _BatchOutputs.empty(run, B, runtime.n, runtime.m, own_clock, controls)
