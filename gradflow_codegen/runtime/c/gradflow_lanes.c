@@ -41,9 +41,8 @@ static const lane_math_t LANE_MATH_LIBM = {lane_libm_sin, lane_libm_cos, lane_li
 #define LANE_AVX2(name)                                                   \
   __m256d _ZGVdN4v_##name(__m256d);                                       \
   static void lane_avx2_##name(double* out, const double* in) {           \
-    int l;                                                                \
-    for (l = 0; l < GRADFLOW_LANES; l += 4)                               \
-      _mm256_storeu_pd(out + l, _ZGVdN4v_##name(_mm256_loadu_pd(in + l)));  \
+    _mm256_storeu_pd(out, _ZGVdN4v_##name(_mm256_loadu_pd(in)));          \
+    _mm256_storeu_pd(out + 4, _ZGVdN4v_##name(_mm256_loadu_pd(in + 4)));  \
   }
 LANE_AVX2(sin)
 LANE_AVX2(cos)
@@ -57,9 +56,7 @@ LANE_AVX2(log)
 #define LANE_AVX512(name)                                                 \
   __m512d _ZGVeN8v_##name(__m512d);                                       \
   static void lane_avx512_##name(double* out, const double* in) {         \
-    int l;                                                                \
-    for (l = 0; l < GRADFLOW_LANES; l += 8)                               \
-      _mm512_storeu_pd(out + l, _ZGVeN8v_##name(_mm512_loadu_pd(in + l)));  \
+    _mm512_storeu_pd(out, _ZGVeN8v_##name(_mm512_loadu_pd(in)));          \
   }
 LANE_AVX512(sin)
 LANE_AVX512(cos)
