@@ -141,7 +141,10 @@ def test_an_interrupted_study_resumes_without_recomputing(build, tmp_path, monke
     monkeypatch.setattr(engines, "simulate_chunk", interrupted)
     with pytest.raises(KeyboardInterrupt):
         studies.execute(study, package, outdir, progress=False)
-    assert len(list((outdir / "chunks").glob("*.parquet"))) == 5
+    written = sorted((outdir / "chunks").glob("*.parquet"))
+    assert len(written) == 5
+    # a chunk as versions before 2026-12-25 wrote them (through pandas: large strings)
+    pd.read_parquet(written[0]).to_parquet(written[0], index=False)
     monkeypatch.setattr(engines, "simulate_chunk", real)
     table, computed = studies.execute(study, package, outdir, progress=False)
     assert computed == len(study.chunks) - 5 and len(table) == 160

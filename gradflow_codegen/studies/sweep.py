@@ -109,7 +109,7 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
     in flight; the same call resumes. With ``collect`` the chunks computed now are kept in
     memory and the others read back; without it nothing is kept: the outputs are then
     written from the chunk files (:func:`chunk_tables`)."""
-    import pyarrow as pa
+    import pandas as pd
     from tqdm import tqdm
 
     chunks = study.chunks
@@ -138,8 +138,10 @@ def execute(study: Study, package_path: str, outdir: Path, *, scheduler: str | N
               "were computed again", file=sys.stderr)
     if not collect:
         return None, count
-    table = pa.concat_tables([computed[chunk.key] if chunk.key in computed
-                              else _read_back(chunk, folder) for chunk in chunks]).to_pandas()
+    # (through pandas: a chunk file an earlier version wrote holds large strings)
+    table = pd.concat([(computed[chunk.key] if chunk.key in computed
+                        else _read_back(chunk, folder)).to_pandas() for chunk in chunks],
+                      ignore_index=True)
     return table.sort_values("run", kind="stable").reset_index(drop=True), count
 
 
