@@ -12,6 +12,7 @@ values are read (names, numbers); whether they are good is the C controller's to
 from __future__ import annotations
 
 import ctypes
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,12 +53,12 @@ class Options:
     sampling: str = "fixed"
     max_epsilon: float = 0.0  # adaptive sampling's longest interval; 0: 64 eps
 
-    @property
+    @functools.cached_property  # (asked at every call of a run's settings: worked out once)
     def limited(self) -> bool:
         """Whether any bound applies."""
         return bool(np.any(np.isfinite(self.limits)) or np.any(np.isfinite(self.rate_limits)))
 
-    @property
+    @functools.cached_property
     def own_clock(self) -> bool:
         """Whether intervals may stretch or change length (then each member has its own
         clock)."""

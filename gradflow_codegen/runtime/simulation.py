@@ -49,7 +49,6 @@ class Run:
     block: Block | None = None  # where simulate's x0 and outputs lie in one block
     single: tuple = ()         # simulate's C call with these settings fixed, as a function
     #                            of the block's address: (without controls, with them)
-    own_clock: bool = False    # intervals may stretch or change length (options.own_clock)
 
     @property
     def limited(self) -> bool:
@@ -104,12 +103,11 @@ def _settings_key(arguments: dict):
     when one cannot be frozen (an array, an object without a hash)."""
     values = tuple(arguments.values())
     types = set(map(type, values))
-    if Bounds in types and arguments.get("bounds") is not _NO_BOUNDS:
-        pass  # bounds given: frozen below
-    elif _UNAMBIGUOUS.issuperset(types):
-        return values  # the commonest call: floats, None and names (no bounds)
-    elif _PLAIN_OR_NONE_BOUND.issuperset(types):
-        return None, values, tuple(map(type, values))  # numbers, names, no bounds
+    if Bounds not in types or arguments.get("bounds") is _NO_BOUNDS:  # (given bounds: below)
+        if _UNAMBIGUOUS.issuperset(types):
+            return values  # the commonest call: floats, None and names
+        if _PLAIN_OR_NONE_BOUND.issuperset(types):
+            return None, values, tuple(map(type, values))  # numbers and names
 
     def frozen(value):
         if type(value) in _PLAIN:
@@ -172,7 +170,7 @@ def checked_settings(runtime: Runtime, *, t0=None, t_final=None, epsilon=None, g
         options=structure, mode=MODES.index(mode), keep=KEEP.index(keep))
     single = tuple(plan.addressed(**block.offsets(controls)) for controls in (False, True))
     return Run(t0, intervals, int(substeps), epsilon, gamma, p, mode, keep, options,
-               structure, runtime.c["rows"], coarse, kept, block, single, options.own_clock)
+               structure, runtime.c["rows"], coarse, kept, block, single)
 
 
 def check_horizon(t0: float, t_final: float, epsilon: float, substeps) -> int:
@@ -269,7 +267,7 @@ def simulate(runtime: Runtime, x0=None, t0: float | None = None,
     status = run.single[bool(controls)](base)
     if status:
         raise runtime.fault(status, *block.fault(memory))
-    j = block.used(memory) if run.own_clock else run.intervals  # (a fixed clock: all of them)
+    j = block.used(memory) if run.options.own_clock else run.intervals  # (a fixed clock: all of them)
     rows = run.kept if j == run.intervals else run.rows(j)
     return runtime.named(block.trajectory(memory, rows, j, mode, bool(controls), run))
 
@@ -379,7 +377,7 @@ def simulate_batch(runtime: Runtime, X0, t0: float | None = None,
                    slow_down=slow_down)
     threads = min(os.cpu_count() or 1, MAX_THREADS) if threads is None \
         else whole(threads, "threads", 1, MAX_THREADS)
-    own_clock = run.own_clock and mode == "pi"
+    own_clock = run.options.own_clock and mode == "pi"
     B = X0.shape[0]
     check_output(run.rows(), B, 1 + runtime.n + runtime.m, keep, run.intervals)
     out = _BatchOutputs.empty(run, B, runtime.n, runtime.m, own_clock, controls)
