@@ -149,7 +149,7 @@ static GRADFLOW_LANE_INLINE void lane_scatter(const double* values, int rows, in
  * parameters and (when direct) the frozen laws. */
 static void pack_interval(const run_t* run, const member_t* group, int count,
                           lane_pack_t* pack) {
-  int l, k, b, first = 0;
+  int l, first = 0;
   while (first < count && group[first].state != MEMBER_RUNNING) ++first;
   pack->direct = first < count;
   pack->fed = 0;
@@ -163,12 +163,10 @@ static void pack_interval(const run_t* run, const member_t* group, int count,
     pack->feedforward[l] = m->feedforward;
     pack->fed |= pack->feedforward[l] != NULL;
     if (frozen->ramp > 0 || frozen->held) pack->direct = 0;
-    for (k = 0; k < NP; ++k) pack->p[k * GRADFLOW_LANES + l] = run->plant_p[k];
-    for (k = 0; k < NU; ++k) pack->slow[k * GRADFLOW_LANES + l] = frozen->slow[k];
-    for (b = 0; b < NB; ++b) {
-      pack->first[b * GRADFLOW_LANES + l] = frozen->amp_first[b];
-      pack->second[b * GRADFLOW_LANES + l] = frozen->amp_second[b];
-    }
+    lane_scatter(run->plant_p, NP, l, pack->p);
+    lane_scatter(frozen->slow, NU, l, pack->slow);
+    lane_scatter(frozen->amp_first, NB, l, pack->first);
+    lane_scatter(frozen->amp_second, NB, l, pack->second);
     pack->rate[l] = frozen->scale;
   }
 }
@@ -212,21 +210,18 @@ static GRADFLOW_LANE_INLINE void lanes_kernel(loop_work_t* work, lane_pack_t* pa
  * m->u4 its end control) go in, every running member gets its next state. */
 static void lanes_step(loop_work_t* work, member_t* group, int count, int s,
                        lane_pack_t* pack, double (*u2)[NU + 1]) {
-  int l, k;
+  int l;
   for (l = 0; l < GRADFLOW_LANES; ++l) {
     const member_t* m = &group[pack->lane_of[l]];
-    for (k = 0; k < NX; ++k) pack->x[k * GRADFLOW_LANES + l] = m->x[k];
-    for (k = 0; k < NU; ++k) {
-      pack->u1[k * GRADFLOW_LANES + l] = m->u[k];
-      pack->u2[k * GRADFLOW_LANES + l] = u2[pack->lane_of[l]][k];
-      pack->u4[k * GRADFLOW_LANES + l] = m->u4[k];
-    }
+    lane_scatter(m->x, NX, l, pack->x);
+    lane_scatter(m->u, NU, l, pack->u1);
+    lane_scatter(u2[pack->lane_of[l]], NU, l, pack->u2);
+    lane_scatter(m->u4, NU, l, pack->u4);
     pack->t[l] = m->tj + (double)s * m->h;
   }
   lanes_kernel(work, pack);
   for (l = 0; l < count; ++l)
-    for (k = 0; group[l].state == MEMBER_RUNNING && k < NX; ++k)
-      group[l].next[k] = pack->next[k * GRADFLOW_LANES + l];
+    if (group[l].state == MEMBER_RUNNING) lane_gather(pack->next, NX, l, group[l].next);
 }
 
 /* Lane `to` of a direct pack takes lane `from`'s member, state and law (a member failed). */
@@ -270,11 +265,16 @@ static GRADFLOW_LANE_INLINE int lanes_finite(const lane_pack_t* pack, int* finit
   return all;
 }
 
+/* Member m takes its state and effort back from lane l of a direct pack. */
+static GRADFLOW_LANE_INLINE void lane_hand_back(const lane_pack_t* pack, member_t* m, int l) {
+  lane_gather(pack->x, NX, l, m->x);
+  if (m->out->effort) lane_gather(pack->effort, NU + 1, l, m->out->effort);
+}
+
 /* Member m (lane l) fails in a step of a direct pack: its state before the step is its
  * last good one, its effort so far is its own; its lane then carries a running member's. */
 static void lane_fail(const lane_pack_t* pack, member_t* m, int l, int status, double t) {
-  lane_gather(pack->x, NX, l, m->x);
-  if (m->out->effort) lane_gather(pack->effort, NU + 1, l, m->out->effort);
+  lane_hand_back(pack, m, l);
   fail(m, status, t, m->x);
 }
 
@@ -338,9 +338,8 @@ static void lanes_interval(const run_t* run, loop_work_t* work, member_t* group,
   for (l = 0; l < count; ++l) {
     member_t* m = &group[l];
     if (m->state != MEMBER_RUNNING) continue;
-    lane_gather(pack->x, NX, l, m->x);
+    lane_hand_back(pack, m, l);
     lane_gather(pack->u1, NU, l, m->u_next);
-    if (m->out->effort) lane_gather(pack->effort, NU + 1, l, m->out->effort);
   }
 }
 #endif
